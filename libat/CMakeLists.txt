@@ -1,0 +1,15 @@
+add_library(at
+  src/so3.cpp
+  src/pose2.cpp
+  src/pose3.cpp
+  src/approx_transform.cpp
+  src/covariance.cpp
+  src/gaussian.cpp
+  src/polar.cpp
+  src/rpy.cpp
+  src/monte_carlo.cpp
+)
+add_library(atnet::at ALIAS at)
+target_include_directories(at PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(at PUBLIC Eigen3::Eigen)
+target_compile_options(at PRIVATE ${ATNET_WARNINGS})

@@ -1,0 +1,23 @@
+include(GoogleTest)
+
+add_library(atnet_test_support STATIC
+  support/derivative_checker.cpp
+  support/poses.cpp
+)
+target_include_directories(atnet_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(atnet_test_support PUBLIC atnet::at GTest::gtest)
+
+# One test binary per concept directory; one test file per header.
+add_executable(at_tests
+  at/so3_test.cpp
+  at/pose2_test.cpp
+  at/pose3_test.cpp
+  at/approx_transform_test.cpp
+  at/covariance_test.cpp
+  at/gaussian_test.cpp
+  at/polar_test.cpp
+  at/rpy_test.cpp
+  at/monte_carlo_test.cpp
+)
+target_link_libraries(at_tests PRIVATE atnet_test_support GTest::gtest_main)
+gtest_discover_tests(at_tests DISCOVERY_TIMEOUT 60)
