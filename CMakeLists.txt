@@ -22,7 +22,7 @@ endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
-set(ATNET_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
+set(ATNET_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wno-restrict)
 
 add_subdirectory(libat)
 add_subdirectory(libgraph)

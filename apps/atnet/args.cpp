@@ -1,0 +1,76 @@
+#include "args.hpp"
+
+#include <cmath>
+#include <cstdlib>
+
+namespace atnet::cli {
+
+Args::Args(const std::vector<std::string>& argv, std::set<std::string> flags,
+           std::set<std::string> options)
+    : flags_(std::move(flags)), options_(std::move(options)) {
+  bool only_positional = false;
+  for (std::size_t i = 0; i < argv.size(); ++i) {
+    const std::string& a = argv[i];
+    if (only_positional || a.size() < 2 || a[0] != '-' || (a[1] != '-' && !std::isalpha(a[1]))) {
+      positional_.push_back(a);
+      continue;
+    }
+    if (a == "--") {
+      only_positional = true;
+      continue;
+    }
+    std::string name = a.substr(a[1] == '-' ? 2 : 1);
+    if (name == "h") name = "help";
+    std::optional<std::string> value;
+    if (auto eq = name.find('='); eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+    }
+    if (flags_.count(name)) {
+      if (value) {
+        error_ = "option --" + name + " takes no value";
+        return;
+      }
+      flags_seen_.insert(name);
+    } else if (options_.count(name)) {
+      if (!value) {
+        if (i + 1 >= argv.size()) {
+          error_ = "option --" + name + " needs a value";
+          return;
+        }
+        value = argv[++i];
+      }
+      values_.emplace(name, *value);
+    } else {
+      error_ = "unknown option '" + a + "'";
+      return;
+    }
+  }
+}
+
+std::optional<std::string> Args::option(const std::string& name) const {
+  auto [b, e] = values_.equal_range(name);
+  if (b == e) return std::nullopt;
+  return std::prev(e)->second;
+}
+
+std::vector<std::string> Args::all(const std::string& name) const {
+  std::vector<std::string> v;
+  auto [b, e] = values_.equal_range(name);
+  for (auto it = b; it != e; ++it) v.push_back(it->second);
+  return v;
+}
+
+std::optional<double> Args::number(const std::string& name) {
+  auto v = option(name);
+  if (!v) return std::nullopt;
+  char* end = nullptr;
+  const double d = std::strtod(v->c_str(), &end);
+  if (v->empty() || *end != '\0' || !std::isfinite(d)) {
+    error_ = "option --" + name + ": '" + *v + "' is not a number";
+    return std::nullopt;
+  }
+  return d;
+}
+
+}  // namespace atnet::cli

@@ -1,0 +1,343 @@
+#include "commands.hpp"
+
+#include <cstdio>
+#include <iostream>
+#include <variant>
+
+#include "args.hpp"
+#include "at/angle.hpp"
+#include "atnet/graph/reduce.hpp"
+#include "atnet/io/network_io.hpp"
+#include "report.hpp"
+
+namespace atnet::cli {
+namespace {
+
+using at::ApproxTransform;
+using at::graph::Network;
+
+void say(const std::string& msg) { std::fprintf(stderr, "atnet: %s\n", msg.c_str()); }
+
+int usage_error(const std::string& msg, const char* help) {
+  say(msg);
+  std::fprintf(stderr, "\n%s", help);
+  return kExitUsage;
+}
+
+// Common options of the commands that print ATs.
+struct Common {
+  PrintOptions print;
+  bool json = false;
+};
+
+bool read_common(Args& a, Common& c) {
+  c.print.degrees = a.flag("degrees");
+  c.json = a.flag("json");
+  if (auto p = a.number("confidence")) c.print.confidence = *p;
+  if (!a.ok()) return false;
+  if (!(c.print.confidence > 0.0 && c.print.confidence < 1.0)) return false;
+  return true;
+}
+
+std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
+  at::io::ReadOptions ro;
+  ro.skip_bad_ats = skip_bad;
+  auto r = at::io::read_network(path, ro);
+  if (!r) {
+    say(r.error().message);
+    return std::nullopt;
+  }
+  const auto& rep = std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; },
+                               r.value());
+  for (const auto& w : rep.warnings) say("warning: " + w);
+  for (const auto& s : rep.skipped_ats) say("skipped: " + s);
+  return std::move(r).value();
+}
+
+template <class Pose>
+std::optional<at::graph::FrameId> frame_named(const Network<Pose>& net, const std::string& name,
+                                              const std::string& file) {
+  auto f = net.find_frame(name);
+  if (!f) say(file + ": no frame named '" + name + "'");
+  return f;
+}
+
+// ---- chain ------------------------------------------------------------------------------------
+
+const char* kChainHelp =
+    "usage: atnet chain FILE FRAME0 FRAME1 ... FRAMEn [--merge AT]... [options]\n"
+    "\n"
+    "Compounds the ATs along a path of frames (Eqs. 1-4; an AT pointing backwards is reversed,\n"
+    "Eqs. 5-7; parallel ATs between two consecutive frames are merged first), printing the AT of\n"
+    "each frame relative to FRAME0. --merge then merges the result with an AT between FRAME0 and\n"
+    "FRAMEn (Eqs. 8-10), e.g. the paper's Fig. 1: atnet chain data/fig1.atn W R1 R2 R3 R4 --merge S\n"
+    "\n"
+    "options:\n"
+    "  --merge AT        merge with this AT (between FRAME0 and FRAMEn, either direction)\n"
+    "  --confidence P    probability of the printed ellipses (default 0.9)\n"
+    "  --degrees         print angles in degrees\n"
+    "  --json            print one JSON object\n";
+
+template <class Pose>
+int chain(const Network<Pose>& net, const std::string& file, const std::vector<std::string>& path,
+          const std::vector<std::string>& merges, const Common& c) {
+  std::vector<at::graph::FrameId> ids;
+  for (const auto& name : path) {
+    auto f = frame_named(net, name, file);
+    if (!f) return kExitUsage;
+    ids.push_back(*f);
+  }
+  Json j;
+  j.begin_object().key("file").value(file).key("steps").begin_array();
+  std::string text;
+  ApproxTransform<Pose> total;  // FRAME0 relative to itself: exact identity
+  std::string expr;
+  for (std::size_t i = 0; i + 1 < ids.size(); ++i) {
+    // The ATs between the two frames, oriented ids[i] → ids[i+1].
+    std::vector<ApproxTransform<Pose>> parallel;
+    std::string step;
+    for (const auto& e : net.ats()) {
+      if (e.from == ids[i] && e.to == ids[i + 1]) {
+        parallel.push_back(e.at);
+        step += (step.empty() ? "" : " ⊗ ") + e.name;
+      } else if (e.from == ids[i + 1] && e.to == ids[i]) {
+        parallel.push_back(at::reverse(e.at));
+        step += (step.empty() ? "" : " ⊗ ") + e.name + "^R";
+      }
+    }
+    if (parallel.empty()) {
+      say(file + ": no AT between '" + path[i] + "' and '" + path[i + 1] + "'");
+      return kExitUsage;
+    }
+    auto link = at::merge_all<Pose>(parallel);
+    if (!link) {
+      say(link.error().message);
+      return kExitFailed;
+    }
+    if (parallel.size() > 1) step = "(" + step + ")";
+    total = at::compound(total, link.value());
+    expr += (expr.empty() ? "" : " ⊕ ") + step;
+    text += path[0] + " → " + path[i + 1] + " = " + expr + "\n" + describe(total, c.print) + "\n";
+    j.begin_object().key("from").value(path[0]).key("to").value(path[i + 1]);
+    j.key("expression").value(expr);
+    json_at(j, total, c.print);
+    j.end_object();
+  }
+  j.end_array();
+  for (const auto& m : merges) {
+    auto id = net.find_at(m);
+    if (!id) {
+      say(file + ": no AT named '" + m + "'");
+      return kExitUsage;
+    }
+    const auto& e = net.at(*id);
+    ApproxTransform<Pose> s;
+    std::string sname = m;
+    if (e.from == ids.front() && e.to == ids.back()) {
+      s = e.at;
+    } else if (e.from == ids.back() && e.to == ids.front()) {
+      s = at::reverse(e.at);
+      sname += "^R";
+    } else {
+      say("AT '" + m + "' is not between '" + path.front() + "' and '" + path.back() + "'");
+      return kExitUsage;
+    }
+    auto merged = at::merge(total, s);
+    if (!merged) {
+      say(merged.error().message);
+      return kExitFailed;
+    }
+    const std::string before = expr.find(' ') == std::string::npos ? expr : "(" + expr + ")";
+    expr = before + " ⊗ " + sname;
+    text += sname + " (" + path[0] + " → " + path.back() + ")\n" + describe(s, c.print) + "\n";
+    text += "merged: " + path[0] + " → " + path.back() + " = " + expr + "\n" +
+            describe(merged.value(), c.print) + "\n";
+    total = merged.value();
+  }
+  j.key("result").begin_object().key("from").value(path.front()).key("to").value(path.back());
+  j.key("expression").value(expr);
+  json_at(j, total, c.print);
+  j.end_object().end_object();
+  std::fputs(c.json ? (j.str() + "\n").c_str() : text.c_str(), stdout);
+  return kExitOk;
+}
+
+// ---- reduce -----------------------------------------------------------------------------------
+
+const char* kReduceHelp =
+    "usage: atnet reduce FILE FROM TO [options]\n"
+    "\n"
+    "The AT of TO relative to FROM by the paper's Section 5 procedure: ATs on no path between the\n"
+    "frames are pruned, then series steps (compounding through a frame with two ATs) and parallel\n"
+    "steps (merging) repeat until one AT is left. Irreducible networks (the Wheatstone bridge) use\n"
+    "the Delta-Y transform, and where that cannot finish, loop-forming ATs are deleted (named).\n"
+    "\n"
+    "options:\n"
+    "  --confidence P    probability of the printed ellipse (default 0.9)\n"
+    "  --degrees         print angles in degrees\n"
+    "  --skip-bad        skip bad ATs in the file (each reported) instead of failing\n"
+    "  --json            print one JSON object (keys: from to method mean covariance sigma\n"
+    "                    ellipse expression expression_ascii kind used deleted)\n";
+
+template <class Pose>
+int reduce(const Network<Pose>& net, const std::string& file, const std::string& from,
+           const std::string& to, const Common& c) {
+  auto a = frame_named(net, from, file), b = frame_named(net, to, file);
+  if (!a || !b) return kExitUsage;
+  auto r = at::graph::reduce(net, *a, *b);
+  if (!r) {
+    say(r.error().message);
+    return kExitFailed;
+  }
+  const auto& red = r.value();
+  if (c.json) {
+    Json j;
+    j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
+    j.key("method").value("reduce");
+    json_at(j, red.at, c.print);
+    j.key("expression").value(red.expression);
+    j.key("expression_ascii").value(red.expression_ascii);
+    j.key("kind").value(at::graph::reduction_kind_name(red.kind));
+    j.key("delta_y_steps").value(red.delta_y_steps);
+    j.key("used").begin_array();
+    for (const auto& u : red.used) j.value(u);
+    j.end_array().key("deleted").begin_array();
+    for (const auto& d : red.deleted) j.value(d);
+    j.end_array().key("pruned").begin_array();
+    for (const auto& d : red.pruned) j.value(d);
+    j.end_array().key("notes").begin_array();
+    for (const auto& n : red.notes) j.value(n);
+    j.end_array().end_object();
+    std::printf("%s\n", j.str().c_str());
+    return kExitOk;
+  }
+  std::string s = to + " relative to " + from + " = " + red.expression + "\n";
+  s += "kind: " + at::graph::reduction_kind_name(red.kind);
+  if (red.delta_y_steps) s += " (" + std::to_string(red.delta_y_steps) + " Delta-Y transforms)";
+  s += "\n";
+  if (!red.deleted.empty()) {
+    s += "deleted:";
+    for (const auto& d : red.deleted) s += " " + d + ";";
+    s.back() = '\n';
+  }
+  if (!red.pruned.empty()) s += "pruned (on no path between the frames): " + std::to_string(red.pruned.size()) + " ATs\n";
+  for (const auto& n : red.notes) s += "note: " + n + "\n";
+  s += describe(red.at, c.print);
+  std::fputs(s.c_str(), stdout);
+  return kExitOk;
+}
+
+// ---- info -------------------------------------------------------------------------------------
+
+const char* kInfoHelp =
+    "usage: atnet info FILE [FROM TO] [--skip-bad] [--json]\n"
+    "\n"
+    "What the file holds: format, dimension, frames, ATs, connected components, fixed frames,\n"
+    "skipped records; with FROM TO, whether the network between two frames is series-parallel.\n";
+
+template <class Pose>
+int info(const at::io::Loaded<Pose>& l, const std::vector<std::string>& between, bool json) {
+  const auto& net = l.network;
+  const auto comps = net.components();
+  std::vector<int> sizes(comps.count, 0);
+  for (int c : comps.of_frame) ++sizes[c];
+  int with_initial = 0;
+  for (const auto& f : net.frames()) with_initial += f.initial.has_value();
+  std::optional<bool> sp;
+  std::string kind;
+  if (between.size() == 2) {
+    auto a = frame_named(net, between[0], l.report.source);
+    auto b = frame_named(net, between[1], l.report.source);
+    if (!a || !b) return kExitUsage;
+    auto r = at::graph::reduce(net, *a, *b);
+    if (!r) {
+      say(r.error().message);
+      return kExitFailed;
+    }
+    sp = r->kind == at::graph::ReductionKind::kSeriesParallel;
+    kind = at::graph::reduction_kind_name(r->kind);
+  }
+  if (json) {
+    Json j;
+    j.begin_object().key("file").value(l.report.source);
+    j.key("format").value(at::io::format_name(l.report.format));
+    j.key("dimension").value(l.report.dimension);
+    j.key("frames").value(net.frame_count()).key("ats").value(net.at_count());
+    j.key("initial_estimates").value(with_initial);
+    j.key("components").value(comps.count);
+    j.key("fixed").begin_array();
+    for (auto f : net.fixed_frames()) j.value(net.frame(f).name);
+    j.end_array().key("skipped_tags").begin_object();
+    for (const auto& [t, n] : l.report.skipped_tags) j.key(t).value(n);
+    j.end_object().key("skipped_ats").value(static_cast<int>(l.report.skipped_ats.size()));
+    if (sp) j.key("series_parallel").value(*sp).key("kind").value(kind);
+    j.end_object();
+    std::printf("%s\n", j.str().c_str());
+    return kExitOk;
+  }
+  std::printf("%s: %s, %d-D\n", l.report.source.c_str(), at::io::format_name(l.report.format).c_str(),
+              l.report.dimension);
+  std::printf("frames: %d (%d with initial estimates)\nATs: %d\n", net.frame_count(), with_initial,
+              net.at_count());
+  std::printf("components: %d", comps.count);
+  if (comps.count > 1) {
+    std::printf(" (sizes");
+    for (int i = 0; i < comps.count && i < 10; ++i) std::printf(" %d", sizes[i]);
+    std::printf("%s)", comps.count > 10 ? " ..." : "");
+  }
+  std::printf("\nfixed frames:");
+  if (net.fixed_frames().empty()) std::printf(" none");
+  for (auto f : net.fixed_frames()) std::printf(" %s", net.frame(f).name.c_str());
+  std::printf("\n");
+  for (const auto& [t, n] : l.report.skipped_tags) std::printf("skipped records: %d %s\n", n, t.c_str());
+  if (!l.report.skipped_ats.empty()) std::printf("skipped ATs: %zu\n", l.report.skipped_ats.size());
+  if (sp) {
+    std::printf("between %s and %s: %s\n", between[0].c_str(), between[1].c_str(),
+                *sp ? "series-parallel" : ("not series-parallel (the reducer needs " + kind + ")").c_str());
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+int run_chain(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "degrees", "json"}, {"merge", "confidence"});
+  if (a.flag("help")) return std::fputs(kChainHelp, stdout), kExitOk;
+  Common c;
+  if (!a.ok() || !read_common(a, c)) return usage_error(a.ok() ? "--confidence must be in (0, 1)" : a.error(), kChainHelp);
+  if (a.positional().size() < 3) return usage_error("chain needs a FILE and at least two frames", kChainHelp);
+  const std::string file = a.positional()[0];
+  const std::vector<std::string> path(a.positional().begin() + 1, a.positional().end());
+  auto net = load(file, false);
+  if (!net) return kExitUsage;
+  return std::visit([&](const auto& l) { return chain(l.network, file, path, a.all("merge"), c); }, *net);
+}
+
+int run_reduce(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "degrees", "json", "skip-bad"}, {"confidence"});
+  if (a.flag("help")) return std::fputs(kReduceHelp, stdout), kExitOk;
+  Common c;
+  if (!a.ok() || !read_common(a, c)) return usage_error(a.ok() ? "--confidence must be in (0, 1)" : a.error(), kReduceHelp);
+  if (a.positional().size() != 3) return usage_error("reduce needs FILE FROM TO", kReduceHelp);
+  const auto& p = a.positional();
+  auto net = load(p[0], a.flag("skip-bad"));
+  if (!net) return kExitUsage;
+  return std::visit([&](const auto& l) { return reduce(l.network, p[0], p[1], p[2], c); }, *net);
+}
+
+int run_info(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "json", "skip-bad"}, {});
+  if (a.flag("help")) return std::fputs(kInfoHelp, stdout), kExitOk;
+  if (!a.ok()) return usage_error(a.error(), kInfoHelp);
+  const auto& p = a.positional();
+  std::vector<std::string> between;
+  // --between takes two values: accept "info FILE --between A B" as positionals after a marker.
+  if (p.empty()) return usage_error("info needs a FILE", kInfoHelp);
+  auto net = load(p[0], a.flag("skip-bad"));
+  if (!net) return kExitUsage;
+  if (p.size() == 3) between = {p[1], p[2]};
+  else if (p.size() != 1) return usage_error("info takes FILE [FROM TO]", kInfoHelp);
+  return std::visit([&](const auto& l) { return info(l, between, a.flag("json")); }, *net);
+}
+
+}  // namespace atnet::cli

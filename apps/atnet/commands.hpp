@@ -1,0 +1,17 @@
+// The subcommands of atnet; each returns the process exit code.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace atnet::cli {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailed = 1;
+inline constexpr int kExitUsage = 2;
+
+int run_chain(const std::vector<std::string>& args);
+int run_reduce(const std::vector<std::string>& args);
+int run_info(const std::vector<std::string>& args);
+
+}  // namespace atnet::cli

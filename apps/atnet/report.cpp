@@ -1,0 +1,210 @@
+#include "report.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+
+#include "at/angle.hpp"
+
+namespace atnet::cli {
+
+using at::Pose2;
+using at::Pose3;
+
+void Json::comma() {
+  if (after_key_) {
+    after_key_ = false;
+    return;
+  }
+  if (!first_.empty()) {
+    if (!first_.back()) out_ += ",";
+    first_.back() = false;
+  }
+}
+Json& Json::begin_object() {
+  comma();
+  out_ += "{";
+  first_.push_back(true);
+  return *this;
+}
+Json& Json::end_object() {
+  out_ += "}";
+  first_.pop_back();
+  return *this;
+}
+Json& Json::begin_array() {
+  comma();
+  out_ += "[";
+  first_.push_back(true);
+  return *this;
+}
+Json& Json::end_array() {
+  out_ += "]";
+  first_.pop_back();
+  return *this;
+}
+Json& Json::key(const std::string& k) {
+  comma();
+  value(k);
+  out_ += ":";
+  after_key_ = true;
+  return *this;
+}
+Json& Json::value(const std::string& s) {
+  comma();
+  out_ += "\"";
+  for (unsigned char c : s) {
+    switch (c) {
+      case '"': out_ += "\\\""; break;
+      case '\\': out_ += "\\\\"; break;
+      case '\n': out_ += "\\n"; break;
+      case '\t': out_ += "\\t"; break;
+      case '\r': out_ += "\\r"; break;
+      default:
+        if (c < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          out_ += buf;
+        } else {
+          out_ += static_cast<char>(c);
+        }
+    }
+  }
+  out_ += "\"";
+  return *this;
+}
+Json& Json::value(double d) {
+  comma();
+  if (!std::isfinite(d)) {
+    out_ += "null";
+    return *this;
+  }
+  char buf[64];
+  auto [p, ec] = std::to_chars(buf, buf + sizeof buf, d);
+  out_.append(buf, p);
+  return *this;
+}
+Json& Json::value(bool b) {
+  comma();
+  out_ += b ? "true" : "false";
+  return *this;
+}
+Json& Json::null() {
+  comma();
+  out_ += "null";
+  return *this;
+}
+Json& Json::numbers(const std::vector<double>& v) {
+  begin_array();
+  for (double d : v) value(d);
+  return end_array();
+}
+
+std::string fmt(double v, int precision) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", precision, v);
+  return buf;
+}
+
+template <>
+std::vector<double> mean_list(const Pose2& p, bool degrees) {
+  return {p.x, p.y, degrees ? at::rad_to_deg(p.theta) : p.theta};
+}
+template <>
+std::vector<double> mean_list(const Pose3& p, bool) {
+  return {p.t.x(), p.t.y(), p.t.z(), p.q.x(), p.q.y(), p.q.z(), p.q.w()};
+}
+
+template <class Pose>
+at::Ellipse position_ellipse(const at::ApproxTransform<Pose>& a, double confidence) {
+  Eigen::Vector2d c;
+  if constexpr (Pose::kDof == 3) {
+    c = {a.mean.x, a.mean.y};
+  } else {
+    c = a.mean.t.template head<2>();
+  }
+  return at::error_ellipse(c, a.cov.template topLeftCorner<2, 2>(), confidence);
+}
+
+namespace {
+
+// Which tangent components are angles, and their names.
+template <class Pose>
+std::vector<std::pair<const char*, bool>> components() {
+  if constexpr (Pose::kDof == 3) {
+    return {{"x", false}, {"y", false}, {"θ", true}};
+  } else {
+    return {{"x", false}, {"y", false}, {"z", false}, {"φx", true}, {"φy", true}, {"φz", true}};
+  }
+}
+
+}  // namespace
+
+template <class Pose>
+std::string describe(const at::ApproxTransform<Pose>& a, const PrintOptions& o,
+                     const std::string& ind) {
+  const auto comps = components<Pose>();
+  const auto m = mean_list(a.mean, o.degrees);
+  const char* unit = o.degrees ? "°" : " rad";
+  std::string s = ind + "mean  ";
+  if constexpr (Pose::kDof == 3) {
+    s += " x " + fmt(m[0]) + "  y " + fmt(m[1]) + "  θ " + fmt(m[2]) + unit + "\n";
+  } else {
+    s += " x " + fmt(m[0]) + "  y " + fmt(m[1]) + "  z " + fmt(m[2]) + "  q (" + fmt(m[3]) +
+         ", " + fmt(m[4]) + ", " + fmt(m[5]) + ", " + fmt(m[6]) + ")\n";
+  }
+  s += ind + "sigma ";
+  for (int i = 0; i < Pose::kDof; ++i) {
+    double sd = std::sqrt(std::max(a.cov(i, i), 0.0));
+    if (comps[i].second && o.degrees) sd = at::rad_to_deg(sd);
+    s += std::string(" ") + comps[i].first + " " + fmt(sd, 4) + (comps[i].second ? unit : "");
+  }
+  s += "\n" + ind + "covariance (" + (Pose::kDof == 3 ? "x y θ" : "x y z φx φy φz") +
+       ", radians)\n";
+  for (int i = 0; i < Pose::kDof; ++i) {
+    s += ind + "   ";
+    for (int j = 0; j < Pose::kDof; ++j) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, " %12.5g", a.cov(i, j));
+      s += buf;
+    }
+    s += "\n";
+  }
+  const at::Ellipse e = position_ellipse(a, o.confidence);
+  const double ang = o.degrees ? at::rad_to_deg(e.angle) : e.angle;
+  s += ind + fmt(100 * o.confidence, 4) + "% ellipse" + (Pose::kDof == 3 ? "" : " (top view)") +
+       ": half-axes " + fmt(e.half_major, 4) + " × " + fmt(e.half_minor, 4) + ", major axis at " +
+       fmt(ang, 4) + unit + "\n";
+  return s;
+}
+
+template <class Pose>
+void json_at(Json& j, const at::ApproxTransform<Pose>& a, const PrintOptions& o) {
+  j.key("mean").numbers(mean_list(a.mean, o.degrees));
+  j.key("covariance").begin_array();
+  for (int i = 0; i < Pose::kDof; ++i) {
+    std::vector<double> row;
+    for (int k = 0; k < Pose::kDof; ++k) row.push_back(a.cov(i, k));
+    j.numbers(row);
+  }
+  j.end_array();
+  std::vector<double> sd;
+  for (int i = 0; i < Pose::kDof; ++i) sd.push_back(std::sqrt(std::max(a.cov(i, i), 0.0)));
+  j.key("sigma").numbers(sd);
+  const at::Ellipse e = position_ellipse(a, o.confidence);
+  j.key("ellipse").begin_object();
+  j.key("half_major").value(e.half_major);
+  j.key("half_minor").value(e.half_minor);
+  j.key("angle").value(o.degrees ? at::rad_to_deg(e.angle) : e.angle);
+  j.key("confidence").value(o.confidence);
+  j.end_object();
+}
+
+template std::string describe(const at::AT2&, const PrintOptions&, const std::string&);
+template std::string describe(const at::AT3&, const PrintOptions&, const std::string&);
+template void json_at(Json&, const at::AT2&, const PrintOptions&);
+template void json_at(Json&, const at::AT3&, const PrintOptions&);
+template at::Ellipse position_ellipse(const at::AT2&, double);
+template at::Ellipse position_ellipse(const at::AT3&, double);
+
+}  // namespace atnet::cli

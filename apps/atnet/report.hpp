@@ -1,0 +1,60 @@
+// Printing ATs for people (text) and scripts (JSON).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "at/approx_transform.hpp"
+#include "at/gaussian.hpp"
+
+namespace atnet::cli {
+
+/// A minimal JSON writer: objects, arrays, strings, numbers (non-finite numbers become null).
+class Json {
+ public:
+  Json& begin_object();
+  Json& end_object();
+  Json& begin_array();
+  Json& end_array();
+  Json& key(const std::string& k);
+  Json& value(const std::string& s);
+  Json& value(const char* s) { return value(std::string(s)); }
+  Json& value(double d);
+  Json& value(int i) { return value(static_cast<double>(i)); }
+  Json& value(bool b);
+  Json& null();
+  Json& numbers(const std::vector<double>& v);
+  const std::string& str() const { return out_; }
+
+ private:
+  void comma();
+  std::string out_;
+  std::vector<bool> first_;
+  bool after_key_ = false;
+};
+
+struct PrintOptions {
+  bool degrees = false;
+  double confidence = 0.9;
+};
+
+/// The mean as a list: x y θ, or x y z qx qy qz qw.
+template <class Pose>
+std::vector<double> mean_list(const Pose& p, bool degrees);
+
+/// Text block for an AT: mean, standard deviations, covariance, ellipse.
+template <class Pose>
+std::string describe(const at::ApproxTransform<Pose>& a, const PrintOptions& o,
+                     const std::string& indent = "  ");
+
+/// Adds "mean", "covariance", "sigma" and "ellipse" keys for an AT to an open JSON object.
+template <class Pose>
+void json_at(Json& j, const at::ApproxTransform<Pose>& a, const PrintOptions& o);
+
+/// The position ellipse (2-D: x, y; 3-D: the top view's x, y) at the confidence.
+template <class Pose>
+at::Ellipse position_ellipse(const at::ApproxTransform<Pose>& a, double confidence);
+
+std::string fmt(double v, int precision = 6);
+
+}  // namespace atnet::cli

@@ -1,0 +1,79 @@
+/// @file
+/// @brief Reading and writing AT networks: g2o, TORO and atnet's native format.
+///
+/// The format is detected from the records' tags, never from the file name (files named .g2o may
+/// hold TORO records). Conventions converted on reading:
+/// - g2o EDGE_SE2 / EDGE_SE3:QUAT store an information matrix over the error Z⁻¹·(Xi⁻¹·Xj) in the
+///   measurement's local frame ([x y θ]; [t; q_vec] with q_vec ≈ φ/2). The AT's covariance is that
+///   error's covariance rotated into the parent frame: diag(R_Z, 1) in 2-D, diag(R_Z, 2 R_Z) in 3-D.
+/// - TORO EDGE2 uses g2o's 2-D convention with the information entries in the order
+///   xx xy yy θθ xθ yθ; EDGE3's information is over (x y z roll pitch yaw) treated as additive
+///   parameter noise, mapped to [δt; δφ] at the measurement (rpy.hpp).
+/// - The native format (README.md) holds covariances directly in the paper's convention.
+/// The file's information matrix is kept with each AT (FileNoise) so χ² can be reported exactly as
+/// the file's tool defines it, and so writers reproduce it bit for bit.
+///
+/// Every error names the source, the line and the problem: "intel.g2o:17: EDGE_SE2 has 9 fields,
+/// needs 11".
+#pragma once
+
+#include <map>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include "at/expected.hpp"
+#include "atnet/graph/network.hpp"
+
+namespace at::io {
+
+enum class Format { kNative, kG2o, kToro };
+std::string format_name(Format f);
+
+struct ReadOptions {
+  /// Skip ATs that are bad (unparsable numbers, non-positive-definite information, unknown
+  /// endpoints, self-loops) and report each, instead of failing on the first.
+  bool skip_bad_ats = false;
+};
+
+struct ReadReport {
+  std::string source;
+  Format format = Format::kNative;
+  int dimension = 2;
+  int lines = 0;
+  int vertex_records = 0;
+  std::map<std::string, int> skipped_tags;  ///< unknown record tags and how often they occurred
+  std::vector<std::string> skipped_ats;     ///< one "source:line: problem" per skipped AT
+  std::vector<std::string> warnings;        ///< e.g. a pose near gimbal lock
+};
+
+template <class Pose>
+struct Loaded {
+  graph::Network<Pose> network;
+  ReadReport report;
+};
+using AnyNetwork = std::variant<Loaded<Pose2>, Loaded<Pose3>>;
+
+/// Parses the text of a network file; `source` names it in messages.
+Expected<AnyNetwork> parse_network(std::string_view text, const std::string& source,
+                                   const ReadOptions& options = {});
+
+/// Reads and parses a file.
+Expected<AnyNetwork> read_network(const std::string& path, const ReadOptions& options = {});
+
+/// Serialises a network in a format, every number to full double precision. g2o and TORO need
+/// integer frame names; an AT without a file noise model is written with the information of its
+/// covariance (which must then be positive definite).
+template <class Pose>
+Expected<std::string> write_network(const graph::Network<Pose>& network, Format format);
+
+/// Writes `content` to `path` through a temporary file in the same folder and a rename, so an
+/// interrupted run leaves no half-written file. Refuses to replace an existing file unless
+/// `overwrite`.
+Status write_file_atomic(const std::string& path, std::string_view content, bool overwrite);
+
+/// Reads a whole file; the error names the path and the system's reason.
+Expected<std::string> read_file(const std::string& path);
+
+}  // namespace at::io

@@ -1,0 +1,734 @@
+#include "atnet/io/network_io.hpp"
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <optional>
+#include <sstream>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "at/covariance.hpp"
+#include "at/rpy.hpp"
+#include "atnet/graph/noise.hpp"
+
+namespace at::io {
+namespace {
+
+using graph::FileNoise;
+using graph::Network;
+using graph::NoiseModel;
+
+// A parse failure at a line; caught at the module's boundary and turned into an Error.
+struct LineError {
+  int line;
+  std::string message;
+};
+
+void split(std::string_view line, std::vector<std::string_view>& out) {
+  out.clear();
+  std::size_t i = 0;
+  const std::size_t n = line.size();
+  while (i < n) {
+    while (i < n && (line[i] == ' ' || line[i] == '\t' || line[i] == '\v' || line[i] == '\f')) ++i;
+    if (i >= n) break;
+    const std::size_t start = i;
+    while (i < n && line[i] != ' ' && line[i] != '\t' && line[i] != '\v' && line[i] != '\f') ++i;
+    out.push_back(line.substr(start, i - start));
+  }
+}
+
+std::string quoted(std::string_view s) {
+  std::string q = "'";
+  for (char c : s.substr(0, 40)) q += (c >= 32 && c < 127) ? c : '?';
+  if (s.size() > 40) q += "...";
+  return q + "'";
+}
+
+double parse_double(std::string_view tok, int line, const char* what) {
+  double v = 0.0;
+  const char* b = tok.data();
+  const char* e = b + tok.size();
+  if (!tok.empty() && *b == '+') ++b;  // from_chars does not take a leading '+'
+  auto [p, ec] = std::from_chars(b, e, v);
+  if (ec == std::errc::result_out_of_range) {
+    // from_chars reports subnormals as out of range; strtod gives their value.
+    std::string s(tok);
+    errno = 0;
+    char* end = nullptr;
+    const double sv = std::strtod(s.c_str(), &end);
+    if (end == s.c_str() + s.size() && std::isfinite(sv) && std::abs(sv) < 1.0) return sv;
+    throw LineError{line, std::string(what) + " " + quoted(tok) + " is out of range"};
+  }
+  if (ec != std::errc() || p != e) {
+    throw LineError{line, std::string(what) + ": bad number " + quoted(tok)};
+  }
+  if (!std::isfinite(v)) {
+    throw LineError{line, std::string(what) + " " + quoted(tok) + " is not a finite number"};
+  }
+  return v;
+}
+
+std::string parse_id(std::string_view tok, int line) {
+  long long v = 0;
+  auto [p, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+  if (ec == std::errc::result_out_of_range || (ec == std::errc() && p == tok.data() + tok.size() &&
+                                               (v < 0 || v > std::numeric_limits<int>::max()))) {
+    throw LineError{line, "vertex id " + quoted(tok) + " is out of range (0 to 2147483647)"};
+  }
+  if (ec != std::errc() || p != tok.data() + tok.size()) {
+    throw LineError{line, "bad vertex id " + quoted(tok) + " (needs a non-negative integer)"};
+  }
+  return std::to_string(v);
+}
+
+template <int N>
+Eigen::Matrix<double, N, N> upper_triangle(const std::vector<std::string_view>& t, std::size_t at,
+                                           int line, const char* what) {
+  Eigen::Matrix<double, N, N> M;
+  for (int i = 0; i < N; ++i)
+    for (int j = i; j < N; ++j) M(i, j) = M(j, i) = parse_double(t[at++], line, what);
+  return M;
+}
+
+Eigen::Quaterniond parse_quaternion(const std::vector<std::string_view>& t, std::size_t at,
+                                    int line) {
+  const double qx = parse_double(t[at], line, "qx"), qy = parse_double(t[at + 1], line, "qy");
+  const double qz = parse_double(t[at + 2], line, "qz"), qw = parse_double(t[at + 3], line, "qw");
+  Eigen::Quaterniond q(qw, qx, qy, qz);
+  const double n = q.norm();
+  if (n == 0.0) throw LineError{line, "quaternion has zero norm"};
+  if (std::abs(n - 1.0) > 1e-3) {
+    std::ostringstream os;
+    os << "quaternion has norm " << n << ", not 1 (tolerance 1e-3)";
+    throw LineError{line, os.str()};
+  }
+  return q.normalized();
+}
+
+struct PendingAt {
+  std::string name, from, to;
+  int line;
+};
+
+enum class Tag {
+  kUnknown, kVertexSe2, kEdgeSe2, kVertexSe3, kEdgeSe3, kFix, kVertex2, kEdge2, kVertex3, kEdge3,
+  kDimension, kAngles, kFrame, kAt, kNativeFix
+};
+
+Tag tag_of(std::string_view t, bool native) {
+  if (t == "VERTEX_SE2") return Tag::kVertexSe2;
+  if (t == "EDGE_SE2") return Tag::kEdgeSe2;
+  if (t == "VERTEX_SE3:QUAT") return Tag::kVertexSe3;
+  if (t == "EDGE_SE3:QUAT") return Tag::kEdgeSe3;
+  if (t == "FIX") return Tag::kFix;
+  if (t == "VERTEX2" || t == "VERTEX") return Tag::kVertex2;
+  if (t == "EDGE2" || t == "EDGE") return Tag::kEdge2;
+  if (t == "VERTEX3") return Tag::kVertex3;
+  if (t == "EDGE3") return Tag::kEdge3;
+  if (native) {
+    if (t == "dimension") return Tag::kDimension;
+    if (t == "angles") return Tag::kAngles;
+    if (t == "frame") return Tag::kFrame;
+    if (t == "at") return Tag::kAt;
+    if (t == "fix") return Tag::kNativeFix;
+  }
+  return Tag::kUnknown;
+}
+
+int dimension_of(Tag t) {
+  switch (t) {
+    case Tag::kVertexSe2: case Tag::kEdgeSe2: case Tag::kVertex2: case Tag::kEdge2: return 2;
+    case Tag::kVertexSe3: case Tag::kEdgeSe3: case Tag::kVertex3: case Tag::kEdge3: return 3;
+    default: return 0;
+  }
+}
+
+// Iterates over the lines of a text: CRLF and CR line endings, comments after '#'.
+class LineReader {
+ public:
+  explicit LineReader(std::string_view text) : text_(text) {}
+  bool next(std::string_view& line) {
+    if (pos_ >= text_.size()) return false;
+    const std::size_t end = text_.find_first_of("\r\n", pos_);
+    const std::size_t stop = end == std::string_view::npos ? text_.size() : end;
+    line = text_.substr(pos_, stop - pos_);
+    pos_ = stop;
+    if (pos_ < text_.size() && text_[pos_] == '\r') ++pos_;
+    if (pos_ < text_.size() && text_[pos_] == '\n') ++pos_;
+    ++number_;
+    if (const auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+    return true;
+  }
+  int number() const { return number_; }
+
+ private:
+  std::string_view text_;
+  std::size_t pos_ = 0;
+  int number_ = 0;
+};
+
+// Decides the format and dimension from the first records that say.
+struct Sniff {
+  bool native = false;
+  int dimension = 0;
+  Format format = Format::kNative;
+};
+
+Sniff sniff(std::string_view text) {
+  Sniff s;
+  LineReader lines(text);
+  std::string_view line;
+  std::vector<std::string_view> tok;
+  bool format_known = false;
+  while (lines.next(line)) {
+    split(line, tok);
+    if (tok.empty()) continue;
+    const Tag g2o = tag_of(tok[0], false);
+    if (!format_known) {
+      if (g2o == Tag::kVertexSe2 || g2o == Tag::kEdgeSe2 || g2o == Tag::kVertexSe3 ||
+          g2o == Tag::kEdgeSe3 || g2o == Tag::kFix) {
+        s.format = Format::kG2o, format_known = true;
+      } else if (g2o != Tag::kUnknown) {
+        s.format = Format::kToro, format_known = true;
+      } else if (tag_of(tok[0], true) != Tag::kUnknown) {
+        s.format = Format::kNative, s.native = true, format_known = true;
+      }
+    }
+    if (format_known && !s.native && dimension_of(g2o)) {
+      s.dimension = dimension_of(g2o);
+      return s;
+    }
+    if (s.native) {
+      const Tag t = tag_of(tok[0], true);
+      if (t == Tag::kDimension && tok.size() >= 2) {
+        s.dimension = tok[1] == "3" ? 3 : tok[1] == "2" ? 2 : 0;
+        return s;
+      }
+      if (t == Tag::kAt) {
+        std::size_t n = 0;
+        for (std::size_t i = 4; i < tok.size(); ++i, ++n)
+          if (tok[i] == "cov" || tok[i] == "sigma" || tok[i] == "exact") break;
+        s.dimension = n == 7 ? 3 : 2;
+        return s;
+      }
+      if (t == Tag::kFrame && tok.size() > 2) {
+        s.dimension = tok.size() - 2 == 7 ? 3 : 2;
+        return s;
+      }
+    }
+  }
+  if (s.dimension == 0) s.dimension = 2;
+  return s;
+}
+
+template <class Pose>
+class Parser {
+ public:
+  Parser(std::string_view text, const std::string& source, const ReadOptions& options, Sniff s)
+      : text_(text), source_(source), options_(options), sniff_(s) {}
+
+  Expected<Loaded<Pose>> run();
+
+ private:
+  static constexpr int kDim = Pose::kDof == 3 ? 2 : 3;
+  void record(const std::vector<std::string_view>& t, int line);
+  void vertex(const std::vector<std::string_view>& t, int line, Tag tag);
+  void edge(const std::vector<std::string_view>& t, int line, Tag tag);
+  void native_frame(const std::vector<std::string_view>& t, int line);
+  void native_at(const std::vector<std::string_view>& t, int line);
+  Pose parse_pose(const std::vector<std::string_view>& t, std::size_t at, int line, bool rpy);
+  void need(const std::vector<std::string_view>& t, std::size_t n, int line) const;
+  void fail_or_skip(const LineError& e);
+  std::string where(int line) const { return source_ + ":" + std::to_string(line) + ": "; }
+  double angle(double a) const { return degrees_ ? deg_to_rad(a) : a; }
+
+  std::string_view text_;
+  std::string source_;
+  ReadOptions options_;
+  Sniff sniff_;
+  Loaded<Pose> out_;
+  std::vector<bool> by_vertex_;  // frame defined by a vertex record
+  std::vector<std::pair<std::string, int>> fixes_;
+  struct PendingEdge {
+    std::string name, from, to;
+    ApproxTransform<Pose> at;
+    std::optional<FileNoise<Pose>> noise;
+    int line;
+  };
+  std::vector<PendingEdge> edges_;
+  bool degrees_ = false;
+  bool saw_dimension_ = false;
+};
+
+template <class Pose>
+void Parser<Pose>::need(const std::vector<std::string_view>& t, std::size_t n, int line) const {
+  if (t.size() < n) {
+    throw LineError{line, std::string(t[0]) + " has " + std::to_string(t.size()) +
+                              " fields, needs " + std::to_string(n)};
+  }
+  if (t.size() > n) {
+    throw LineError{line, std::string(t[0]) + " has " + std::to_string(t.size()) +
+                              " fields, expected " + std::to_string(n) + " (extra " +
+                              quoted(t[n]) + ")"};
+  }
+}
+
+template <class Pose>
+Pose Parser<Pose>::parse_pose(const std::vector<std::string_view>& t, std::size_t at, int line,
+                              bool rpy) {
+  if constexpr (kDim == 2) {
+    (void)rpy;
+    return Pose2(parse_double(t[at], line, "x"), parse_double(t[at + 1], line, "y"),
+                 angle(parse_double(t[at + 2], line, "theta")));
+  } else {
+    const Eigen::Vector3d p(parse_double(t[at], line, "x"), parse_double(t[at + 1], line, "y"),
+                            parse_double(t[at + 2], line, "z"));
+    if (rpy) {
+      const double r = parse_double(t[at + 3], line, "roll");
+      const double pi = parse_double(t[at + 4], line, "pitch");
+      const double y = parse_double(t[at + 5], line, "yaw");
+      return Pose3(p, quaternion_from_rpy(r, pi, y));
+    }
+    return Pose3(p, parse_quaternion(t, at + 3, line));
+  }
+}
+
+template <class Pose>
+void Parser<Pose>::fail_or_skip(const LineError& e) {
+  if (!options_.skip_bad_ats) throw e;
+  out_.report.skipped_ats.push_back(where(e.line) + e.message);
+}
+
+template <class Pose>
+void Parser<Pose>::vertex(const std::vector<std::string_view>& t, int line, Tag tag) {
+  const bool rpy = tag == Tag::kVertex3;
+  need(t, kDim == 2 ? 5 : (rpy ? 8 : 9), line);
+  const std::string name = parse_id(t[1], line);
+  const Pose pose = parse_pose(t, 2, line, rpy);
+  ++out_.report.vertex_records;
+  auto& net = out_.network;
+  if (auto f = net.find_frame(name)) {
+    if (by_vertex_[*f]) throw LineError{line, "duplicate vertex " + name};
+    net.frames()[*f].initial = pose;
+    by_vertex_[*f] = true;
+    return;
+  }
+  net.add_frame(name, pose);
+  by_vertex_.push_back(true);
+}
+
+template <class Pose>
+void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag tag) {
+  const bool toro = tag == Tag::kEdge2 || tag == Tag::kEdge3;
+  const bool rpy = tag == Tag::kEdge3;
+  const std::size_t pose_fields = kDim == 2 ? 3 : (rpy ? 6 : 7);
+  const std::size_t info_fields = kDim == 2 ? 6 : 21;
+  const std::size_t n = 3 + pose_fields + info_fields;
+  try {
+    need(t, n, line);
+    const std::string from = parse_id(t[1], line), to = parse_id(t[2], line);
+    if (from == to) throw LineError{line, "self-loop: edge from vertex " + from + " to itself"};
+    ApproxTransform<Pose> at;
+    at.mean = parse_pose(t, 3, line, rpy);
+    typename Pose::Covariance info;
+    const std::size_t k = 3 + pose_fields;
+    if constexpr (kDim == 2) {
+      if (toro) {  // xx xy yy θθ xθ yθ
+        double v[6];
+        for (int i = 0; i < 6; ++i) v[i] = parse_double(t[k + i], line, "information entry");
+        info << v[0], v[1], v[4], v[1], v[2], v[5], v[4], v[5], v[3];
+      } else {
+        info = upper_triangle<3>(t, k, line, "information entry");
+      }
+    } else {
+      info = upper_triangle<6>(t, k, line, "information entry");
+    }
+    const NoiseModel model = rpy ? NoiseModel::kToroRpy : NoiseModel::kG2oLocal;
+    auto cov = graph::covariance_from_information(at.mean, info, model);
+    if (!cov) throw LineError{line, cov.error().message};
+    at.cov = cov.value();
+    if constexpr (kDim == 3) {
+      if (rpy && std::abs(std::abs(rpy_from_quaternion(at.mean.q)(1)) - M_PI / 2) <
+                     kDefaultGimbalMargin) {
+        out_.report.warnings.push_back(where(line) +
+                                       "pitch is near ±90°: the roll-pitch-yaw information is "
+                                       "unreliable there");
+      }
+    }
+    edges_.push_back({"", from, to, at, FileNoise<Pose>{info, model}, line});
+  } catch (const LineError& e) {
+    fail_or_skip(e);
+  }
+}
+
+template <class Pose>
+void Parser<Pose>::native_frame(const std::vector<std::string_view>& t, int line) {
+  if (t.size() != 2 && t.size() != 2 + (kDim == 2 ? 3 : 7)) {
+    throw LineError{line, "frame needs a name, optionally followed by a pose of " +
+                              std::to_string(kDim == 2 ? 3 : 7) + " numbers; got " +
+                              std::to_string(t.size() - 1) + " fields"};
+  }
+  const std::string name(t[1]);
+  std::optional<Pose> initial;
+  if (t.size() > 2) initial = parse_pose(t, 2, line, false);
+  auto& net = out_.network;
+  if (auto f = net.find_frame(name)) {
+    if (by_vertex_[*f]) throw LineError{line, "duplicate frame '" + name + "'"};
+    net.frames()[*f].initial = initial;
+    by_vertex_[*f] = true;
+    return;
+  }
+  net.add_frame(name, initial);
+  by_vertex_.push_back(true);
+}
+
+template <class Pose>
+void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line) {
+  constexpr std::size_t kPose = kDim == 2 ? 3 : 7;
+  constexpr int kN = Pose::kDof;
+  try {
+    if (t.size() < 4 + kPose + 1) {
+      throw LineError{line, "at needs: NAME FROM TO, a pose of " + std::to_string(kPose) +
+                                " numbers, then 'cov', 'sigma' or 'exact'; got " +
+                                std::to_string(t.size() - 1) + " fields"};
+    }
+    const std::string name(t[1]), from(t[2]), to(t[3]);
+    if (from == to) throw LineError{line, "self-loop: AT '" + name + "' from '" + from + "' to itself"};
+    ApproxTransform<Pose> at;
+    at.mean = parse_pose(t, 4, line, false);
+    const std::size_t k = 4 + kPose;
+    const std::string_view kind = t[k];
+    if (kind == "cov") {
+      const std::size_t want = k + 1 + kN * (kN + 1) / 2;
+      if (t.size() != want) {
+        throw LineError{line, "cov needs " + std::to_string(kN * (kN + 1) / 2) +
+                                  " upper-triangle entries, got " + std::to_string(t.size() - k - 1)};
+      }
+      at.cov = upper_triangle<kN>(t, k + 1, line, "covariance entry");
+    } else if (kind == "sigma") {
+      if (t.size() != k + 1 + kN) {
+        throw LineError{line, "sigma needs " + std::to_string(kN) + " standard deviations, got " +
+                                  std::to_string(t.size() - k - 1)};
+      }
+      typename Pose::Tangent s;
+      for (int i = 0; i < kN; ++i) {
+        s(i) = parse_double(t[k + 1 + i], line, "standard deviation");
+        if (s(i) < 0.0) throw LineError{line, "standard deviation " + quoted(t[k + 1 + i]) + " is negative"};
+        if (i >= kN - (kDim == 2 ? 1 : 3)) s(i) = angle(s(i));
+      }
+      at.cov = s.cwiseAbs2().asDiagonal();
+    } else if (kind == "exact") {
+      if (t.size() != k + 1) throw LineError{line, "nothing may follow 'exact'"};
+    } else {
+      throw LineError{line, "expected 'cov', 'sigma' or 'exact' after the pose, got " + quoted(kind)};
+    }
+    if (Status s = check_covariance(at.cov); !s) throw LineError{line, s.message()};
+    edges_.push_back({name, from, to, at, std::nullopt, line});
+  } catch (const LineError& e) {
+    fail_or_skip(e);
+  }
+}
+
+template <class Pose>
+void Parser<Pose>::record(const std::vector<std::string_view>& t, int line) {
+  const Tag tag = tag_of(t[0], sniff_.native);
+  const int d = dimension_of(tag);
+  if (d && d != kDim) {
+    throw LineError{line, std::string(t[0]) + " is a " + std::to_string(d) + "-D record in a " +
+                              std::to_string(kDim) + "-D network"};
+  }
+  switch (tag) {
+    case Tag::kVertexSe2: case Tag::kVertexSe3: case Tag::kVertex2: case Tag::kVertex3:
+      vertex(t, line, tag);
+      return;
+    case Tag::kEdgeSe2: case Tag::kEdgeSe3: case Tag::kEdge2: case Tag::kEdge3:
+      edge(t, line, tag);
+      return;
+    case Tag::kFix:
+      if (t.size() < 2) throw LineError{line, "FIX needs at least one vertex id"};
+      for (std::size_t i = 1; i < t.size(); ++i) fixes_.push_back({parse_id(t[i], line), line});
+      return;
+    case Tag::kNativeFix:
+      if (t.size() < 2) throw LineError{line, "fix needs at least one frame name"};
+      for (std::size_t i = 1; i < t.size(); ++i) fixes_.push_back({std::string(t[i]), line});
+      return;
+    case Tag::kDimension:
+      if (saw_dimension_ || t.size() != 2 || (t[1] != "2" && t[1] != "3")) {
+        throw LineError{line, saw_dimension_ ? "dimension given twice"
+                                             : "dimension must be 'dimension 2' or 'dimension 3'"};
+      }
+      if (t[1][0] - '0' != kDim) {
+        throw LineError{line, "dimension " + std::string(t[1]) + " after records of dimension " +
+                                  std::to_string(kDim)};
+      }
+      saw_dimension_ = true;
+      return;
+    case Tag::kAngles:
+      if (t.size() != 2 || (t[1] != "degrees" && t[1] != "radians")) {
+        throw LineError{line, "angles must be 'angles degrees' or 'angles radians'"};
+      }
+      degrees_ = t[1] == "degrees";
+      return;
+    case Tag::kFrame:
+      native_frame(t, line);
+      return;
+    case Tag::kAt:
+      native_at(t, line);
+      return;
+    case Tag::kUnknown:
+      ++out_.report.skipped_tags[std::string(t[0].substr(0, 64))];
+      return;
+  }
+}
+
+template <class Pose>
+Expected<Loaded<Pose>> Parser<Pose>::run() {
+  auto& rep = out_.report;
+  rep.source = source_;
+  rep.format = sniff_.format;
+  rep.dimension = kDim;
+  LineReader lines(text_);
+  std::string_view line;
+  std::vector<std::string_view> tok;
+  try {
+    while (lines.next(line)) {
+      split(line, tok);
+      if (!tok.empty()) record(tok, lines.number());
+    }
+    rep.lines = lines.number();
+    auto& net = out_.network;
+    const bool defines_vertices = !sniff_.native && rep.vertex_records > 0;
+    for (auto& e : edges_) {
+      try {
+        for (const std::string* end : {&e.from, &e.to}) {
+          if (defines_vertices && !net.find_frame(*end)) {
+            throw LineError{e.line, "edge refers to vertex " + *end + ", which no vertex line defines"};
+          }
+        }
+      } catch (const LineError& err) {
+        fail_or_skip(err);
+        continue;
+      }
+      const graph::FrameId a = net.frame_id(e.from), b = net.frame_id(e.to);
+      while (by_vertex_.size() < static_cast<std::size_t>(net.frame_count())) by_vertex_.push_back(false);
+      auto added = net.add_at(e.name, a, b, e.at, e.noise, e.line);
+      if (!added) {
+        try {
+          throw LineError{e.line, added.error().message};
+        } catch (const LineError& err) {
+          fail_or_skip(err);
+        }
+      }
+    }
+    for (const auto& [name, l] : fixes_) {
+      auto f = net.find_frame(name);
+      if (!f) throw LineError{l, "fixed frame " + quoted(name) + " is not in the network"};
+      net.frames()[*f].fixed = true;
+    }
+    if (net.frame_count() == 0) {
+      throw LineError{rep.lines, "the file holds no frames or ATs (an empty network)"};
+    }
+  } catch (const LineError& e) {
+    return Error{where(e.line) + e.message};
+  }
+  return std::move(out_);
+}
+
+// ---- writing ---------------------------------------------------------------------------------
+
+std::string num(double v) {
+  char buf[64];
+  auto [p, ec] = std::to_chars(buf, buf + sizeof buf, v);  // shortest round-trip form
+  return std::string(buf, p);
+}
+
+bool is_integer_name(const std::string& s) {
+  if (s.empty() || s.size() > 10) return false;
+  for (char c : s) if (c < '0' || c > '9') return false;
+  return std::stoll(s) <= std::numeric_limits<int>::max() && (s == "0" || s[0] != '0');
+}
+
+template <class Pose>
+void append_pose(std::string& o, const Pose& p, bool rpy) {
+  if constexpr (Pose::kDof == 3) {
+    (void)rpy;
+    o += num(p.x) + " " + num(p.y) + " " + num(p.theta);
+  } else {
+    o += num(p.t.x()) + " " + num(p.t.y()) + " " + num(p.t.z());
+    if (rpy) {
+      const Eigen::Vector3d a = rpy_from_quaternion(p.q);
+      o += " " + num(a(0)) + " " + num(a(1)) + " " + num(a(2));
+    } else {
+      o += " " + num(p.q.x()) + " " + num(p.q.y()) + " " + num(p.q.z()) + " " + num(p.q.w());
+    }
+  }
+}
+
+template <class M>
+void append_upper(std::string& o, const M& m) {
+  for (int i = 0; i < m.rows(); ++i)
+    for (int j = i; j < m.cols(); ++j) o += " " + num(m(i, j));
+}
+
+}  // namespace
+
+std::string format_name(Format f) {
+  switch (f) {
+    case Format::kNative: return "native";
+    case Format::kG2o: return "g2o";
+    case Format::kToro: return "toro";
+  }
+  return "?";
+}
+
+Expected<AnyNetwork> parse_network(std::string_view text, const std::string& source,
+                                   const ReadOptions& options) {
+  if (text.find('\0') != std::string_view::npos) {
+    const auto nul = text.find('\0');
+    const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + nul, '\n'));
+    return Error{source + ":" + std::to_string(line) + ": binary data (a NUL byte): not a network file"};
+  }
+  const Sniff s = sniff(text);
+  if (s.dimension == 3) {
+    auto r = Parser<Pose3>(text, source, options, s).run();
+    if (!r) return r.error();
+    return AnyNetwork(std::move(r).value());
+  }
+  auto r = Parser<Pose2>(text, source, options, s).run();
+  if (!r) return r.error();
+  return AnyNetwork(std::move(r).value());
+}
+
+Expected<std::string> read_file(const std::string& path) {
+  struct stat st{};
+  if (::stat(path.c_str(), &st) != 0) return Error{path + ": " + std::strerror(errno)};
+  if (S_ISDIR(st.st_mode)) return Error{path + ": is a directory"};
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{path + ": cannot open: " + std::strerror(errno)};
+  std::string text;
+  text.resize(static_cast<std::size_t>(st.st_size));
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (in.bad()) return Error{path + ": read error"};
+  return text;
+}
+
+Expected<AnyNetwork> read_network(const std::string& path, const ReadOptions& options) {
+  auto text = read_file(path);
+  if (!text) return text.error();
+  return parse_network(text.value(), path, options);
+}
+
+template <class Pose>
+Expected<std::string> write_network(const graph::Network<Pose>& net, Format format) {
+  constexpr bool k2 = Pose::kDof == 3;
+  std::string o;
+  o.reserve(static_cast<std::size_t>(net.at_count()) * 160 + static_cast<std::size_t>(net.frame_count()) * 60);
+  if (format == Format::kNative) {
+    o += "# atnet network\n";
+    o += k2 ? "dimension 2\n" : "dimension 3\n";
+    for (const auto& f : net.frames()) {
+      o += "frame " + f.name;
+      if (f.initial) {
+        o += " ";
+        append_pose(o, *f.initial, false);
+      }
+      o += "\n";
+    }
+    for (const auto& f : net.frames())
+      if (f.fixed) o += "fix " + f.name + "\n";
+    for (const auto& e : net.ats()) {
+      o += "at " + e.name + " " + net.frame(e.from).name + " " + net.frame(e.to).name + " ";
+      append_pose(o, e.at.mean, false);
+      o += " cov";
+      append_upper(o, e.at.cov);
+      o += "\n";
+    }
+    return o;
+  }
+  for (const auto& f : net.frames()) {
+    if (!is_integer_name(f.name)) {
+      return Error{"frame '" + f.name + "' has no integer id; " + format_name(format) +
+                   " files need integer ids"};
+    }
+  }
+  const bool toro = format == Format::kToro;
+  const NoiseModel model = (toro && !k2) ? NoiseModel::kToroRpy : NoiseModel::kG2oLocal;
+  const char* vtag = k2 ? (toro ? "VERTEX2 " : "VERTEX_SE2 ") : (toro ? "VERTEX3 " : "VERTEX_SE3:QUAT ");
+  const char* etag = k2 ? (toro ? "EDGE2 " : "EDGE_SE2 ") : (toro ? "EDGE3 " : "EDGE_SE3:QUAT ");
+  for (const auto& f : net.frames()) {
+    if (!f.initial) continue;
+    o += vtag + f.name + " ";
+    append_pose(o, *f.initial, toro);
+    o += "\n";
+  }
+  for (const auto& e : net.ats()) {
+    typename Pose::Covariance info;
+    if (e.file_noise && e.file_noise->model == model) {
+      info = e.file_noise->information;
+    } else {
+      auto i = graph::information_from_covariance(e.at.mean, e.at.cov, model);
+      if (!i) return Error{"AT '" + e.name + "': " + i.error().message};
+      info = i.value();
+    }
+    o += etag + net.frame(e.from).name + " " + net.frame(e.to).name + " ";
+    append_pose(o, e.at.mean, toro);
+    if constexpr (k2) {
+      if (toro) {
+        o += " " + num(info(0, 0)) + " " + num(info(0, 1)) + " " + num(info(1, 1)) + " " +
+             num(info(2, 2)) + " " + num(info(0, 2)) + " " + num(info(1, 2));
+      } else {
+        append_upper(o, info);
+      }
+    } else {
+      append_upper(o, info);
+    }
+    o += "\n";
+  }
+  if (!toro) {
+    bool any = false;
+    for (const auto& f : net.frames()) {
+      if (!f.fixed) continue;
+      o += any ? " " : "FIX ";
+      o += f.name;
+      any = true;
+    }
+    if (any) o += "\n";
+  }
+  return o;
+}
+
+template Expected<std::string> write_network(const graph::Network<Pose2>&, Format);
+template Expected<std::string> write_network(const graph::Network<Pose3>&, Format);
+
+Status write_file_atomic(const std::string& path, std::string_view content, bool overwrite) {
+  struct stat st{};
+  if (!overwrite && ::stat(path.c_str(), &st) == 0) {
+    return Error{path + ": exists; refusing to overwrite it"};
+  }
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) return Error{path + ": cannot write: " + std::strerror(errno)};
+  const bool wrote = std::fwrite(content.data(), 1, content.size(), f) == content.size();
+  const bool flushed = std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
+  const bool closed = std::fclose(f) == 0;
+  if (!wrote || !flushed || !closed) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp.c_str());
+    return Error{path + ": write failed: " + why};
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp.c_str());
+    return Error{path + ": cannot rename into place: " + why};
+  }
+  return {};
+}
+
+}  // namespace at::io
