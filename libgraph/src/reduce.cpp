@@ -316,31 +316,12 @@ class Reducer {
     const auto [A, eA] = oriented(p, q);
     const auto [B, eB] = oriented(p, r);
     const auto [C, eC] = oriented(q, r);
-    auto A1 = merge(A, compound(B, reverse(C)), options_.exact_tolerance);
-    auto B1 = merge(B, compound(A, C), options_.exact_tolerance);
-    auto C1 = merge(C, compound(reverse(A), B), options_.exact_tolerance);
-    if (!A1 || !B1 || !C1) {
+    auto dy = delta_y_transform(A, B, C, options_.exact_tolerance);
+    if (!dy) {
       return Error{"Delta-Y: the triangle " + ex_->render(eA, false) + ", " +
-                   ex_->render(eB, false) + ", " + ex_->render(eC, false) +
-                   " holds conflicting exact ATs: " +
-                   (!A1 ? A1.error().message : !B1 ? B1.error().message : C1.error().message)};
+                   ex_->render(eB, false) + ", " + ex_->render(eC, false) + ": " +
+                   dy.error().message};
     }
-    // C' expressed in p's frame (rotated by A').
-    typename Pose::Jacobian H, K;
-    compose(A1->mean, C1->mean, &H, &K);
-    using M = typename Pose::Covariance;
-    const M Cp = K * C1->cov * K.transpose();
-    bool clipped = false;
-    auto psd = [&](const M& S) {
-      Eigen::SelfAdjointEigenSolver<M> es(symmetrized(S));
-      if (es.eigenvalues().minCoeff() >= 0.0) return M(symmetrized(S));
-      clipped = true;
-      return M(es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).asDiagonal() *
-               es.eigenvectors().transpose());
-    };
-    const M Yp = psd(0.5 * (A1->cov + B1->cov - Cp));
-    const M Yq = psd(0.5 * (A1->cov + Cp - B1->cov));
-    const M Yr = psd(0.5 * (B1->cov + Cp - A1->cov));
     ++delta_y_count_;
     const std::string label = "Y" + std::to_string(delta_y_count_);
     const int X = static_cast<int>(inc_.size());
@@ -351,15 +332,15 @@ class Reducer {
     const ExprRef arm_p = ex_->arm(label + "p", sides);
     const ExprRef arm_q = ex_->arm(label + "q", sides);
     const ExprRef arm_r = ex_->arm(label + "r", sides);
-    if (Status st = add(p, X, {Pose(), Yp}, arm_p); !st) return Error{st.message()};
-    if (Status st = add(X, q, {A1->mean, Yq}, arm_q); !st) return Error{st.message()};
-    if (Status st = add(X, r, {B1->mean, Yr}, arm_r); !st) return Error{st.message()};
+    if (Status st = add(p, X, dy->p_to_x, arm_p); !st) return Error{st.message()};
+    if (Status st = add(X, q, dy->x_to_q, arm_q); !st) return Error{st.message()};
+    if (Status st = add(X, r, dy->x_to_r, arm_r); !st) return Error{st.message()};
     std::string note = "Delta-Y " + label + ": the triangle of A = " + ex_->render(eA, false) +
                        ", B = " + ex_->render(eB, false) + ", C = " + ex_->render(eC, false) +
                        " becomes the star " + label + "p, " + label + "q, " + label +
                        "r around a new frame (A' = A \u2297 (B \u2295 C^R), B' = B \u2297 (A \u2295 C), "
                        "C' = C \u2297 (A^R \u2295 B))";
-    if (clipped) note += "; a half-sum covariance was indefinite and was clipped to PSD";
+    if (dy->clipped) note += "; a half-sum covariance was indefinite and was clipped to PSD";
     notes.push_back(std::move(note));
     return true;
   }
@@ -481,6 +462,39 @@ Status finish(Reducer<Pose>& red, std::vector<std::string>& deleted, std::vector
 
 }  // namespace
 
+template <class Pose>
+Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& A,
+                                         const ApproxTransform<Pose>& B,
+                                         const ApproxTransform<Pose>& C, double tol) {
+  auto A1 = merge(A, compound(B, reverse(C)), tol);
+  if (!A1) return Error{"A' = A \u2297 (B \u2295 C^R): " + A1.error().message};
+  auto B1 = merge(B, compound(A, C), tol);
+  if (!B1) return Error{"B' = B \u2297 (A \u2295 C): " + B1.error().message};
+  auto C1 = merge(C, compound(reverse(A), B), tol);
+  if (!C1) return Error{"C' = C \u2297 (A^R \u2295 B): " + C1.error().message};
+  DeltaY<Pose> d;
+  d.merged_a = A1.value();
+  d.merged_b = B1.value();
+  d.merged_c = C1.value();
+  // C' expressed in p's frame: rotated by A' (the K of compounding A' ⊕ C').
+  typename Pose::Jacobian H, K;
+  compose(d.merged_a.mean, d.merged_c.mean, &H, &K);
+  using M = typename Pose::Covariance;
+  const M Cp = K * d.merged_c.cov * K.transpose();
+  auto psd = [&](const M& S) {
+    Eigen::SelfAdjointEigenSolver<M> es(symmetrized(S));
+    if (es.eigenvalues().minCoeff() >= 0.0) return M(symmetrized(S));
+    d.clipped = true;
+    return M(es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).asDiagonal() *
+             es.eigenvectors().transpose());
+  };
+  // The half-sums: the star's arms in series reproduce each merged side.
+  d.p_to_x = {Pose(), psd(0.5 * (d.merged_a.cov + d.merged_b.cov - Cp))};
+  d.x_to_q = {d.merged_a.mean, psd(0.5 * (d.merged_a.cov + Cp - d.merged_b.cov))};
+  d.x_to_r = {d.merged_b.mean, psd(0.5 * (d.merged_b.cov + Cp - d.merged_a.cov))};
+  return d;
+}
+
 std::string reduction_kind_name(ReductionKind k) {
   switch (k) {
     case ReductionKind::kSeriesParallel: return "series-parallel";
@@ -554,7 +568,10 @@ Expected<bool> is_series_parallel(const Network<Pose>& net, FrameId from, FrameI
   template std::vector<AtId> ats_between(const Network<Pose>&, FrameId, FrameId);            \
   template Expected<Reduction<Pose>> reduce(const Network<Pose>&, FrameId, FrameId,          \
                                             const ReduceOptions&);                           \
-  template Expected<bool> is_series_parallel(const Network<Pose>&, FrameId, FrameId);
+  template Expected<bool> is_series_parallel(const Network<Pose>&, FrameId, FrameId);          \
+  template Expected<DeltaY<Pose>> delta_y_transform(                                         \
+      const ApproxTransform<Pose>&, const ApproxTransform<Pose>&, const ApproxTransform<Pose>&, \
+      double);
 
 AT_INSTANTIATE(Pose2)
 AT_INSTANTIATE(Pose3)

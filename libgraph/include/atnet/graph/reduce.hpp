@@ -65,6 +65,20 @@ template <class Pose>
 Expected<Reduction<Pose>> reduce(const Network<Pose>& network, FrameId from, FrameId to,
                                  const ReduceOptions& options = {});
 
+/// The Delta-Y transform of one triangle p, q, r with A: p→q, B: p→r, C: q→r (Fig. 4).
+template <class Pose>
+struct DeltaY {
+  ApproxTransform<Pose> merged_a, merged_b, merged_c;  ///< A', B', C'
+  ApproxTransform<Pose> p_to_x, x_to_q, x_to_r;        ///< the star's arms
+  bool clipped = false;  ///< a half-sum covariance was indefinite and was clipped to PSD
+};
+/// An Error if the triangle holds conflicting exact ATs.
+template <class Pose>
+Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& a,
+                                         const ApproxTransform<Pose>& b,
+                                         const ApproxTransform<Pose>& c,
+                                         double exact_tolerance = 1e-9);
+
 /// True if the network between the two frames reduces by series and parallel steps alone.
 template <class Pose>
 Expected<bool> is_series_parallel(const Network<Pose>& network, FrameId from, FrameId to);
