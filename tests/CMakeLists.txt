@@ -21,3 +21,14 @@ add_executable(at_tests
 )
 target_link_libraries(at_tests PRIVATE atnet_test_support GTest::gtest_main)
 gtest_discover_tests(at_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(graph_tests
+  graph/noise_test.cpp
+  graph/reduce_test.cpp
+  graph/io/network_io_test.cpp
+)
+target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
+target_compile_definitions(graph_tests PRIVATE
+  ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+gtest_discover_tests(graph_tests DISCOVERY_TIMEOUT 60)

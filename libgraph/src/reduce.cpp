@@ -214,11 +214,18 @@ class Reducer {
   Status add(int u, int v, const ApproxTransform<Pose>& at, ExprRef expr) {
     const std::uint64_t key = pair_key(u, v);
     if (auto it = pair_.find(key); it != pair_.end() && edges_[it->second].alive) {
+      // The merge is evaluated in the direction of its first operand (the one with the
+      // paper's earlier AT), so the numbers follow the expression: G ⊗ S^R, not (G^R ⊗ S)^R.
       WorkEdge<Pose>& f = edges_[it->second];
+      const bool new_first = ex_->min_leaf(expr) < ex_->min_leaf(f.expr);
+      if (new_first && f.u != u) {
+        f.at = reverse(f.at);
+        f.expr = f.expr.flipped();
+        std::swap(f.u, f.v);
+      }
       const bool same = f.u == u;
       const ApproxTransform<Pose> oriented = same ? at : reverse(at);
       const ExprRef ref = same ? expr : expr.flipped();
-      const bool new_first = ex_->min_leaf(ref) < ex_->min_leaf(f.expr);
       auto m = new_first ? merge(oriented, f.at, options_.exact_tolerance)
                          : merge(f.at, oriented, options_.exact_tolerance);
       const ExprRef node = new_first ? ex_->binary(NodeKind::kMerge, ref, f.expr)
@@ -485,8 +492,8 @@ Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& A,
     Eigen::SelfAdjointEigenSolver<M> es(symmetrized(S));
     if (es.eigenvalues().minCoeff() >= 0.0) return M(symmetrized(S));
     d.clipped = true;
-    return M(es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).asDiagonal() *
-             es.eigenvectors().transpose());
+    return symmetrized(M(es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).asDiagonal() *
+                         es.eigenvectors().transpose()));
   };
   // The half-sums: the star's arms in series reproduce each merged side.
   d.p_to_x = {Pose(), psd(0.5 * (d.merged_a.cov + d.merged_b.cov - Cp))};

@@ -264,6 +264,7 @@ class Parser {
   std::vector<PendingEdge> edges_;
   bool degrees_ = false;
   bool saw_dimension_ = false;
+  int edges_without_information_ = 0;
 };
 
 template <class Pose>
@@ -331,7 +332,10 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
   const std::size_t info_fields = kDim == 2 ? 6 : 21;
   const std::size_t n = 3 + pose_fields + info_fields;
   try {
-    need(t, n, line);
+    // TORO-3D-like files (GTSAM's sphere_smallnoise.graph) give EDGE3 without information: unit
+    // information is assumed, and the report says how often.
+    const bool no_info = rpy && t.size() == 3 + pose_fields;
+    if (!no_info) need(t, n, line);
     const std::string from = parse_id(t[1], line), to = parse_id(t[2], line);
     if (from == to) throw LineError{line, "self-loop: edge from vertex " + from + " to itself"};
     ApproxTransform<Pose> at;
@@ -345,6 +349,13 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
         info << v[0], v[1], v[4], v[1], v[2], v[5], v[4], v[5], v[3];
       } else {
         info = upper_triangle<3>(t, k, line, "information entry");
+      }
+    } else if (no_info) {
+      info.setIdentity();
+      if (++edges_without_information_ == 1) {
+        out_.report.warnings.push_back(where(line) +
+                                       "EDGE3 without information entries: unit information "
+                                       "assumed for this and every such edge");
       }
     } else {
       info = upper_triangle<6>(t, k, line, "information entry");

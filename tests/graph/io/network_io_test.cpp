@@ -1,0 +1,281 @@
+#include "atnet/io/network_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace at::io {
+namespace {
+
+template <class Pose>
+const Loaded<Pose>& as(const Expected<AnyNetwork>& r) {
+  return std::get<Loaded<Pose>>(r.value());
+}
+
+std::string error_of(std::string_view text, const ReadOptions& o = {}) {
+  auto r = parse_network(text, "t.g2o", o);
+  return r.ok() ? std::string("(no error)") : r.error().message;
+}
+
+void expect_error(std::string_view text, const std::string& where, const std::string& what) {
+  const std::string e = error_of(text);
+  EXPECT_NE(e.find(where), std::string::npos) << e;
+  EXPECT_NE(e.find(what), std::string::npos) << e;
+}
+
+const char* kG2o2 =
+    "VERTEX_SE2 0 0 0 0\n"
+    "VERTEX_SE2 1 1.0 0.1 0.2\n"
+    "VERTEX_SE2 2 2.0 0.3 0.5\n"
+    "FIX 0\n"
+    "EDGE_SE2 0 1 1.0 0.1 0.2 500 10 5 400 3 1000\n"
+    "EDGE_SE2 1 2 0.9 0.1 0.3 450 -10 2 420 1 900\n"
+    "EDGE_SE2 0 2 2.0 0.3 0.5 100 0 0 100 0 300\n";
+
+TEST(ReadG2o, VerticesEdgesFixAndConvertedCovariance) {
+  auto r = parse_network(kG2o2, "t.g2o");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& l = as<Pose2>(r);
+  EXPECT_EQ(l.report.format, Format::kG2o);
+  EXPECT_EQ(l.network.frame_count(), 3);
+  EXPECT_EQ(l.network.at_count(), 3);
+  EXPECT_TRUE(l.network.frame(0).fixed);
+  EXPECT_NEAR(l.network.frame(2).initial->theta, 0.5, 0);
+  const auto& e = l.network.at(0);
+  EXPECT_EQ(e.line, 5);
+  // Parent covariance = G I⁻¹ Gᵀ with G = diag(R(0.2), 1).
+  Eigen::Matrix3d I;
+  I << 500, 10, 5, 10, 400, 3, 5, 3, 1000;
+  Eigen::Matrix3d G = Eigen::Matrix3d::Identity();
+  G.topLeftCorner<2, 2>() = Pose2(0, 0, 0.2).rotation();
+  EXPECT_LT((e.at.cov - G * I.inverse() * G.transpose()).norm(), 1e-15);
+  EXPECT_EQ(e.file_noise->information, I);
+}
+
+TEST(ReadToro, SameEdgeInToroOrderGivesTheSameCovariance) {
+  // TORO information order: xx xy yy θθ xθ yθ.
+  auto t = parse_network("VERTEX2 0 0 0 0\nVERTEX2 1 1 0.1 0.2\nEDGE2 0 1 1.0 0.1 0.2 500 10 400 1000 5 3\n", "m.g2o");
+  auto g = parse_network("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0.1 0.2\nEDGE_SE2 0 1 1.0 0.1 0.2 500 10 5 400 3 1000\n", "m.g2o");
+  ASSERT_TRUE(t.ok() && g.ok());
+  EXPECT_EQ(as<Pose2>(t).report.format, Format::kToro);
+  EXPECT_EQ(as<Pose2>(t).network.at(0).at.cov, as<Pose2>(g).network.at(0).at.cov);
+}
+
+TEST(ReadG2o, ThreeDimensional) {
+  const char* text =
+      "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\n"
+      "VERTEX_SE3:QUAT 1 1 0 0 0 0 0.0998334 0.995004\n"
+      "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0.0998334 0.995004 "
+      "100 0 0 0 0 0 100 0 0 0 0 100 0 0 0 400 0 0 400 0 400\n";
+  auto r = parse_network(text, "s.g2o");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& l = as<Pose3>(r);
+  EXPECT_EQ(l.report.dimension, 3);
+  // Rotation block: (2R)(1/400)(2R)ᵀ = I/100; translation block R(1/100)Rᵀ = I/100.
+  EXPECT_LT((l.network.at(0).at.cov - Pose3::Covariance::Identity() / 100).norm(), 1e-12);
+}
+
+TEST(ReadNative, FiguresAndSyntax) {
+  const char* text =
+      "# comment\n"
+      "dimension 2\n"
+      "angles degrees\n"
+      "frame W 0 0 0\n"
+      "fix W\n"
+      "at A W R1 1 0 90 sigma 0.1 0.2 1   # trailing comment\n"
+      "at S R1 W 0 1 -90 cov 0.01 0.001 0 0.02 0 0.0001\n"
+      "at E R1 R2 0.5 0 0 exact\n";
+  auto r = parse_network(text, "n.atn");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& n = as<Pose2>(r).network;
+  EXPECT_EQ(n.frame_count(), 3);
+  EXPECT_TRUE(n.frame(0).fixed);
+  const auto& a = n.at(*n.find_at("A"));
+  EXPECT_NEAR(a.at.mean.theta, M_PI / 2, 1e-15);
+  EXPECT_NEAR(a.at.cov(2, 2), std::pow(M_PI / 180, 2), 1e-18);
+  EXPECT_NEAR(a.at.cov(1, 1), 0.04, 1e-17);
+  EXPECT_EQ(n.at(*n.find_at("S")).at.cov(0, 1), 0.001);
+  EXPECT_EQ(n.at(*n.find_at("E")).at.cov, Eigen::Matrix3d::Zero());
+  for (const char* f : {"fig1.atn", "fig2.atn", "fig3.atn"}) {
+    auto fr = read_network(std::string(ATNET_DATA_DIR) + "/" + f);
+    EXPECT_TRUE(fr.ok()) << (fr.ok() ? "" : fr.error().message);
+  }
+}
+
+TEST(Read, ErrorsNameFileLineAndProblem) {
+  expect_error("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0\n", "t.g2o:2:", "needs 12");
+  expect_error("VERTEX_SE2 0 0 0\n", "t.g2o:1:", "needs 5");
+  expect_error("VERTEX_SE2 0 0 0 0 7\n", "t.g2o:1:", "extra '7'");
+  expect_error("VERTEX_SE2 0 0 zero 0\n", "t.g2o:1:", "bad number 'zero'");
+  expect_error("VERTEX_SE2 0 0 nan 0\n", "t.g2o:1:", "not a finite number");
+  expect_error("VERTEX_SE2 0 0 inf 0\n", "t.g2o:1:", "not a finite number");
+  expect_error("VERTEX_SE2 0 0 1e999 0\n", "t.g2o:1:", "out of range");
+  expect_error("VERTEX_SE2 -3 0 0 0\n", "t.g2o:1:", "out of range");
+  expect_error("VERTEX_SE2 99999999999 0 0 0\n", "t.g2o:1:", "out of range");
+  expect_error("VERTEX_SE2 x1 0 0 0\n", "t.g2o:1:", "bad vertex id");
+  expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 0 1 0 0\n", "t.g2o:2:", "duplicate vertex 0");
+  expect_error("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 0 1 0 0 1 0 0 1 0 1\n", "t.g2o:2:", "self-loop");
+  expect_error("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 5 1 0 0 1 0 0 1 0 1\n", "t.g2o:2:", "vertex 5");
+  expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 0 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0 -2\n",
+               "t.g2o:3:", "smallest eigenvalue is -2");
+  expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE3:QUAT 1 0 0 0 0 0 0 1\n", "t.g2o:2:", "3-D record in a 2-D");
+  expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 0\n", "t.g2o:1:", "zero norm");
+  expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 1.1\n", "t.g2o:1:", "norm 1.1");
+  expect_error("", "t.g2o:0:", "empty network");
+  expect_error("# only a comment\n\n", "t.g2o:2:", "empty network");
+  expect_error(std::string("VERTEX_SE2 0 0 0 0\n\x01\x02\0garbage", 30), "t.g2o:2:", "binary");
+  expect_error("at A a b 1 0 0 cov 1 2 0 1 0 1\n", "t.g2o:1:", "negative eigenvalue");
+  expect_error("at A a b 1 0 0 cov 1 0 0 1 0\n", "t.g2o:1:", "6 upper-triangle");
+  expect_error("at A a b 1 0 0 sigma 1 -1 0\n", "t.g2o:1:", "negative");
+  expect_error("at A a b 1 0 0\n", "t.g2o:1:", "'cov', 'sigma' or 'exact'");
+  expect_error("at A a b 1 0 0 exact\nat A b c 1 0 0 exact\n", "t.g2o:2:", "duplicate AT name 'A'");
+  expect_error("frame a\nframe a\n", "t.g2o:2:", "duplicate frame 'a'");
+  expect_error("at A a b 1 0 0 exact\nfix z\n", "t.g2o:2:", "not in the network");
+}
+
+TEST(Read, SkipBadAtsReportsEachAndContinues) {
+  const char* text =
+      "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nVERTEX_SE2 2 2 0 0\n"
+      "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 -1\n"
+      "EDGE_SE2 1 2 1 0 0 1 0 0 1 0 1\n"
+      "EDGE_SE2 1 9 1 0 0 1 0 0 1 0 1\n";
+  ReadOptions o;
+  o.skip_bad_ats = true;
+  auto r = parse_network(text, "s.g2o", o);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& l = as<Pose2>(r);
+  EXPECT_EQ(l.network.at_count(), 1);
+  ASSERT_EQ(l.report.skipped_ats.size(), 2u);
+  EXPECT_NE(l.report.skipped_ats[0].find("s.g2o:4:"), std::string::npos);
+  EXPECT_NE(l.report.skipped_ats[1].find("s.g2o:6:"), std::string::npos);
+  EXPECT_FALSE(parse_network(text, "s.g2o").ok());
+}
+
+TEST(Read, CrlfSubnormalsUnknownTagsAndEdgeOnlyFiles) {
+  const std::string text =
+      "VERTEX_SE2 0 0 0 0\r\nVERTEX_SE2 1 4.9e-324 -2.2e-310 0\r\nPARAMS_SE2OFFSET 0 0 0 0\r\n"
+      "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\r\nPARAMS_SE2OFFSET 1 0 0 0\r\n";
+  auto r = parse_network(text, "c.g2o");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& l = as<Pose2>(r);
+  EXPECT_EQ(l.network.frame(1).initial->x, 4.9e-324);
+  EXPECT_EQ(l.report.skipped_tags.at("PARAMS_SE2OFFSET"), 2);
+  auto e = parse_network("EDGE_SE2 5 7 1 0 0 1 0 0 1 0 1\nEDGE_SE2 7 3 1 0 0 1 0 0 1 0 1\n", "e.g2o");
+  ASSERT_TRUE(e.ok()) << e.error().message;
+  const auto& n = as<Pose2>(e).network;
+  EXPECT_EQ(n.frame_count(), 3);
+  EXPECT_EQ(n.frame(0).name, "5");
+  EXPECT_FALSE(n.frame(0).initial.has_value());
+}
+
+template <class Pose>
+void expect_same_network(const graph::Network<Pose>& a, const graph::Network<Pose>& b,
+                         bool has_fix = true) {
+  ASSERT_EQ(a.frame_count(), b.frame_count());
+  ASSERT_EQ(a.at_count(), b.at_count());
+  for (int f = 0; f < a.frame_count(); ++f) {
+    EXPECT_EQ(a.frame(f).name, b.frame(f).name);
+    if (has_fix) EXPECT_EQ(a.frame(f).fixed, b.frame(f).fixed);  // TORO has no FIX record
+    ASSERT_EQ(a.frame(f).initial.has_value(), b.frame(f).initial.has_value());
+    if (a.frame(f).initial) EXPECT_EQ(minus(*a.frame(f).initial, *b.frame(f).initial).norm(), 0.0);
+  }
+  for (int e = 0; e < a.at_count(); ++e) {
+    EXPECT_EQ(a.at(e).from, b.at(e).from);
+    EXPECT_EQ(a.at(e).to, b.at(e).to);
+    EXPECT_EQ(minus(a.at(e).at.mean, b.at(e).at.mean).norm(), 0.0);
+    EXPECT_EQ(a.at(e).at.cov, b.at(e).at.cov);
+  }
+}
+
+template <class Pose>
+void round_trip(const std::string& text, Format f) {
+  auto r1 = parse_network(text, "a");
+  ASSERT_TRUE(r1.ok()) << r1.error().message;
+  const auto& n1 = as<Pose>(r1).network;
+  auto written = write_network(n1, f);
+  ASSERT_TRUE(written.ok()) << written.error().message;
+  auto r2 = parse_network(written.value(), "b");
+  ASSERT_TRUE(r2.ok()) << r2.error().message << "\n" << written.value();
+  EXPECT_EQ(as<Pose>(r2).report.format, f);
+  expect_same_network(n1, as<Pose>(r2).network, f != Format::kToro);
+}
+
+TEST(Write, RoundTripsToFullPrecision) {
+  round_trip<Pose2>(kG2o2, Format::kG2o);
+  round_trip<Pose2>(kG2o2, Format::kToro);
+  round_trip<Pose2>(kG2o2, Format::kNative);
+  const std::string t3 =
+      "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1.1 0.2 -0.3 0.1 0.2 0.3 0.9273618495495703\n"
+      "EDGE_SE3:QUAT 0 1 1.1 0.2 -0.3 0.1 0.2 0.3 0.9273618495495703 "
+      "100 1 2 0 0 0 110 0 0 3 0 120 0 0 0 400 5 0 410 0 420\nFIX 0\n";
+  round_trip<Pose3>(t3, Format::kG2o);
+  round_trip<Pose3>(t3, Format::kNative);
+  auto fig = read_file(std::string(ATNET_DATA_DIR) + "/fig3.atn");
+  round_trip<Pose2>(fig.value(), Format::kNative);
+  // Frames with non-integer names cannot go to g2o.
+  auto r = parse_network(fig.value(), "fig3");
+  EXPECT_FALSE(write_network(as<Pose2>(r).network, Format::kG2o).ok());
+}
+
+TEST(Write, AtomicAndNeverOverwritesUnasked) {
+  const auto dir = std::filesystem::temp_directory_path() / ("atnet_io_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string p = (dir / "out.g2o").string();
+  ASSERT_TRUE(write_file_atomic(p, "one", false).ok());
+  EXPECT_FALSE(write_file_atomic(p, "two", false).ok());
+  EXPECT_EQ(read_file(p).value(), "one");
+  EXPECT_TRUE(write_file_atomic(p, "two", true).ok());
+  EXPECT_EQ(read_file(p).value(), "two");
+  EXPECT_FALSE(write_file_atomic((dir / "missing" / "x").string(), "x", false).ok());
+  EXPECT_FALSE(read_network((dir / "nope.g2o").string()).ok());
+  EXPECT_NE(read_network(dir.string()).error().message.find("directory"), std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+// Real logs from ../shared/data: counts against a plain line count.
+std::string shared_data() {
+  for (const char* c : {ATNET_SHARED_DATA_DIR, "../shared/data"})
+    if (std::filesystem::exists(c)) return c;
+  return "";
+}
+
+std::pair<int, int> count_records(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  int v = 0, e = 0;
+  while (std::getline(in, line)) {
+    if (line.rfind("VERTEX", 0) == 0) ++v;
+    if (line.rfind("EDGE", 0) == 0) ++e;
+  }
+  return {v, e};
+}
+
+TEST(ReadSharedData, RealLogs) {
+  const std::string d = shared_data();
+  if (d.empty()) GTEST_SKIP() << "../shared/data not found: skipping the real-log checks";
+  for (const char* f : {"2d/intel.g2o", "2d/M3500a.g2o", "2d/manhattan.g2o", "2d/FRH.g2o",
+                        "2d/city10000.g2o", "3d/sphere2500.g2o", "3d/parking-garage.g2o",
+                        "3d/sphere_smallnoise.graph", "2d/w100.graph"}) {
+    SCOPED_TRACE(f);
+    const std::string path = d + "/" + f;
+    if (!std::filesystem::exists(path)) continue;
+    auto r = read_network(path);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    const auto [v, e] = count_records(path);
+    std::visit(
+        [&](const auto& l) {
+          if (v > 0) EXPECT_EQ(l.network.frame_count(), v);
+          EXPECT_EQ(l.network.at_count(), e);
+        },
+        r.value());
+  }
+  // M3500a.g2o holds TORO records despite its name.
+  auto m = read_network(d + "/2d/M3500a.g2o");
+  if (m.ok()) EXPECT_EQ(as<Pose2>(m).report.format, Format::kToro);
+}
+
+}  // namespace
+}  // namespace at::io
