@@ -108,7 +108,7 @@ std::string fmt(double v, int precision) {
 
 template <>
 std::vector<double> mean_list(const Pose2& p, bool degrees) {
-  return {p.x, p.y, degrees ? at::rad_to_deg(p.theta) : p.theta};
+  return {p.x, p.y, degrees ? at::rad_to_deg(p.theta()) : p.theta()};
 }
 template <>
 std::vector<double> mean_list(const Pose3& p, bool) {

@@ -9,15 +9,67 @@
 
 namespace at {
 
+namespace {
+
+// C = H A Hᵀ + K B Kᵀ (Eq. 4) with the structure of H and K written out, from the means alone
+// (no 6×6 Jacobians are formed): in 2-D H = I + u e₃ᵀ with u = (−(y3−y1), x3−x1, 0) and
+// K = diag(R1, 1); in 3-D H = [[I, −D], [0, I]] with D = [t3 − t1]× and K = diag(R1, R1).
+// Same result as the dense products of compose()'s Jacobians (a test), a fraction of the work.
+Eigen::Matrix3d compound_covariance(const Pose2& a, const Pose2& r, const Eigen::Matrix3d& A,
+                                    const Eigen::Matrix3d& B) {
+  const double h0 = a.y - r.y, h1 = r.x - a.x;
+  const double c = a.cos_theta(), s = a.sin_theta();
+  const double a02 = A(0, 2), a12 = A(1, 2), a22 = A(2, 2);
+  const double p00 = c * B(0, 0) - s * B(0, 1), p01 = c * B(0, 1) - s * B(1, 1);
+  const double p10 = s * B(0, 0) + c * B(0, 1), p11 = s * B(0, 1) + c * B(1, 1);
+  Eigen::Matrix3d C;
+  C(0, 0) = A(0, 0) + h0 * (2.0 * a02 + h0 * a22) + (p00 * c - p01 * s);
+  C(0, 1) = A(0, 1) + h0 * a12 + h1 * a02 + h0 * h1 * a22 + (p00 * s + p01 * c);
+  C(1, 1) = A(1, 1) + h1 * (2.0 * a12 + h1 * a22) + (p10 * s + p11 * c);
+  C(0, 2) = a02 + h0 * a22 + (c * B(0, 2) - s * B(1, 2));
+  C(1, 2) = a12 + h1 * a22 + (s * B(0, 2) + c * B(1, 2));
+  C(2, 2) = a22 + B(2, 2);
+  C(1, 0) = C(0, 1);
+  C(2, 0) = C(0, 2);
+  C(2, 1) = C(1, 2);
+  return C;
+}
+
+Pose3::Covariance compound_covariance(const Pose3& a, const Pose3& r, const Pose3::Covariance& A,
+                                      const Pose3::Covariance& B) {
+  using M3 = Eigen::Matrix3d;
+  const Eigen::Vector3d d = r.t - a.t;
+  const M3 R = a.rotation();
+  // D X for the skew D = [d]×, column by column: d × x.
+  auto skew_times = [&d](const M3& X) {
+    M3 Y;
+    for (int j = 0; j < 3; ++j) Y.col(j) = d.cross(X.col(j));
+    return Y;
+  };
+  const M3 DA21 = skew_times(A.bottomLeftCorner<3, 3>());
+  const M3 DA22 = skew_times(A.bottomRightCorner<3, 3>());
+  const M3 DA22D = skew_times(DA22.transpose());  // D A22 Dᵀ = D (D A22)ᵀ
+  const M3 RB11 = R * B.topLeftCorner<3, 3>();
+  const M3 RB12 = R * B.topRightCorner<3, 3>();
+  const M3 RB22 = R * B.bottomRightCorner<3, 3>();
+  Pose3::Covariance C;
+  C.topLeftCorner<3, 3>().noalias() = RB11 * R.transpose();
+  C.topLeftCorner<3, 3>() += A.topLeftCorner<3, 3>() - DA21 - DA21.transpose() + DA22D;
+  C.topRightCorner<3, 3>().noalias() = RB12 * R.transpose();
+  C.topRightCorner<3, 3>() += A.topRightCorner<3, 3>() - DA22;
+  C.bottomRightCorner<3, 3>().noalias() = RB22 * R.transpose();
+  C.bottomRightCorner<3, 3>() += A.bottomRightCorner<3, 3>();
+  C.bottomLeftCorner<3, 3>() = C.topRightCorner<3, 3>().transpose();
+  return C;
+}
+
+}  // namespace
+
 template <class Pose>
 ApproxTransform<Pose> compound(const ApproxTransform<Pose>& a, const ApproxTransform<Pose>& b) {
-  typename Pose::Jacobian H, K;
-  ApproxTransform<Pose> r;
-  r.mean = compose(a.mean, b.mean, &H, &K);
-  // Eq. (4).
-  r.cov.noalias() = H * a.cov * H.transpose();
-  r.cov.noalias() += K * b.cov * K.transpose();
-  return r;
+  // Built in place: no zero-initialised covariance to overwrite, no copy of the result.
+  const Pose mean = compose(a.mean, b.mean);
+  return ApproxTransform<Pose>{mean, compound_covariance(a.mean, mean, a.cov, b.cov)};  // Eq. (4)
 }
 
 template <class Pose>

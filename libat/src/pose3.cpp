@@ -41,7 +41,10 @@ Pose3 compose(const Pose3& a, const Pose3& b, Pose3::Jacobian* J_a, Pose3::Jacob
   Pose3 r;
   const Vector3 d = Ra * b.t;  // t − t_a
   r.t = a.t + d;
-  r.q = (a.q * b.q).normalized();
+  // The product of unit quaternions is unit up to rounding: one Newton step of 1/√n (n ≈ 1)
+  // keeps it so without a square root and division.
+  r.q = a.q * b.q;
+  r.q.coeffs() *= 1.5 - 0.5 * r.q.squaredNorm();
   if (J_a) {
     J_a->setIdentity();
     J_a->topRightCorner<3, 3>() = -so3::hat(d);

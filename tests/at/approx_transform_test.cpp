@@ -45,6 +45,20 @@ TYPED_TEST(AtAlgebra, CompoundCovarianceIsNumericalJacobianPropagation) {
   }
 }
 
+TYPED_TEST(AtAlgebra, StructuredCompoundEqualsDenseEquation4) {
+  // compound() exploits the structure of H and K; it must equal H C1 Hᵀ + K C2 Kᵀ with the dense
+  // Jacobians of compose() to rounding.
+  using Pose = TypeParam;
+  Rng rng(12);
+  for (int i = 0; i < 50; ++i) {
+    const auto a = random_at<Pose>(rng), b = random_at<Pose>(rng);
+    typename Pose::Jacobian H, K;
+    compose(a.mean, b.mean, &H, &K);
+    const typename Pose::Covariance dense = H * a.cov * H.transpose() + K * b.cov * K.transpose();
+    EXPECT_LT((compound(a, b).cov - dense).norm(), 1e-14 * dense.norm());
+  }
+}
+
 TYPED_TEST(AtAlgebra, CompoundWithCrossCovariance) {
   using Pose = TypeParam;
   constexpr int n = Pose::kDof;
@@ -196,7 +210,7 @@ TEST(Merge, InnovationAngleIsWrapped) {
   const AT2 a{Pose2(0.0, 0.0, deg_to_rad(179.0)), C};
   const AT2 b{Pose2(0.0, 0.0, deg_to_rad(-179.0)), C};
   const AT2 m = merge(a, b).value();
-  EXPECT_NEAR(std::abs(m.mean.theta), std::numbers::pi, 1e-12);
+  EXPECT_NEAR(std::abs(m.mean.theta()), std::numbers::pi, 1e-12);
   // The same in 3-D about z.
   AT3 a3{pose3_from_planar(0, 0, deg_to_rad(179.0)), Pose3::Covariance::Identity() * 0.01};
   AT3 b3{pose3_from_planar(0, 0, deg_to_rad(-179.0)), Pose3::Covariance::Identity() * 0.01};
@@ -212,7 +226,7 @@ TEST(Merge, ExactComponentsPassThroughAndConflictsAreErrors) {
   const AT2 a{Pose2(1.0, 2.0, 0.5), Ca}, b{Pose2(1.2, 1.9, 0.5), Cb};
   const auto m = merge(a, b);
   ASSERT_TRUE(m.ok()) << m.error().message;
-  EXPECT_DOUBLE_EQ(m->mean.theta, 0.5);
+  EXPECT_DOUBLE_EQ(m->mean.theta(), 0.5);
   EXPECT_EQ(m->cov(2, 2), 0.0);
   // The xy block equals the information-form merge of the xy blocks.
   const Eigen::Matrix2d C = (Ca.topLeftCorner<2, 2>().inverse() + Cb.topLeftCorner<2, 2>().inverse()).inverse();
@@ -220,11 +234,11 @@ TEST(Merge, ExactComponentsPassThroughAndConflictsAreErrors) {
   // One exact, one uncertain: the exact one wins in that component.
   AT2 c = b;
   c.cov(2, 2) = 0.04;
-  c.mean.theta = 0.7;
-  EXPECT_DOUBLE_EQ(merge(a, c)->mean.theta, 0.5);
+  c.mean = Pose2(c.mean.x, c.mean.y, 0.7);
+  EXPECT_DOUBLE_EQ(merge(a, c)->mean.theta(), 0.5);
   // Both exact but different: an error that says so.
   AT2 d = b;
-  d.mean.theta = 0.6;
+  d.mean = Pose2(d.mean.x, d.mean.y, 0.6);
   const auto bad = merge(a, d);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().message.find("exactly"), std::string::npos) << bad.error().message;

@@ -33,7 +33,7 @@ TEST(Sampler, SingularCovarianceDrawsOnItsRange) {
   Rng rng(3);
   std::vector<Pose2> v;
   for (int i = 0; i < 100000; ++i) v.push_back(s.draw(rng));
-  for (const auto& p : v) ASSERT_EQ(p.theta, 0.5);
+  for (const auto& p : v) ASSERT_EQ(p.theta(), 0.5);
   const auto m = sample_moments<Pose2>(v, a.mean);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)

@@ -14,7 +14,7 @@ TEST(Polar, MeanAndJacobian) {
   const AT2 a = polar_to_cartesian(z, &J);
   EXPECT_NEAR(a.mean.x, 2.0 * std::cos(0.6), 1e-15);
   EXPECT_NEAR(a.mean.y, 2.0 * std::sin(0.6), 1e-15);
-  EXPECT_NEAR(a.mean.theta, 0.2, 1e-15);
+  EXPECT_NEAR(a.mean.theta(), 0.2, 1e-15);
   const auto f = [](const Eigen::Vector3d& v) {
     PolarReading r{v(0), v(1), v(2), Eigen::Matrix3d::Zero()};
     return Eigen::Vector3d(polar_to_cartesian(r).mean.vector());

@@ -18,13 +18,13 @@ TEST(Pose2, ComposeMatchesEquation1) {
   const Pose2 c = compose(a, b);
   EXPECT_NEAR(c.x, 1.0 - 1.0, 1e-15);  // x2 cos θ1 − y2 sin θ1 + x1 = 0 − 1 + 1
   EXPECT_NEAR(c.y, 3.0 + 2.0, 1e-15);  // x2 sin θ1 + y2 cos θ1 + y1
-  EXPECT_NEAR(c.theta, std::numbers::pi / 2 + 0.25, 1e-15);
+  EXPECT_NEAR(c.theta(), std::numbers::pi / 2 + 0.25, 1e-15);
 }
 
 TEST(Pose2, AngleStaysWrapped) {
   const Pose2 c = compose(Pose2(0, 0, 3.0), Pose2(0, 0, 1.0));
-  EXPECT_NEAR(c.theta, 4.0 - 2 * std::numbers::pi, 1e-15);
-  EXPECT_NEAR(Pose2(0, 0, -std::numbers::pi).theta, std::numbers::pi, 1e-15);
+  EXPECT_NEAR(c.theta(), 4.0 - 2 * std::numbers::pi, 1e-15);
+  EXPECT_NEAR(Pose2(0, 0, -std::numbers::pi).theta(), std::numbers::pi, 1e-15);
 }
 
 TEST(Pose2, InverseAndBetween) {
@@ -33,7 +33,7 @@ TEST(Pose2, InverseAndBetween) {
     const Pose2 e = compose(a, inverse(a));
     EXPECT_NEAR(e.x, 0.0, 1e-14);
     EXPECT_NEAR(e.y, 0.0, 1e-14);
-    EXPECT_NEAR(e.theta, 0.0, 1e-14);
+    EXPECT_NEAR(e.theta(), 0.0, 1e-14);
     const Pose2 r = inverse(inverse(a));
     EXPECT_NEAR(minus(r, a).norm(), 0.0, 1e-14);
     const Pose2 b(0.3, -0.2, 1.0);

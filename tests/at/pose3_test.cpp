@@ -83,8 +83,8 @@ TEST(Pose3, PlanarCaseEqualsThePapers2DMatrices) {
   for (const auto& [na, a2] : test::test_poses2()) {
     for (const auto& [nb, b2] : test::test_poses2(9)) {
       SCOPED_TRACE(na + " with " + nb);
-      const Pose3 a3 = pose3_from_planar(a2.x, a2.y, a2.theta);
-      const Pose3 b3 = pose3_from_planar(b2.x, b2.y, b2.theta);
+      const Pose3 a3 = pose3_from_planar(a2.x, a2.y, a2.theta());
+      const Pose3 b3 = pose3_from_planar(b2.x, b2.y, b2.theta());
       Pose2::Jacobian H2, K2, R2;
       Pose3::Jacobian H3, K3, R3;
       const Pose2 c2 = compose(a2, b2, &H2, &K2);
@@ -114,8 +114,8 @@ TEST(Pose3, YawCrossingPiAndNegativeW) {
   const Pose2 c2 = compose(Pose2(1.0, 0.0, y), Pose2(1.0, 0.0, y));
   EXPECT_NEAR(c.t.x(), c2.x, 1e-14);
   EXPECT_NEAR(c.t.y(), c2.y, 1e-14);
-  EXPECT_NEAR(so3::log(c.q).z(), c2.theta, 1e-14);
-  EXPECT_NEAR(c2.theta, deg_to_rad(-20.0), 1e-14);
+  EXPECT_NEAR(so3::log(c.q).z(), c2.theta(), 1e-14);
+  EXPECT_NEAR(c2.theta(), deg_to_rad(-20.0), 1e-14);
 }
 
 }  // namespace

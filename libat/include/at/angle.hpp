@@ -11,6 +11,8 @@ namespace at {
 inline double wrap_angle(double a) {
   constexpr double kPi = std::numbers::pi;
   if (a > -kPi && a <= kPi) return a;
+  if (a > kPi && a <= 3.0 * kPi) return a - 2.0 * kPi;
+  if (a > -3.0 * kPi && a <= -kPi) return a + 2.0 * kPi;
   double r = std::remainder(a, 2.0 * kPi);  // in [-π, π]
   if (r <= -kPi) r += 2.0 * kPi;
   return r;

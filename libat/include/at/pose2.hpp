@@ -22,21 +22,33 @@ struct Pose2 {
 
   double x = 0.0;
   double y = 0.0;
-  double theta = 0.0;
 
   Pose2() = default;
   /// θ is wrapped into (-π, π].
-  Pose2(double x_, double y_, double theta_) : x(x_), y(y_), theta(wrap_angle(theta_)) {}
+  Pose2(double x_, double y_, double theta_);
   explicit Pose2(const Tangent& v) : Pose2(v(0), v(1), v(2)) {}
 
   static Pose2 identity() { return {}; }
+  /// The heading θ in (-π, π].
+  double theta() const { return theta_; }
+  /// cos θ and sin θ, kept with θ so that compounding needs no trigonometry (the rotation is a
+  /// unit complex number, renormalised after every product).
+  double cos_theta() const { return c_; }
+  double sin_theta() const { return s_; }
   /// (x, y, θ) as a vector.
-  Tangent vector() const { return {x, y, theta}; }
+  Tangent vector() const { return {x, y, theta_}; }
   Eigen::Vector2d translation() const { return {x, y}; }
   /// The rotation matrix of θ.
   Eigen::Matrix2d rotation() const;
   /// The point p (given in this pose's frame) expressed in the parent frame.
   Eigen::Vector2d transform(const Eigen::Vector2d& p) const;
+
+ private:
+  friend Pose2 compose(const Pose2&, const Pose2&, Eigen::Matrix3d*, Eigen::Matrix3d*);
+  friend Pose2 inverse(const Pose2&, Eigen::Matrix3d*);
+  double theta_ = 0.0;
+  double c_ = 1.0;
+  double s_ = 0.0;
 };
 
 /// Compounding a ⊕ b (Eq. 1): b expressed in a's frame, seen from a's parent.

@@ -569,7 +569,7 @@ template <class Pose>
 void append_pose(std::string& o, const Pose& p, bool rpy) {
   if constexpr (Pose::kDof == 3) {
     (void)rpy;
-    o += num(p.x) + " " + num(p.y) + " " + num(p.theta);
+    o += num(p.x) + " " + num(p.y) + " " + num(p.theta());
   } else {
     o += num(p.t.x()) + " " + num(p.t.y()) + " " + num(p.t.z());
     if (rpy) {

@@ -43,7 +43,7 @@ TEST(ReadG2o, VerticesEdgesFixAndConvertedCovariance) {
   EXPECT_EQ(l.network.frame_count(), 3);
   EXPECT_EQ(l.network.at_count(), 3);
   EXPECT_TRUE(l.network.frame(0).fixed);
-  EXPECT_NEAR(l.network.frame(2).initial->theta, 0.5, 0);
+  EXPECT_NEAR(l.network.frame(2).initial->theta(), 0.5, 0);
   const auto& e = l.network.at(0);
   EXPECT_EQ(e.line, 5);
   // Parent covariance = G I⁻¹ Gᵀ with G = diag(R(0.2), 1).
@@ -94,7 +94,7 @@ TEST(ReadNative, FiguresAndSyntax) {
   EXPECT_EQ(n.frame_count(), 3);
   EXPECT_TRUE(n.frame(0).fixed);
   const auto& a = n.at(*n.find_at("A"));
-  EXPECT_NEAR(a.at.mean.theta, M_PI / 2, 1e-15);
+  EXPECT_NEAR(a.at.mean.theta(), M_PI / 2, 1e-15);
   EXPECT_NEAR(a.at.cov(2, 2), std::pow(M_PI / 180, 2), 1e-18);
   EXPECT_NEAR(a.at.cov(1, 1), 0.04, 1e-17);
   EXPECT_EQ(n.at(*n.find_at("S")).at.cov(0, 1), 0.001);
