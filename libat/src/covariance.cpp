@@ -1,25 +1,31 @@
 #include "at/covariance.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 namespace at {
 namespace {
 
+std::string num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+
 Status check_common(const Eigen::MatrixXd& C, const CovarianceTolerance& tol) {
-  std::ostringstream os;
-  os.precision(10);
   if (C.rows() != C.cols()) {
-    os << "matrix is " << C.rows() << "x" << C.cols() << ", not square";
-    return Error{os.str()};
+    return Error{"matrix is " + std::to_string(C.rows()) + "x" + std::to_string(C.cols()) +
+                 ", not square"};
   }
   if (C.size() == 0) return Error{"matrix is empty"};
   for (int j = 0; j < C.cols(); ++j) {
     for (int i = 0; i < C.rows(); ++i) {
       if (!std::isfinite(C(i, j))) {
-        os << "entry (" << i << "," << j << ") is " << C(i, j) << ", not a finite number";
-        return Error{os.str()};
+        return Error{"entry (" + std::to_string(i) + "," + std::to_string(j) + ") is " +
+                     num(C(i, j)) + ", not a finite number"};
       }
     }
   }
@@ -33,9 +39,9 @@ Status check_common(const Eigen::MatrixXd& C, const CovarianceTolerance& tol) {
     }
   }
   if (worst > tol.symmetry * scale) {
-    os << "matrix is not symmetric: entry (" << wi << "," << wj << ") is " << C(wi, wj)
-       << " but (" << wj << "," << wi << ") is " << C(wj, wi);
-    return Error{os.str()};
+    return Error{"matrix is not symmetric: entry (" + std::to_string(wi) + "," +
+                 std::to_string(wj) + ") is " + num(C(wi, wj)) + " but (" + std::to_string(wj) +
+                 "," + std::to_string(wi) + ") is " + num(C(wj, wi))};
   }
   return {};
 }
@@ -60,17 +66,17 @@ Status check_covariance(const Eigen::MatrixXd& C, const CovarianceTolerance& tol
 
 Status check_positive_definite(const Eigen::MatrixXd& C, const CovarianceTolerance& tol) {
   if (Status s = check_common(C, tol); !s) return Error{"information " + s.message()};
+  // Cholesky succeeds exactly for positive-definite matrices; only a failure pays for the
+  // eigenvalues that the message names.
+  const Eigen::MatrixXd S = 0.5 * (C + C.transpose());
+  if (Eigen::LLT<Eigen::MatrixXd>(S).info() == Eigen::Success) return {};
   const Eigen::VectorXd lambda =
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (C + C.transpose()), Eigen::EigenvaluesOnly)
-          .eigenvalues();
-  if (!(lambda.minCoeff() > 0.0)) {
-    std::ostringstream os;
-    os.precision(10);
-    os << "information matrix is not positive definite: its smallest eigenvalue is "
-       << lambda.minCoeff();
-    return Error{os.str()};
-  }
-  return {};
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(S, Eigen::EigenvaluesOnly).eigenvalues();
+  std::ostringstream os;
+  os.precision(10);
+  os << "information matrix is not positive definite: its smallest eigenvalue is "
+     << lambda.minCoeff();
+  return Error{os.str()};
 }
 
 }  // namespace at

@@ -27,6 +27,25 @@ std::optional<FrameId> Network<Pose>::find_frame(const std::string& name) const 
   return it->second;
 }
 
+namespace {
+
+// The automatic name of AT `id` is "e<id>"; automatic names are not hashed (a log of 10⁵ edges
+// needs none of them indexed), find_at recognises them by their form.
+std::string auto_name(AtId id) { return "e" + std::to_string(id); }
+
+std::optional<AtId> parse_auto_name(const std::string& name) {
+  if (name.size() < 2 || name.size() > 11 || name[0] != 'e') return std::nullopt;
+  long long v = 0;
+  for (std::size_t i = 1; i < name.size(); ++i) {
+    if (name[i] < '0' || name[i] > '9') return std::nullopt;
+    v = v * 10 + (name[i] - '0');
+  }
+  if (name.size() > 2 && name[1] == '0') return std::nullopt;
+  return static_cast<AtId>(v);
+}
+
+}  // namespace
+
 template <class Pose>
 Expected<AtId> Network<Pose>::add_at(const std::string& name_in, FrameId from, FrameId to,
                                      const ApproxTransform<Pose>& at,
@@ -36,18 +55,25 @@ Expected<AtId> Network<Pose>::add_at(const std::string& name_in, FrameId from, F
   }
   if (from == to) return Error{"self-loop: AT from frame '" + frames_[from].name + "' to itself"};
   const AtId id = at_count();
-  std::string name = name_in.empty() ? "e" + std::to_string(id) : name_in;
-  if (at_index_.count(name)) return Error{"duplicate AT name '" + name + "'"};
-  ats_.push_back({name, from, to, at, std::move(file_noise), line});
-  at_index_.emplace(std::move(name), id);
+  if (name_in.empty()) {
+    std::string name = auto_name(id);
+    if (at_index_.count(name)) return Error{"duplicate AT name '" + name + "'"};
+    ats_.push_back({std::move(name), from, to, at, std::move(file_noise), line});
+    return id;
+  }
+  if (at_index_.count(name_in) || find_at(name_in)) {
+    return Error{"duplicate AT name '" + name_in + "'"};
+  }
+  ats_.push_back({name_in, from, to, at, std::move(file_noise), line});
+  at_index_.emplace(name_in, id);
   return id;
 }
 
 template <class Pose>
 std::optional<AtId> Network<Pose>::find_at(const std::string& name) const {
-  auto it = at_index_.find(name);
-  if (it == at_index_.end()) return std::nullopt;
-  return it->second;
+  if (auto it = at_index_.find(name); it != at_index_.end()) return it->second;
+  if (auto id = parse_auto_name(name); id && *id < at_count() && ats_[*id].name == name) return id;
+  return std::nullopt;
 }
 
 template <class Pose>

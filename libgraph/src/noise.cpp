@@ -36,10 +36,13 @@ Expected<typename Pose::Covariance> covariance_from_information(const Pose& z,
                                                                 const typename Pose::Covariance& I,
                                                                 NoiseModel model) {
   using M = typename Pose::Covariance;
-  if (Status s = check_positive_definite(I); !s) return Error{s.message()};
-  Eigen::LLT<M> llt(I);
-  if (llt.info() != Eigen::Success) {
-    return Error{"information matrix is not positive definite (Cholesky failed)"};
+  // The fixed-size Cholesky decides; the general check runs only to word the error.
+  Eigen::LLT<M> llt(symmetrized(I));
+  if (!I.allFinite() || llt.info() != Eigen::Success || I != I.transpose()) {
+    if (Status s = check_positive_definite(I); !s) return Error{s.message()};
+    if (llt.info() != Eigen::Success) {
+      return Error{"information matrix is not positive definite (Cholesky failed)"};
+    }
   }
   const M local = llt.solve(M::Identity());
   const typename Pose::Jacobian G = local_error_to_parent(z, model);

@@ -11,6 +11,7 @@
 #include <optional>
 #include <sstream>
 #include <sys/stat.h>
+#include <unordered_map>
 #include <unistd.h>
 
 #include "at/covariance.hpp"
@@ -30,15 +31,17 @@ struct LineError {
   std::string message;
 };
 
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
 void split(std::string_view line, std::vector<std::string_view>& out) {
   out.clear();
   std::size_t i = 0;
   const std::size_t n = line.size();
   while (i < n) {
-    while (i < n && (line[i] == ' ' || line[i] == '\t' || line[i] == '\v' || line[i] == '\f')) ++i;
+    while (i < n && is_space(line[i])) ++i;
     if (i >= n) break;
     const std::size_t start = i;
-    while (i < n && line[i] != ' ' && line[i] != '\t' && line[i] != '\v' && line[i] != '\f') ++i;
+    while (i < n && !is_space(line[i])) ++i;
     out.push_back(line.substr(start, i - start));
   }
 }
@@ -74,7 +77,7 @@ double parse_double(std::string_view tok, int line, const char* what) {
   return v;
 }
 
-std::string parse_id(std::string_view tok, int line) {
+long long parse_id(std::string_view tok, int line) {
   long long v = 0;
   auto [p, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
   if (ec == std::errc::result_out_of_range || (ec == std::errc() && p == tok.data() + tok.size() &&
@@ -84,7 +87,7 @@ std::string parse_id(std::string_view tok, int line) {
   if (ec != std::errc() || p != tok.data() + tok.size()) {
     throw LineError{line, "bad vertex id " + quoted(tok) + " (needs a non-negative integer)"};
   }
-  return std::to_string(v);
+  return v;
 }
 
 template <int N>
@@ -153,16 +156,18 @@ int dimension_of(Tag t) {
 class LineReader {
  public:
   explicit LineReader(std::string_view text) : text_(text) {}
+  // Lines end at '\n'; a '\r' before it (Windows) or anywhere else counts as white space.
   bool next(std::string_view& line) {
     if (pos_ >= text_.size()) return false;
-    const std::size_t end = text_.find_first_of("\r\n", pos_);
-    const std::size_t stop = end == std::string_view::npos ? text_.size() : end;
-    line = text_.substr(pos_, stop - pos_);
-    pos_ = stop;
-    if (pos_ < text_.size() && text_[pos_] == '\r') ++pos_;
-    if (pos_ < text_.size() && text_[pos_] == '\n') ++pos_;
+    const char* begin = text_.data() + pos_;
+    const void* nl = std::memchr(begin, '\n', text_.size() - pos_);
+    const std::size_t len = nl ? static_cast<const char*>(nl) - begin : text_.size() - pos_;
+    line = std::string_view(begin, len);
+    pos_ += len + (nl ? 1 : 0);
     ++number_;
-    if (const auto hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+    if (const void* hash = std::memchr(line.data(), '#', line.size())) {
+      line = line.substr(0, static_cast<const char*>(hash) - line.data());
+    }
     return true;
   }
   int number() const { return number_; }
@@ -255,12 +260,26 @@ class Parser {
   Loaded<Pose> out_;
   std::vector<bool> by_vertex_;  // frame defined by a vertex record
   std::vector<std::pair<std::string, int>> fixes_;
+  // An AT waiting for the end of the file (so that vertices may follow edges). Endpoints are
+  // numeric ids (g2o, TORO) or names (native).
   struct PendingEdge {
-    std::string name, from, to;
+    std::string name;
+    long long from_id = -1, to_id = -1;
+    std::string from, to;
     ApproxTransform<Pose> at;
     std::optional<FileNoise<Pose>> noise;
     int line;
   };
+  // The frame of a numeric id, created on first use; by_id_ avoids hashing strings per record.
+  graph::FrameId frame_of_id(long long id) {
+    auto [it, inserted] = by_id_.try_emplace(id, -1);
+    if (inserted) {
+      it->second = out_.network.add_frame(std::to_string(id)).value();
+      by_vertex_.push_back(false);
+    }
+    return it->second;
+  }
+  std::unordered_map<long long, graph::FrameId> by_id_;
   std::vector<PendingEdge> edges_;
   bool degrees_ = false;
   bool saw_dimension_ = false;
@@ -310,18 +329,13 @@ template <class Pose>
 void Parser<Pose>::vertex(const std::vector<std::string_view>& t, int line, Tag tag) {
   const bool rpy = tag == Tag::kVertex3;
   need(t, kDim == 2 ? 5 : (rpy ? 8 : 9), line);
-  const std::string name = parse_id(t[1], line);
+  const long long id = parse_id(t[1], line);
   const Pose pose = parse_pose(t, 2, line, rpy);
   ++out_.report.vertex_records;
-  auto& net = out_.network;
-  if (auto f = net.find_frame(name)) {
-    if (by_vertex_[*f]) throw LineError{line, "duplicate vertex " + name};
-    net.frames()[*f].initial = pose;
-    by_vertex_[*f] = true;
-    return;
-  }
-  net.add_frame(name, pose);
-  by_vertex_.push_back(true);
+  const graph::FrameId f = frame_of_id(id);
+  if (by_vertex_[f]) throw LineError{line, "duplicate vertex " + std::to_string(id)};
+  out_.network.frames()[f].initial = pose;
+  by_vertex_[f] = true;
 }
 
 template <class Pose>
@@ -336,8 +350,10 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
     // information is assumed, and the report says how often.
     const bool no_info = rpy && t.size() == 3 + pose_fields;
     if (!no_info) need(t, n, line);
-    const std::string from = parse_id(t[1], line), to = parse_id(t[2], line);
-    if (from == to) throw LineError{line, "self-loop: edge from vertex " + from + " to itself"};
+    const long long from = parse_id(t[1], line), to = parse_id(t[2], line);
+    if (from == to) {
+      throw LineError{line, "self-loop: edge from vertex " + std::to_string(from) + " to itself"};
+    }
     ApproxTransform<Pose> at;
     at.mean = parse_pose(t, 3, line, rpy);
     typename Pose::Covariance info;
@@ -372,7 +388,7 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
                                        "unreliable there");
       }
     }
-    edges_.push_back({"", from, to, at, FileNoise<Pose>{info, model}, line});
+    edges_.push_back({"", from, to, "", "", at, FileNoise<Pose>{info, model}, line});
   } catch (const LineError& e) {
     fail_or_skip(e);
   }
@@ -440,7 +456,7 @@ void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line) {
       throw LineError{line, "expected 'cov', 'sigma' or 'exact' after the pose, got " + quoted(kind)};
     }
     if (Status s = check_covariance(at.cov); !s) throw LineError{line, s.message()};
-    edges_.push_back({name, from, to, at, std::nullopt, line});
+    edges_.push_back({name, -1, -1, from, to, at, std::nullopt, line});
   } catch (const LineError& e) {
     fail_or_skip(e);
   }
@@ -463,7 +479,9 @@ void Parser<Pose>::record(const std::vector<std::string_view>& t, int line) {
       return;
     case Tag::kFix:
       if (t.size() < 2) throw LineError{line, "FIX needs at least one vertex id"};
-      for (std::size_t i = 1; i < t.size(); ++i) fixes_.push_back({parse_id(t[i], line), line});
+      for (std::size_t i = 1; i < t.size(); ++i) {
+        fixes_.push_back({std::to_string(parse_id(t[i], line)), line});
+      }
       return;
     case Tag::kNativeFix:
       if (t.size() < 2) throw LineError{line, "fix needs at least one frame name"};
@@ -507,6 +525,11 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
   LineReader lines(text_);
   std::string_view line;
   std::vector<std::string_view> tok;
+  // Room for every record, so the vectors never copy themselves while growing.
+  const auto line_count = static_cast<int>(std::count(text_.begin(), text_.end(), '\n')) + 1;
+  edges_.reserve(line_count);
+  out_.network.reserve(line_count, line_count);
+  by_id_.reserve(line_count);
   try {
     while (lines.next(line)) {
       split(line, tok);
@@ -516,18 +539,29 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
     auto& net = out_.network;
     const bool defines_vertices = !sniff_.native && rep.vertex_records > 0;
     for (auto& e : edges_) {
-      try {
-        for (const std::string* end : {&e.from, &e.to}) {
-          if (defines_vertices && !net.find_frame(*end)) {
-            throw LineError{e.line, "edge refers to vertex " + *end + ", which no vertex line defines"};
+      graph::FrameId a, b;
+      if (e.from_id >= 0) {
+        if (defines_vertices) {
+          const long long missing = !by_id_.count(e.from_id) ? e.from_id
+                                    : !by_id_.count(e.to_id) ? e.to_id
+                                                             : -1;
+          if (missing >= 0) {
+            try {
+              throw LineError{e.line, "edge refers to vertex " + std::to_string(missing) +
+                                          ", which no vertex line defines"};
+            } catch (const LineError& err) {
+              fail_or_skip(err);
+              continue;
+            }
           }
         }
-      } catch (const LineError& err) {
-        fail_or_skip(err);
-        continue;
+        a = frame_of_id(e.from_id);
+        b = frame_of_id(e.to_id);
+      } else {
+        a = net.frame_id(e.from);
+        b = net.frame_id(e.to);
+        while (by_vertex_.size() < static_cast<std::size_t>(net.frame_count())) by_vertex_.push_back(false);
       }
-      const graph::FrameId a = net.frame_id(e.from), b = net.frame_id(e.to);
-      while (by_vertex_.size() < static_cast<std::size_t>(net.frame_count())) by_vertex_.push_back(false);
       auto added = net.add_at(e.name, a, b, e.at, e.noise, e.line);
       if (!added) {
         try {

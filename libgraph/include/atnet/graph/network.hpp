@@ -80,6 +80,13 @@ class Network {
   int frame_count() const { return static_cast<int>(frames_.size()); }
   int at_count() const { return static_cast<int>(ats_.size()); }
 
+  /// Reserves room for this many frames and ATs.
+  void reserve(int frames, int ats) {
+    frames_.reserve(frames);
+    ats_.reserve(ats);
+    frame_index_.reserve(frames);
+  }
+
   /// The ATs touching each frame (each AT listed at both ends).
   std::vector<std::vector<AtId>> incidence() const;
 
