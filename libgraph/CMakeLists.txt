@@ -3,10 +3,16 @@ add_library(graph
   src/network.cpp
   src/noise.cpp
   src/reduce.cpp
+  src/residual.cpp
+  src/block_cholesky.cpp
+  src/estimate.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(graph PUBLIC atnet::at)
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+target_include_directories(graph PRIVATE ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(graph PUBLIC atnet::at PRIVATE ${CHOLMOD_LIBRARY})
 target_compile_options(graph PRIVATE ${ATNET_WARNINGS})
 
 # libgraph/io: the file formats (the only part of the libraries that touches files).

@@ -1,0 +1,74 @@
+/// @file
+/// @brief A symmetric positive-definite block-sparse matrix with a fixed pattern, factored by
+/// CHOLMOD (supernodal, fill-reducing ordering computed once and reused for every refactoring).
+///
+/// The estimators assemble their normal equations H δ = −g into it block by block; the marginals
+/// read its factor. Only the upper triangle is stored (CHOLMOD stype = 1).
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "at/expected.hpp"
+
+namespace at::graph {
+
+class BlockCholesky {
+ public:
+  /// `pairs` lists the off-diagonal blocks (i ≠ j, either order, duplicates allowed) of a matrix
+  /// of `blocks` × `blocks` blocks of size `block_size`; diagonal blocks always exist.
+  BlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs);
+  ~BlockCholesky();
+  BlockCholesky(const BlockCholesky&) = delete;
+  BlockCholesky& operator=(const BlockCholesky&) = delete;
+
+  int block_size() const { return b_; }
+  int blocks() const { return n_; }
+  int dimension() const { return b_ * n_; }
+
+  /// Where block (i, j) lives; computed once per AT, then used every iteration.
+  struct Slot {
+    int column = 0;      // block column (the larger of i, j)
+    int offset = -1;     // index among the column's off-diagonal blocks, −1 for the diagonal
+    bool transposed = false;
+  };
+  Slot slot(int i, int j) const;
+
+  void set_zero();
+  /// H(i, j) += M (B×B); for a diagonal slot only the upper triangle is read.
+  void add(const Slot& s, const Eigen::Ref<const Eigen::MatrixXd>& M);
+  /// H(k, k) += v for scalar row k.
+  void add_diagonal(int k, double v);
+  double diagonal(int k) const;
+
+  /// Numeric factorisation (the symbolic one is done at construction). An Error names the first
+  /// block (row / block_size) where positive definiteness failed.
+  Status factorize();
+  /// Solves H x = rhs with the current factor.
+  Eigen::VectorXd solve(const Eigen::VectorXd& rhs) const;
+
+  /// The factor as a simplicial L Lᵀ of P H Pᵀ (converted on first call; a later factorize()
+  /// works again but converts back). Column-compressed, lower triangle, diagonal first.
+  struct Factor {
+    int n = 0;
+    const int* p = nullptr;      // column starts (n + 1)
+    const int* i = nullptr;      // row indices
+    const double* x = nullptr;   // values
+    const int* perm = nullptr;   // P: row k of the factor is row perm[k] of H
+  };
+  Factor simplicial_factor();
+
+  /// Number of nonzeros of the factor (supernodal or simplicial).
+  double factor_nonzeros() const;
+  /// The upper triangle as a dense matrix (tests only).
+  Eigen::MatrixXd dense() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  int b_, n_;
+};
+
+}  // namespace at::graph

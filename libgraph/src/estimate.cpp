@@ -1,0 +1,611 @@
+#include "atnet/graph/estimate.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <queue>
+
+#include "at/so3.hpp"
+#include "atnet/graph/block_cholesky.hpp"
+#include "atnet/graph/noise.hpp"
+#include "atnet/graph/residual.hpp"
+
+namespace at::graph {
+namespace {
+
+constexpr bool is2d(int dof) { return dof == 3; }
+
+// ---- per-AT weights -------------------------------------------------------------------------
+
+template <class Pose>
+struct Weights {
+  std::vector<typename Pose::Covariance> information;  // g2o local error; empty if singular
+  std::vector<char> regular;                            // information exists
+  bool rotations_exact = true;                          // every AT has an exactly known rotation
+};
+
+template <class Pose>
+Expected<Weights<Pose>> weights_of(const Network<Pose>& net) {
+  constexpr int kT = is2d(Pose::kDof) ? 2 : 3, kR = Pose::kDof - kT;
+  Weights<Pose> w;
+  w.information.resize(net.at_count());
+  w.regular.assign(net.at_count(), 0);
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const auto& e = net.at(k);
+    if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal) {
+      w.information[k] = e.file_noise->information;
+      w.regular[k] = 1;
+      w.rotations_exact = false;
+      continue;
+    }
+    auto info = information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal);
+    if (info) {
+      w.information[k] = info.value();
+      w.regular[k] = 1;
+    }
+    const bool rot_exact = e.at.cov.template bottomRightCorner<kR, kR>().isZero(0.0) &&
+                           e.at.cov.template topRightCorner<kT, kR>().isZero(0.0);
+    if (!rot_exact) {
+      w.rotations_exact = false;
+      if (!info) {
+        return Error{"AT '" + e.name + "' has a singular covariance (an exactly known component); "
+                     "the global estimator needs positive-definite covariances, except in "
+                     "networks without angular error. The reducer handles exact components."};
+      }
+    }
+  }
+  return w;
+}
+
+// ---- connectivity, reference, tree ------------------------------------------------------------
+
+template <class Pose>
+Status check_connected(const Network<Pose>& net, const std::vector<FrameId>& ref) {
+  const auto c = net.components();
+  std::vector<char> anchored(c.count, 0);
+  for (FrameId f : ref) anchored[c.of_frame[f]] = 1;
+  std::vector<std::string> lost;
+  int count = 0;
+  for (FrameId f = 0; f < net.frame_count(); ++f) {
+    if (anchored[c.of_frame[f]]) continue;
+    if (++count <= 10) lost.push_back(net.frame(f).name);
+  }
+  if (count == 0) return {};
+  std::string msg = std::to_string(count) + " frame(s) are not connected to the reference frame '" +
+                    net.frame(ref.front()).name + "' by any chain of ATs:";
+  for (const auto& n : lost) msg += " " + n;
+  if (count > 10) msg += " ...";
+  return Error{msg};
+}
+
+// Prim's algorithm outward from the reference frames over the most certain ATs (smallest
+// covariance trace first); poses by compounding. Frames already placed keep their pose.
+template <class Pose>
+void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
+               std::vector<std::optional<Pose>>& pose, const Weights<Pose>* w,
+               std::vector<std::pair<AtId, bool>>* tree_edges = nullptr) {
+  const auto inc = net.incidence();
+  using Item = std::pair<double, std::pair<AtId, FrameId>>;  // (cost, (AT, frame it reaches))
+  std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+  std::vector<char> done(net.frame_count(), 0);
+  auto cost = [&](AtId e) {
+    (void)w;
+    return net.at(e).at.cov.trace();
+  };
+  auto visit = [&](FrameId f) {
+    done[f] = 1;
+    for (AtId e : inc[f]) {
+      const FrameId o = net.at(e).from == f ? net.at(e).to : net.at(e).from;
+      if (!done[o]) queue.push({cost(e), {e, o}});
+    }
+  };
+  for (FrameId f : ref) {
+    if (!pose[f]) pose[f] = Pose();
+    visit(f);
+  }
+  while (!queue.empty()) {
+    const auto [c, item] = queue.top();
+    queue.pop();
+    const auto [e, f] = item;
+    if (done[f]) continue;
+    const auto& a = net.at(e);
+    const bool forward = a.to == f;
+    const FrameId from = forward ? a.from : a.to;
+    if (!pose[f]) pose[f] = forward ? compose(*pose[from], a.at.mean) : compose(*pose[from], inverse(a.at.mean));
+    if (tree_edges) tree_edges->push_back({e, forward});
+    visit(f);
+  }
+}
+
+// ---- the linear solves of the chordal relaxation and the no-angular-error case --------------
+
+struct Index {
+  std::vector<int> block;  // per frame: its block, or −1 for a reference frame
+  int free = 0;
+};
+
+Index index_frames(int frames, const std::vector<FrameId>& ref) {
+  Index ix;
+  ix.block.assign(frames, 0);
+  for (FrameId f : ref) ix.block[f] = -1;
+  for (int f = 0; f < frames; ++f)
+    if (ix.block[f] == 0) ix.block[f] = ix.free++;
+  // The loop above assigned 0 to unvisited frames before numbering; renumber cleanly.
+  ix.free = 0;
+  std::vector<char> is_ref(frames, 0);
+  for (FrameId f : ref) is_ref[f] = 1;
+  for (int f = 0; f < frames; ++f) ix.block[f] = is_ref[f] ? -1 : ix.free++;
+  return ix;
+}
+
+template <class Pose>
+std::vector<std::pair<int, int>> block_pairs(const Network<Pose>& net, const Index& ix) {
+  std::vector<std::pair<int, int>> pairs;
+  pairs.reserve(net.at_count());
+  for (const auto& e : net.ats()) {
+    const int a = ix.block[e.from], b = ix.block[e.to];
+    if (a >= 0 && b >= 0 && a != b) pairs.push_back({a, b});
+  }
+  return pairs;
+}
+
+// A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once.
+template <int B>
+class LinearSystem {
+ public:
+  using Vec = Eigen::Matrix<double, B, 1>;
+  using Mat = Eigen::Matrix<double, B, B>;
+  LinearSystem(int blocks, const std::vector<std::pair<int, int>>& pairs)
+      : chol_(B, blocks, pairs), g_(Eigen::VectorXd::Zero(B * blocks)) {}
+  // Residual ρ = J_i x_i + J_j x_j − r (blocks −1 are fixed at zero contribution).
+  void add(int i, int j, const Mat& Ji, const Mat& Jj, const Vec& r, const Mat& W) {
+    if (i >= 0) {
+      chol_.add(chol_.slot(i, i), Ji.transpose() * W * Ji);
+      g_.segment<B>(B * i) += Ji.transpose() * W * r;
+    }
+    if (j >= 0) {
+      chol_.add(chol_.slot(j, j), Jj.transpose() * W * Jj);
+      g_.segment<B>(B * j) += Jj.transpose() * W * r;
+    }
+    if (i >= 0 && j >= 0 && i != j) chol_.add(chol_.slot(i, j), Ji.transpose() * W * Jj);
+  }
+  Expected<Eigen::VectorXd> solve() {
+    if (chol_.blocks() == 0) return Eigen::VectorXd();
+    if (Status s = chol_.factorize(); !s) return Error{s.message()};
+    return chol_.solve(g_);
+  }
+
+ private:
+  BlockCholesky chol_;
+  Eigen::VectorXd g_;
+};
+
+// Translations given fixed rotations: the translation part of g2o's error,
+// e_t = R_zᵀ (R_iᵀ (t_j − t_i) − t_z), is linear in the translations.
+template <class Pose>
+Status solve_translations(const Network<Pose>& net, const Index& ix,
+                          const std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>>& info_t,
+                          std::vector<Pose>& poses) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  using Mat = Eigen::Matrix<double, kT, kT>;
+  using Vec = Eigen::Matrix<double, kT, 1>;
+  LinearSystem<kT> sys(ix.free, block_pairs(net, ix));
+  auto rot = [](const Pose& p) -> Mat {
+    if constexpr (kT == 2) return p.rotation(); else return p.rotation();
+  };
+  auto trans = [](const Pose& p) -> Vec {
+    if constexpr (kT == 2) return p.translation(); else return p.t;
+  };
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const auto& e = net.at(k);
+    const Mat A = rot(e.at.mean).transpose() * rot(poses[e.from]).transpose();
+    const int i = ix.block[e.from], j = ix.block[e.to];
+    // Residual ρ = A t_j − A t_i − R_zᵀ t_z, with the fixed frames' terms moved into r.
+    Vec r = rot(e.at.mean).transpose() * trans(e.at.mean);
+    if (i < 0) r += A * trans(poses[e.from]);
+    if (j < 0) r -= A * trans(poses[e.to]);
+    sys.add(i, j, -A, A, r, info_t[k]);
+  }
+  auto x = sys.solve();
+  if (!x) return Error{"translation solve: " + x.error().message};
+  for (FrameId f = 0; f < net.frame_count(); ++f) {
+    const int b = ix.block[f];
+    if (b < 0) continue;
+    const Vec t = x.value().template segment<kT>(kT * b);
+    if constexpr (kT == 2) {
+      poses[f] = Pose2(t.x(), t.y(), poses[f].theta());
+    } else {
+      poses[f] = Pose3(t, poses[f].q);
+    }
+  }
+  return {};
+}
+
+template <class Pose>
+std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>> translation_information(
+    const Network<Pose>& net, const Weights<Pose>& w) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  std::vector<Eigen::Matrix<double, kT, kT>> out(net.at_count());
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (w.regular[k]) {
+      out[k] = w.information[k].template topLeftCorner<kT, kT>();  // given the rotations
+    } else {
+      // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
+      const auto& a = net.at(k).at;
+      Eigen::Matrix<double, kT, kT> R;
+      if constexpr (kT == 2) R = a.mean.rotation(); else R = a.mean.rotation();
+      const Eigen::Matrix<double, kT, kT> local = R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
+      out[k] = local.inverse();
+    }
+  }
+  return out;
+}
+
+// Chordal relaxation of the rotations: R_j = R_i R_z is linear in the rotations' entries (2-D:
+// (cos, sin); 3-D: the 9 entries); solved in least squares, then projected back onto rotations.
+template <class Pose>
+Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w,
+                         std::vector<Pose>& poses) {
+  if constexpr (Pose::kDof == 3) {
+    using M = Eigen::Matrix2d;
+    LinearSystem<2> sys(ix.free, block_pairs(net, ix));
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const auto& e = net.at(k);
+      const M Mz = e.at.mean.rotation();  // v_j = M_z v_i for v = (cos, sin)
+      const double wt = w.regular[k] ? w.information[k](2, 2) : 1.0 / std::max(e.at.cov(2, 2), 1e-12);
+      const int i = ix.block[e.from], j = ix.block[e.to];
+      Eigen::Vector2d r = Eigen::Vector2d::Zero();
+      const Eigen::Vector2d vi(poses[e.from].cos_theta(), poses[e.from].sin_theta());
+      const Eigen::Vector2d vj(poses[e.to].cos_theta(), poses[e.to].sin_theta());
+      if (i < 0) r += Mz * vi;
+      if (j < 0) r -= vj;
+      sys.add(i, j, -Mz, M::Identity(), r, wt * M::Identity());
+    }
+    auto x = sys.solve();
+    if (!x) return Error{"chordal rotations: " + x.error().message};
+    for (FrameId f = 0; f < net.frame_count(); ++f) {
+      const int b = ix.block[f];
+      if (b < 0) continue;
+      const Eigen::Vector2d v = x.value().segment<2>(2 * b);
+      poses[f] = Pose2(poses[f].x, poses[f].y, std::atan2(v.y(), v.x()));
+    }
+  } else {
+    using M = Eigen::Matrix<double, 9, 9>;
+    LinearSystem<9> sys(ix.free, block_pairs(net, ix));
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const auto& e = net.at(k);
+      const Eigen::Matrix3d Rz = e.at.mean.rotation();
+      M A = M::Zero();  // vec(R_i R_z) = (R_zᵀ ⊗ I) vec(R_i)
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) A.block<3, 3>(3 * a, 3 * b) = Rz(b, a) * Eigen::Matrix3d::Identity();
+      double wt;
+      if (w.regular[k]) {
+        wt = w.information[k].template bottomRightCorner<3, 3>().trace() / 12.0;  // q_vec ≈ φ/2
+      } else {
+        wt = 3.0 / std::max(e.at.cov.template bottomRightCorner<3, 3>().trace(), 1e-12);
+      }
+      const int i = ix.block[e.from], j = ix.block[e.to];
+      Eigen::Matrix<double, 9, 1> r = Eigen::Matrix<double, 9, 1>::Zero();
+      const Eigen::Matrix3d Ri = poses[e.from].rotation(), Rj = poses[e.to].rotation();
+      if (i < 0) r += A * Eigen::Map<const Eigen::Matrix<double, 9, 1>>(Ri.data());
+      if (j < 0) r -= Eigen::Map<const Eigen::Matrix<double, 9, 1>>(Rj.data());
+      sys.add(i, j, -A, M::Identity(), r, wt * M::Identity());
+    }
+    auto x = sys.solve();
+    if (!x) return Error{"chordal rotations: " + x.error().message};
+    for (FrameId f = 0; f < net.frame_count(); ++f) {
+      const int b = ix.block[f];
+      if (b < 0) continue;
+      const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix3d>(x.value().data() + 9 * b);
+      Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+      D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+      const Eigen::Matrix3d P = svd.matrixU() * D * svd.matrixV().transpose();
+      poses[f] = Pose3(poses[f].t, Eigen::Quaterniond(P));
+    }
+  }
+  return {};
+}
+
+double robust_weight(RobustLoss loss, double scale, double s) {
+  switch (loss) {
+    case RobustLoss::kNone: return 1.0;
+    case RobustLoss::kHuber: return s <= scale * scale ? 1.0 : scale / std::sqrt(s);
+    case RobustLoss::kCauchy: return 1.0 / (1.0 + s / (scale * scale));
+  }
+  return 1.0;
+}
+
+double robust_cost(RobustLoss loss, double scale, double s) {
+  switch (loss) {
+    case RobustLoss::kNone: return s;
+    case RobustLoss::kHuber: return s <= scale * scale ? s : 2.0 * scale * std::sqrt(s) - scale * scale;
+    case RobustLoss::kCauchy: return scale * scale * std::log1p(s / (scale * scale));
+  }
+  return s;
+}
+
+}  // namespace
+
+std::string stop_reason_name(StopReason r) {
+  switch (r) {
+    case StopReason::kConverged: return "converged";
+    case StopReason::kIterationLimit: return "iteration limit";
+    case StopReason::kNumericalFailure: return "numerical failure";
+    case StopReason::kLinear: return "linear (solved exactly)";
+  }
+  return "?";
+}
+
+template <class Pose>
+std::vector<FrameId> default_reference(const Network<Pose>& net) {
+  std::vector<FrameId> f = net.fixed_frames();
+  if (f.empty() && net.frame_count() > 0) f.push_back(0);
+  return f;
+}
+
+template <class Pose>
+double chi2(const Network<Pose>& net, const std::vector<Pose>& poses) {
+  auto w = weights_of(net);
+  if (!w) return std::numeric_limits<double>::quiet_NaN();
+  double s = 0.0;
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (!w->regular[k]) continue;
+    const auto& e = net.at(k);
+    const auto err = measurement_error(e.at.mean, poses[e.from], poses[e.to]);
+    s += err.dot(w->information[k] * err);
+  }
+  return s;
+}
+
+template <class Pose>
+Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
+                                           const std::vector<FrameId>& ref, Initialisation how) {
+  auto w = weights_of(net);
+  if (!w) return w.error();
+  std::vector<std::optional<Pose>> pose(net.frame_count());
+  for (FrameId f : ref) pose[f] = net.frame(f).initial.value_or(Pose());
+  bool all = true;
+  for (const auto& f : net.frames()) all = all && f.initial.has_value();
+  if (how == Initialisation::kFile) {
+    for (FrameId f = 0; f < net.frame_count(); ++f)
+      if (net.frame(f).initial) pose[f] = net.frame(f).initial;
+  }
+  grow_tree(net, ref, pose, &w.value());
+  std::vector<Pose> out(net.frame_count());
+  for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
+  if (how == Initialisation::kChordal) {
+    const Index ix = index_frames(net.frame_count(), ref);
+    if (Status s = chordal_rotations(net, ix, w.value(), out); !s) return Error{s.message()};
+    if (Status s = solve_translations(net, ix, translation_information(net, w.value()), out); !s) {
+      return Error{s.message()};
+    }
+  }
+  (void)all;
+  return out;
+}
+
+template <class Pose>
+Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOptions& o) {
+  constexpr int B = Pose::kDof;
+  using Jac = typename Pose::Jacobian;
+  using Vec = typename Pose::Tangent;
+  if (net.frame_count() == 0) return Error{"the network is empty"};
+  if (net.at_count() == 0) return Error{"the network has no ATs"};
+  Estimate<Pose> est;
+  est.reference = o.reference.empty() ? default_reference(net) : o.reference;
+  for (FrameId f : est.reference) {
+    if (f < 0 || f >= net.frame_count()) return Error{"reference frame id out of range"};
+  }
+  if (Status s = check_connected(net, est.reference); !s) return Error{s.message()};
+  auto w = weights_of(net);
+  if (!w) return w.error();
+  const Index ix = index_frames(net.frame_count(), est.reference);
+
+  if (w->rotations_exact) {
+    // No angular error: rotations exactly from the tree, consistent around every loop; then one
+    // linear solve for the translations.
+    std::vector<std::optional<Pose>> pose(net.frame_count());
+    for (FrameId f : est.reference) pose[f] = net.frame(f).initial.value_or(Pose());
+    grow_tree(net, est.reference, pose, &w.value());
+    est.poses.resize(net.frame_count());
+    for (FrameId f = 0; f < net.frame_count(); ++f) est.poses[f] = pose[f].value_or(Pose());
+    for (const auto& e : net.ats()) {
+      const Pose pred = between(est.poses[e.from], est.poses[e.to]);
+      const Vec d = minus(pred, e.at.mean);
+      if (d.template tail<B - (B == 3 ? 2 : 3)>().norm() > 1e-9) {
+        return Error{"AT '" + e.name + "' closes a loop of exactly known rotations with a "
+                     "rotation error of " + std::to_string(d.template tail<B - (B == 3 ? 2 : 3)>().norm()) + " rad"};
+      }
+    }
+    est.chi2_initial = chi2(net, est.poses);
+    if (Status s = solve_translations(net, ix, translation_information(net, w.value()), est.poses); !s) {
+      return Error{s.message()};
+    }
+    est.chi2_final = chi2(net, est.poses);
+    est.iterations = 1;
+    est.reason = StopReason::kLinear;
+    est.message = "no angular error: rotations exact, translations by one linear solve";
+    return est;
+  }
+
+  auto init = initial_values(net, est.reference, o.initialisation);
+  if (!init) return init.error();
+  est.poses = std::move(init).value();
+
+  BlockCholesky chol(B, ix.free, block_pairs(net, ix));
+  std::vector<BlockCholesky::Slot> sii(net.at_count()), sjj(net.at_count()), sij(net.at_count());
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const int i = ix.block[net.at(k).from], j = ix.block[net.at(k).to];
+    if (i >= 0) sii[k] = chol.slot(i, i);
+    if (j >= 0) sjj[k] = chol.slot(j, j);
+    if (i >= 0 && j >= 0) sij[k] = chol.slot(i, j);
+  }
+  Eigen::VectorXd g(B * ix.free);
+
+  auto cost_at = [&](const std::vector<Pose>& poses, double* plain) {
+    double robust = 0.0, s = 0.0;
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const auto& e = net.at(k);
+      const Vec err = measurement_error(e.at.mean, poses[e.from], poses[e.to]);
+      const double sk = err.dot(w->information[k] * err);
+      s += sk;
+      robust += robust_cost(o.loss, o.loss_scale, sk);
+    }
+    if (plain) *plain = s;
+    return robust;
+  };
+  // Builds H and g at the current poses.
+  auto linearise = [&]() {
+    chol.set_zero();
+    g.setZero();
+    Jac Ji, Jj;
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const auto& e = net.at(k);
+      const Vec err = measurement_error(e.at.mean, est.poses[e.from], est.poses[e.to], &Ji, &Jj);
+      const auto& W0 = w->information[k];
+      const double rw = robust_weight(o.loss, o.loss_scale, err.dot(W0 * err));
+      const typename Pose::Covariance W = rw * W0;
+      const int i = ix.block[e.from], j = ix.block[e.to];
+      const Jac WJi = W * Ji, WJj = W * Jj;
+      if (i >= 0) {
+        chol.add(sii[k], Ji.transpose() * WJi);
+        g.template segment<B>(B * i) += WJi.transpose() * err;
+      }
+      if (j >= 0) {
+        chol.add(sjj[k], Jj.transpose() * WJj);
+        g.template segment<B>(B * j) += WJj.transpose() * err;
+      }
+      if (i >= 0 && j >= 0) chol.add(sij[k], Ji.transpose() * WJj);
+    }
+  };
+  auto apply = [&](const std::vector<Pose>& from, const Eigen::VectorXd& delta) {
+    std::vector<Pose> to = from;
+    for (FrameId f = 0; f < net.frame_count(); ++f) {
+      const int b = ix.block[f];
+      if (b >= 0) to[f] = plus(from[f], Vec(delta.template segment<B>(B * b)));
+    }
+    return to;
+  };
+  auto frame_of_block = [&](int b) {
+    for (FrameId f = 0; f < net.frame_count(); ++f)
+      if (ix.block[f] == b) return net.frame(f).name;
+    return std::string("?");
+  };
+
+  double plain = 0.0;
+  double cost = cost_at(est.poses, &plain);
+  est.chi2_initial = plain;
+  est.chi2_final = plain;
+  if (ix.free == 0) {
+    est.reason = StopReason::kConverged;
+    est.message = "every frame is a reference frame";
+    return est;
+  }
+  double lambda = 1e-4, nu = 2.0;
+  const bool lm = o.algorithm == Algorithm::kLevenbergMarquardt;
+  est.reason = StopReason::kIterationLimit;
+  for (int it = 1; it <= o.max_iterations; ++it) {
+    linearise();
+    std::vector<double> diag;
+    if (lm) {
+      diag.resize(B * ix.free);
+      for (int k = 0; k < B * ix.free; ++k) diag[k] = std::max(chol.diagonal(k), 1e-12);
+    }
+    bool accepted = false;
+    Eigen::VectorXd delta;
+    double new_cost = cost, new_plain = plain;
+    std::vector<Pose> trial;
+    for (int attempt = 0; attempt < 20 && !accepted; ++attempt) {
+      if (lm) {
+        if (attempt > 0) {
+          // Re-apply the new damping on top of the undamped H (diag holds undamped values).
+          linearise();
+        }
+        for (int k = 0; k < B * ix.free; ++k) chol.add_diagonal(k, lambda * diag[k]);
+      }
+      if (Status s = chol.factorize(); !s) {
+        if (lm) {
+          lambda *= nu;
+          nu *= 2.0;
+          continue;
+        }
+        const std::string& m = s.message();
+        const int block = std::stoi(m.substr(m.rfind(' ') + 1));
+        est.reason = StopReason::kNumericalFailure;
+        est.message = "the normal equations are singular at frame '" + frame_of_block(block) +
+                      "' (its pose is not determined by the ATs)";
+        est.iterations = it;
+        return est;
+      }
+      delta = chol.solve(-g);
+      if (!delta.allFinite()) {
+        est.reason = StopReason::kNumericalFailure;
+        est.message = "the step is not finite";
+        est.iterations = it;
+        return est;
+      }
+      trial = apply(est.poses, delta);
+      new_cost = cost_at(trial, &new_plain);
+      if (!lm) {
+        accepted = true;
+        break;
+      }
+      // Gain ratio against the model's predicted decrease −gᵀδ + λ δᵀDδ (×2 for χ² units).
+      double dDd = 0.0;
+      for (int k = 0; k < B * ix.free; ++k) dDd += diag[k] * delta(k) * delta(k);
+      const double predicted = -2.0 * g.dot(delta) - (-g.dot(delta) - lambda * dDd);
+      const double rho = predicted > 0 ? (cost - new_cost) / predicted : -1.0;
+      if (rho > 0 && std::isfinite(new_cost)) {
+        accepted = true;
+        lambda *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
+        nu = 2.0;
+      } else {
+        lambda *= nu;
+        nu *= 2.0;
+      }
+      if (o.on_iteration) o.on_iteration({it, accepted ? new_plain : plain, lambda, delta.cwiseAbs().maxCoeff(), accepted});
+    }
+    est.iterations = it;
+    const double step = delta.size() ? delta.cwiseAbs().maxCoeff() : 0.0;
+    if (!accepted) {
+      est.reason = StopReason::kConverged;
+      est.message = "no step decreases χ² any further (damping " + std::to_string(lambda) + ")";
+      break;
+    }
+    const double old_cost = cost;
+    est.poses = std::move(trial);
+    cost = new_cost;
+    plain = new_plain;
+    est.chi2_final = plain;
+    IterationReport rep{it, plain, lm ? lambda : 0.0, step, true};
+    est.history.push_back(rep);
+    if (!lm && o.on_iteration) o.on_iteration(rep);
+    const double rel = std::abs(old_cost - cost) / std::max(old_cost, 1e-300);
+    if (rel < o.relative_chi2_tolerance || step < o.step_tolerance) {
+      est.reason = StopReason::kConverged;
+      est.message = rel < o.relative_chi2_tolerance ? "relative χ² change below tolerance"
+                                                    : "step below tolerance";
+      break;
+    }
+  }
+  if (est.reason == StopReason::kIterationLimit) {
+    est.message = "stopped after " + std::to_string(o.max_iterations) + " iterations";
+  }
+  return est;
+}
+
+#define AT_INSTANTIATE(Pose)                                                                  \
+  template std::vector<FrameId> default_reference(const Network<Pose>&);                     \
+  template double chi2(const Network<Pose>&, const std::vector<Pose>&);                       \
+  template Expected<std::vector<Pose>> initial_values(const Network<Pose>&,                   \
+                                                      const std::vector<FrameId>&, Initialisation); \
+  template Expected<Estimate<Pose>> estimate(const Network<Pose>&, const EstimateOptions&);
+
+AT_INSTANTIATE(Pose2)
+AT_INSTANTIATE(Pose3)
+#undef AT_INSTANTIATE
+
+}  // namespace at::graph
