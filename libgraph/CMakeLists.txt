@@ -6,6 +6,7 @@ add_library(graph
   src/residual.cpp
   src/block_cholesky.cpp
   src/estimate.cpp
+  src/marginals.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -3,9 +3,10 @@ include(GoogleTest)
 add_library(atnet_test_support STATIC
   support/derivative_checker.cpp
   support/poses.cpp
+  support/networks.cpp
 )
 target_include_directories(atnet_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(atnet_test_support PUBLIC atnet::at GTest::gtest)
+target_link_libraries(atnet_test_support PUBLIC atnet::graph GTest::gtest)
 
 # One test binary per concept directory; one test file per header.
 add_executable(at_tests
@@ -25,6 +26,10 @@ gtest_discover_tests(at_tests DISCOVERY_TIMEOUT 60)
 add_executable(graph_tests
   graph/noise_test.cpp
   graph/reduce_test.cpp
+  graph/residual_test.cpp
+  graph/block_cholesky_test.cpp
+  graph/estimate_test.cpp
+  graph/marginals_test.cpp
   graph/io/network_io_test.cpp
 )
 target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)

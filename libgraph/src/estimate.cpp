@@ -11,53 +11,20 @@
 #include "atnet/graph/block_cholesky.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
+#include "problem.hpp"
 
 namespace at::graph {
 namespace {
 
-constexpr bool is2d(int dof) { return dof == 3; }
-
-// ---- per-AT weights -------------------------------------------------------------------------
-
-template <class Pose>
-struct Weights {
-  std::vector<typename Pose::Covariance> information;  // g2o local error; empty if singular
-  std::vector<char> regular;                            // information exists
-  bool rotations_exact = true;                          // every AT has an exactly known rotation
-};
-
-template <class Pose>
-Expected<Weights<Pose>> weights_of(const Network<Pose>& net) {
-  constexpr int kT = is2d(Pose::kDof) ? 2 : 3, kR = Pose::kDof - kT;
-  Weights<Pose> w;
-  w.information.resize(net.at_count());
-  w.regular.assign(net.at_count(), 0);
-  for (AtId k = 0; k < net.at_count(); ++k) {
-    const auto& e = net.at(k);
-    if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal) {
-      w.information[k] = e.file_noise->information;
-      w.regular[k] = 1;
-      w.rotations_exact = false;
-      continue;
-    }
-    auto info = information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal);
-    if (info) {
-      w.information[k] = info.value();
-      w.regular[k] = 1;
-    }
-    const bool rot_exact = e.at.cov.template bottomRightCorner<kR, kR>().isZero(0.0) &&
-                           e.at.cov.template topRightCorner<kT, kR>().isZero(0.0);
-    if (!rot_exact) {
-      w.rotations_exact = false;
-      if (!info) {
-        return Error{"AT '" + e.name + "' has a singular covariance (an exactly known component); "
-                     "the global estimator needs positive-definite covariances, except in "
-                     "networks without angular error. The reducer handles exact components."};
-      }
-    }
-  }
-  return w;
-}
+using detail::Index;
+using detail::Weights;
+using detail::block_pairs;
+using detail::index_frames;
+using detail::robust_cost;
+using detail::weights_of;
+using detail::LinearSystem;
+using detail::solve_translations;
+using detail::translation_information;
 
 // ---- connectivity, reference, tree ------------------------------------------------------------
 
@@ -120,128 +87,6 @@ void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
 }
 
 // ---- the linear solves of the chordal relaxation and the no-angular-error case --------------
-
-struct Index {
-  std::vector<int> block;  // per frame: its block, or −1 for a reference frame
-  int free = 0;
-};
-
-Index index_frames(int frames, const std::vector<FrameId>& ref) {
-  Index ix;
-  ix.block.assign(frames, 0);
-  for (FrameId f : ref) ix.block[f] = -1;
-  for (int f = 0; f < frames; ++f)
-    if (ix.block[f] == 0) ix.block[f] = ix.free++;
-  // The loop above assigned 0 to unvisited frames before numbering; renumber cleanly.
-  ix.free = 0;
-  std::vector<char> is_ref(frames, 0);
-  for (FrameId f : ref) is_ref[f] = 1;
-  for (int f = 0; f < frames; ++f) ix.block[f] = is_ref[f] ? -1 : ix.free++;
-  return ix;
-}
-
-template <class Pose>
-std::vector<std::pair<int, int>> block_pairs(const Network<Pose>& net, const Index& ix) {
-  std::vector<std::pair<int, int>> pairs;
-  pairs.reserve(net.at_count());
-  for (const auto& e : net.ats()) {
-    const int a = ix.block[e.from], b = ix.block[e.to];
-    if (a >= 0 && b >= 0 && a != b) pairs.push_back({a, b});
-  }
-  return pairs;
-}
-
-// A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once.
-template <int B>
-class LinearSystem {
- public:
-  using Vec = Eigen::Matrix<double, B, 1>;
-  using Mat = Eigen::Matrix<double, B, B>;
-  LinearSystem(int blocks, const std::vector<std::pair<int, int>>& pairs)
-      : chol_(B, blocks, pairs), g_(Eigen::VectorXd::Zero(B * blocks)) {}
-  // Residual ρ = J_i x_i + J_j x_j − r (blocks −1 are fixed at zero contribution).
-  void add(int i, int j, const Mat& Ji, const Mat& Jj, const Vec& r, const Mat& W) {
-    if (i >= 0) {
-      chol_.add(chol_.slot(i, i), Ji.transpose() * W * Ji);
-      g_.segment<B>(B * i) += Ji.transpose() * W * r;
-    }
-    if (j >= 0) {
-      chol_.add(chol_.slot(j, j), Jj.transpose() * W * Jj);
-      g_.segment<B>(B * j) += Jj.transpose() * W * r;
-    }
-    if (i >= 0 && j >= 0 && i != j) chol_.add(chol_.slot(i, j), Ji.transpose() * W * Jj);
-  }
-  Expected<Eigen::VectorXd> solve() {
-    if (chol_.blocks() == 0) return Eigen::VectorXd();
-    if (Status s = chol_.factorize(); !s) return Error{s.message()};
-    return chol_.solve(g_);
-  }
-
- private:
-  BlockCholesky chol_;
-  Eigen::VectorXd g_;
-};
-
-// Translations given fixed rotations: the translation part of g2o's error,
-// e_t = R_zᵀ (R_iᵀ (t_j − t_i) − t_z), is linear in the translations.
-template <class Pose>
-Status solve_translations(const Network<Pose>& net, const Index& ix,
-                          const std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>>& info_t,
-                          std::vector<Pose>& poses) {
-  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
-  using Mat = Eigen::Matrix<double, kT, kT>;
-  using Vec = Eigen::Matrix<double, kT, 1>;
-  LinearSystem<kT> sys(ix.free, block_pairs(net, ix));
-  auto rot = [](const Pose& p) -> Mat {
-    if constexpr (kT == 2) return p.rotation(); else return p.rotation();
-  };
-  auto trans = [](const Pose& p) -> Vec {
-    if constexpr (kT == 2) return p.translation(); else return p.t;
-  };
-  for (AtId k = 0; k < net.at_count(); ++k) {
-    const auto& e = net.at(k);
-    const Mat A = rot(e.at.mean).transpose() * rot(poses[e.from]).transpose();
-    const int i = ix.block[e.from], j = ix.block[e.to];
-    // Residual ρ = A t_j − A t_i − R_zᵀ t_z, with the fixed frames' terms moved into r.
-    Vec r = rot(e.at.mean).transpose() * trans(e.at.mean);
-    if (i < 0) r += A * trans(poses[e.from]);
-    if (j < 0) r -= A * trans(poses[e.to]);
-    sys.add(i, j, -A, A, r, info_t[k]);
-  }
-  auto x = sys.solve();
-  if (!x) return Error{"translation solve: " + x.error().message};
-  for (FrameId f = 0; f < net.frame_count(); ++f) {
-    const int b = ix.block[f];
-    if (b < 0) continue;
-    const Vec t = x.value().template segment<kT>(kT * b);
-    if constexpr (kT == 2) {
-      poses[f] = Pose2(t.x(), t.y(), poses[f].theta());
-    } else {
-      poses[f] = Pose3(t, poses[f].q);
-    }
-  }
-  return {};
-}
-
-template <class Pose>
-std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>> translation_information(
-    const Network<Pose>& net, const Weights<Pose>& w) {
-  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
-  std::vector<Eigen::Matrix<double, kT, kT>> out(net.at_count());
-  for (AtId k = 0; k < net.at_count(); ++k) {
-    if (w.regular[k]) {
-      out[k] = w.information[k].template topLeftCorner<kT, kT>();  // given the rotations
-    } else {
-      // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
-      const auto& a = net.at(k).at;
-      Eigen::Matrix<double, kT, kT> R;
-      if constexpr (kT == 2) R = a.mean.rotation(); else R = a.mean.rotation();
-      const Eigen::Matrix<double, kT, kT> local = R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
-      out[k] = local.inverse();
-    }
-  }
-  return out;
-}
 
 // Chordal relaxation of the rotations: R_j = R_i R_z is linear in the rotations' entries (2-D:
 // (cos, sin); 3-D: the 9 entries); solved in least squares, then projected back onto rotations.
@@ -309,24 +154,6 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
   return {};
 }
 
-double robust_weight(RobustLoss loss, double scale, double s) {
-  switch (loss) {
-    case RobustLoss::kNone: return 1.0;
-    case RobustLoss::kHuber: return s <= scale * scale ? 1.0 : scale / std::sqrt(s);
-    case RobustLoss::kCauchy: return 1.0 / (1.0 + s / (scale * scale));
-  }
-  return 1.0;
-}
-
-double robust_cost(RobustLoss loss, double scale, double s) {
-  switch (loss) {
-    case RobustLoss::kNone: return s;
-    case RobustLoss::kHuber: return s <= scale * scale ? s : 2.0 * scale * std::sqrt(s) - scale * scale;
-    case RobustLoss::kCauchy: return scale * scale * std::log1p(s / (scale * scale));
-  }
-  return s;
-}
-
 }  // namespace
 
 std::string stop_reason_name(StopReason r) {
@@ -390,7 +217,6 @@ Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
 template <class Pose>
 Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOptions& o) {
   constexpr int B = Pose::kDof;
-  using Jac = typename Pose::Jacobian;
   using Vec = typename Pose::Tangent;
   if (net.frame_count() == 0) return Error{"the network is empty"};
   if (net.at_count() == 0) return Error{"the network has no ATs"};
@@ -435,15 +261,9 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
-  BlockCholesky chol(B, ix.free, block_pairs(net, ix));
-  std::vector<BlockCholesky::Slot> sii(net.at_count()), sjj(net.at_count()), sij(net.at_count());
-  for (AtId k = 0; k < net.at_count(); ++k) {
-    const int i = ix.block[net.at(k).from], j = ix.block[net.at(k).to];
-    if (i >= 0) sii[k] = chol.slot(i, i);
-    if (j >= 0) sjj[k] = chol.slot(j, j);
-    if (i >= 0 && j >= 0) sij[k] = chol.slot(i, j);
-  }
-  Eigen::VectorXd g(B * ix.free);
+  detail::NormalEquations<Pose> ne(net, ix, w.value());
+  BlockCholesky& chol = ne.chol;
+  Eigen::VectorXd& g = ne.g;
 
   auto cost_at = [&](const std::vector<Pose>& poses, double* plain) {
     double robust = 0.0, s = 0.0;
@@ -457,30 +277,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     if (plain) *plain = s;
     return robust;
   };
-  // Builds H and g at the current poses.
-  auto linearise = [&]() {
-    chol.set_zero();
-    g.setZero();
-    Jac Ji, Jj;
-    for (AtId k = 0; k < net.at_count(); ++k) {
-      const auto& e = net.at(k);
-      const Vec err = measurement_error(e.at.mean, est.poses[e.from], est.poses[e.to], &Ji, &Jj);
-      const auto& W0 = w->information[k];
-      const double rw = robust_weight(o.loss, o.loss_scale, err.dot(W0 * err));
-      const typename Pose::Covariance W = rw * W0;
-      const int i = ix.block[e.from], j = ix.block[e.to];
-      const Jac WJi = W * Ji, WJj = W * Jj;
-      if (i >= 0) {
-        chol.add(sii[k], Ji.transpose() * WJi);
-        g.template segment<B>(B * i) += WJi.transpose() * err;
-      }
-      if (j >= 0) {
-        chol.add(sjj[k], Jj.transpose() * WJj);
-        g.template segment<B>(B * j) += WJj.transpose() * err;
-      }
-      if (i >= 0 && j >= 0) chol.add(sij[k], Ji.transpose() * WJj);
-    }
-  };
+  auto linearise = [&]() { ne.linearise(est.poses, o.loss, o.loss_scale); };
   auto apply = [&](const std::vector<Pose>& from, const Eigen::VectorXd& delta) {
     std::vector<Pose> to = from;
     for (FrameId f = 0; f < net.frame_count(); ++f) {

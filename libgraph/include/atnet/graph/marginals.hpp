@@ -1,0 +1,64 @@
+/// @file
+/// @brief Covariances of the global estimate and the AT between any two frames.
+///
+/// The information matrix H at the estimate is factored once (CHOLMOD, P H Pᵀ = L Lᵀ) and never
+/// inverted densely:
+/// - the sparse-inverse-subset recursion of Takahashi et al. on L's pattern gives every frame's
+///   covariance and the cross-covariance of every pair of frames on the pattern (computed once,
+///   on first use, in about the time of a few factorisations);
+/// - any other pair is answered from sparse triangular solves: Σ_uv = yᵤᵀ y_v with y = L⁻¹ P e,
+///   whose nonzeros are the elimination-tree path of the column.
+/// `relative(a, b)` is the AT of frame b relative to frame a: mean Xa⁻¹ Xb, covariance
+/// J [[Σaa, Σab], [Σba, Σbb]] Jᵀ with J the Jacobian of `between` — the paper's parent-frame
+/// convention, cross-covariance included, and independent of the reference (gauge) frame.
+#pragma once
+
+#include <memory>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "at/approx_transform.hpp"
+#include "at/expected.hpp"
+#include "atnet/graph/estimate.hpp"
+#include "atnet/graph/network.hpp"
+
+namespace at::graph {
+
+template <class Pose>
+class Marginals {
+ public:
+  using Covariance = typename Pose::Covariance;
+  using Cross = typename Pose::Jacobian;
+
+  /// Linearises at the estimate's poses (no damping, robust weights as in `options`) and factors.
+  static Expected<Marginals> compute(const Network<Pose>& network, const Estimate<Pose>& estimate,
+                                     const EstimateOptions& options = {});
+
+  /// The covariance of frame f's global pose (zero for a reference frame).
+  Covariance covariance(FrameId f) const;
+  /// E[δa δbᵀ] of two frames' global poses.
+  Cross cross_covariance(FrameId a, FrameId b) const;
+  /// The AT of frame b relative to frame a. An Error for frames in different components or out
+  /// of range.
+  Expected<ApproxTransform<Pose>> relative(FrameId a, FrameId b) const;
+  /// Many pairs at once: each frame's solves are done once and shared.
+  std::vector<Expected<ApproxTransform<Pose>>> relative(
+      const std::vector<std::pair<FrameId, FrameId>>& pairs) const;
+
+  /// Runs the Takahashi recursion (if not yet) and returns every frame's covariance.
+  const std::vector<Covariance>& all_covariances() const;
+  /// True once the recursion has run.
+  bool has_inverse_subset() const;
+
+  Marginals(Marginals&&) noexcept;
+  Marginals& operator=(Marginals&&) noexcept;
+  ~Marginals();
+
+ private:
+  struct Impl;
+  explicit Marginals(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace at::graph

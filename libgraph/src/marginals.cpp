@@ -1,0 +1,303 @@
+#include "atnet/graph/marginals.hpp"
+
+#include <algorithm>
+#include <limits>
+#include <numeric>
+#include <optional>
+
+#include "at/covariance.hpp"
+
+#include "problem.hpp"
+
+namespace at::graph {
+
+template <class Pose>
+struct Marginals<Pose>::Impl {
+  static constexpr int B = Pose::kDof;
+  // The system's block size: B, or only the translations (2 or 3) in a network without angular
+  // error, where the rotations are exact and their covariance is zero.
+  int bs = B;
+  std::vector<Pose> poses;
+  std::vector<int> block;      // per frame, −1 for reference frames
+  std::vector<int> component;  // per frame
+  std::vector<std::string> names;
+  // The factor of P H Pᵀ = L Lᵀ, columns sorted by row, diagonal first.
+  int n = 0;
+  std::vector<int> p, i;
+  std::vector<double> x;
+  std::vector<int> perm, pinv;  // scalar row r of H is row pinv[r] of the factor
+  std::vector<int> parent;      // elimination tree
+  // Takahashi: Z = (L Lᵀ)⁻¹ on L's pattern (same layout as x); computed on first use.
+  mutable std::vector<double> z;
+  mutable std::vector<Covariance> frame_cov;
+  mutable std::vector<double> work;  // dense scratch, kept zero between uses
+  mutable std::vector<int> mark;
+
+  // Z(r, c) for r, c on the pattern (r ≥ c after swapping); NaN if off the pattern.
+  double z_at(int r, int c) const {
+    if (r < c) std::swap(r, c);
+    const auto b = i.begin() + p[c], e = i.begin() + p[c + 1];
+    const auto it = std::lower_bound(b, e, r);
+    if (it == e || *it != r) return std::numeric_limits<double>::quiet_NaN();
+    return z[it - i.begin()];
+  }
+
+  void takahashi() const {
+    z.assign(x.size(), 0.0);
+    std::vector<double> acc(n, 0.0);
+    std::vector<int> in_col(n, -1);
+    for (int j = n - 1; j >= 0; --j) {
+      const int d = p[j];  // diagonal entry
+      const double ljj = x[d];
+      // S_j = rows below the diagonal in column j.
+      for (int q = d + 1; q < p[j + 1]; ++q) in_col[i[q]] = q;
+      for (int q = d + 1; q < p[j + 1]; ++q) {
+        const int k = i[q];
+        const double lkj = x[q];
+        // Walk column k of Z (rows ≥ k): for each row r in S_j, Z(r, k) contributes to
+        // Z_rj (with L_kj) and, for r > k, Z(k, r) = Z(r, k) contributes to Z_kj (with L_rj).
+        for (int t = p[k]; t < p[k + 1]; ++t) {
+          const int r = i[t];
+          if (in_col[r] < 0) continue;
+          acc[r] += z[t] * lkj;
+          if (r > k) acc[k] += z[t] * x[in_col[r]];
+        }
+      }
+      double s = 0.0;
+      for (int q = d + 1; q < p[j + 1]; ++q) {
+        const int r = i[q];
+        z[q] = -acc[r] / ljj;
+        s += x[q] * z[q];
+        acc[r] = 0.0;
+        in_col[r] = -1;
+      }
+      z[d] = 1.0 / (ljj * ljj) - s / ljj;
+    }
+    frame_cov.assign(block.size(), Covariance::Zero());
+    for (std::size_t f = 0; f < block.size(); ++f) {
+      if (block[f] < 0) continue;
+      for (int a = 0; a < bs; ++a)
+        for (int b = 0; b < bs; ++b) frame_cov[f](a, b) = z_at(pinv[bs * block[f] + a], pinv[bs * block[f] + b]);
+    }
+  }
+
+  // y = L⁻¹ e_k (k a factor row): nonzeros along the elimination-tree path from k.
+  struct Sparse {
+    std::vector<int> idx;
+    std::vector<double> val;
+  };
+  Sparse solve_unit(int k) const {
+    Sparse y;
+    for (int j = k; j != -1; j = parent[j]) y.idx.push_back(j);
+    for (int j : y.idx) work[j] = 0.0;
+    work[k] = 1.0;
+    for (int j : y.idx) {
+      const double v = work[j] / x[p[j]];
+      work[j] = v;
+      for (int q = p[j] + 1; q < p[j + 1]; ++q) work[i[q]] -= x[q] * v;
+    }
+    y.val.reserve(y.idx.size());
+    for (int j : y.idx) {
+      y.val.push_back(work[j]);
+      work[j] = 0.0;
+    }
+    return y;
+  }
+  using Cache = std::unordered_map<FrameId, std::vector<Sparse>>;
+
+  // E[δu δvᵀ]: from Z where the pair is on the pattern, else from the sparse solves.
+  Cross block_cov(FrameId u, FrameId v, Cache& cache) const {
+    Cross C = Cross::Zero();
+    const int bu = block[u], bv = block[v];
+    if (bu < 0 || bv < 0) return C;
+    if (!z.empty()) {
+      bool on = true;
+      for (int r = 0; r < bs && on; ++r)
+        for (int c = 0; c < bs && on; ++c) {
+          const double val = z_at(pinv[bs * bu + r], pinv[bs * bv + c]);
+          if (std::isnan(val)) on = false;
+          else C(r, c) = val;
+        }
+      if (on) return C;
+    }
+    auto columns = [&](FrameId f) -> const std::vector<Sparse>& {
+      auto it = cache.find(f);
+      if (it != cache.end()) return it->second;
+      std::vector<Sparse> ys(bs);
+      for (int r = 0; r < bs; ++r) ys[r] = solve_unit(pinv[bs * block[f] + r]);
+      return cache.emplace(f, std::move(ys)).first->second;
+    };
+    const auto& yu = columns(u);
+    const auto& yv = columns(v);
+    for (int r = 0; r < bs; ++r)
+      for (int c = 0; c < bs; ++c) C(r, c) = dot(yu[r], yv[c]);
+    return C;
+  }
+
+  static double dot(const Sparse& a, const Sparse& b) {
+    // Both index lists are increasing paths to the root; they merge once they meet.
+    double s = 0.0;
+    std::size_t u = 0, v = 0;
+    while (u < a.idx.size() && v < b.idx.size()) {
+      if (a.idx[u] == b.idx[v]) s += a.val[u++] * b.val[v++];
+      else if (a.idx[u] < b.idx[v]) ++u;
+      else ++v;
+    }
+    return s;
+  }
+};
+
+template <class Pose>
+Marginals<Pose>::Marginals(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+template <class Pose>
+Marginals<Pose>::Marginals(Marginals&&) noexcept = default;
+template <class Pose>
+Marginals<Pose>& Marginals<Pose>::operator=(Marginals&&) noexcept = default;
+template <class Pose>
+Marginals<Pose>::~Marginals() = default;
+
+template <class Pose>
+Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
+                                                   const Estimate<Pose>& est,
+                                                   const EstimateOptions& options) {
+  constexpr int B = Pose::kDof;
+  auto w = detail::weights_of(net);
+  if (!w) return w.error();
+  if (!w->rotations_exact) {
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      if (!w->regular[k]) {
+        return Error{"AT '" + net.at(k).name + "' has a singular covariance: its information is "
+                     "infinite (use the reducer for networks with exactly known components)"};
+      }
+    }
+  }
+  if (static_cast<int>(est.poses.size()) != net.frame_count()) {
+    return Error{"the estimate does not belong to this network"};
+  }
+  auto impl = std::make_unique<Impl>();
+  const detail::Index ix = detail::index_frames(net.frame_count(), est.reference);
+  impl->poses = est.poses;
+  impl->block = ix.block;
+  impl->component = net.components().of_frame;
+  for (const auto& f : net.frames()) impl->names.push_back(f.name);
+  auto singular_at = [&](const Status& s) {
+    const std::string& m = s.message();
+    const int b = std::stoi(m.substr(m.rfind(' ') + 1));
+    std::string name = "?";
+    for (FrameId f = 0; f < net.frame_count(); ++f)
+      if (ix.block[f] == b) name = net.frame(f).name;
+    return Error{"the information matrix is singular at frame '" + name +
+                 "': its pose is not determined by the ATs"};
+  };
+  constexpr int kT = B == 3 ? 2 : 3;
+  std::optional<detail::NormalEquations<Pose>> ne;
+  std::optional<detail::LinearSystem<kT>> lin;
+  if (ix.free > 0) {
+    BlockCholesky* chol = nullptr;
+    if (w->rotations_exact) {
+      impl->bs = kT;
+      lin.emplace(ix.free, detail::block_pairs(net, ix));
+      detail::build_translation_system(net, ix, detail::translation_information(net, w.value()),
+                                       est.poses, *lin);
+      chol = &lin->chol_;
+    } else {
+      ne.emplace(net, ix, w.value());
+      ne->linearise(est.poses, options.loss, options.loss_scale);
+      chol = &ne->chol;
+    }
+    if (Status s = chol->factorize(); !s) return singular_at(s);
+    const auto F = chol->simplicial_factor();
+    impl->n = F.n;
+    impl->p.assign(F.p, F.p + F.n + 1);
+    impl->i.assign(F.i, F.i + impl->p.back());
+    impl->x.assign(F.x, F.x + impl->p.back());
+    for (int c = 0; c < F.n; ++c) {  // sort each column by row (diagonal first)
+      std::vector<std::pair<int, double>> col;
+      for (int q = impl->p[c]; q < impl->p[c + 1]; ++q) col.push_back({impl->i[q], impl->x[q]});
+      if (std::is_sorted(col.begin(), col.end())) continue;
+      std::sort(col.begin(), col.end());
+      for (std::size_t q = 0; q < col.size(); ++q) {
+        impl->i[impl->p[c] + q] = col[q].first;
+        impl->x[impl->p[c] + q] = col[q].second;
+      }
+    }
+    impl->perm.assign(F.perm, F.perm + F.n);
+    impl->pinv.assign(F.n, 0);
+    for (int k = 0; k < F.n; ++k) impl->pinv[impl->perm[k]] = k;
+    impl->parent.assign(F.n, -1);
+    for (int c = 0; c < F.n; ++c)
+      if (impl->p[c + 1] - impl->p[c] > 1) impl->parent[c] = impl->i[impl->p[c] + 1];
+    impl->work.assign(F.n, 0.0);
+  }
+  return Marginals(std::move(impl));
+}
+
+template <class Pose>
+bool Marginals<Pose>::has_inverse_subset() const {
+  return !impl_->z.empty() || impl_->n == 0;
+}
+
+template <class Pose>
+const std::vector<typename Marginals<Pose>::Covariance>& Marginals<Pose>::all_covariances() const {
+  if (impl_->frame_cov.empty()) {
+    if (impl_->n > 0) {
+      impl_->takahashi();
+    } else {
+      impl_->frame_cov.assign(impl_->block.size(), Covariance::Zero());
+    }
+  }
+  return impl_->frame_cov;
+}
+
+template <class Pose>
+typename Marginals<Pose>::Covariance Marginals<Pose>::covariance(FrameId f) const {
+  return cross_covariance(f, f);
+}
+
+template <class Pose>
+typename Marginals<Pose>::Cross Marginals<Pose>::cross_covariance(FrameId a, FrameId b) const {
+  typename Impl::Cache cache;
+  return impl_->block_cov(a, b, cache);
+}
+
+template <class Pose>
+Expected<ApproxTransform<Pose>> Marginals<Pose>::relative(FrameId a, FrameId b) const {
+  auto r = relative(std::vector<std::pair<FrameId, FrameId>>{{a, b}});
+  return std::move(r.front());
+}
+
+template <class Pose>
+std::vector<Expected<ApproxTransform<Pose>>> Marginals<Pose>::relative(
+    const std::vector<std::pair<FrameId, FrameId>>& pairs) const {
+  const Impl& m = *impl_;
+  const int nf = static_cast<int>(m.block.size());
+  typename Impl::Cache cache;  // each frame's solves, shared by all pairs
+  std::vector<Expected<ApproxTransform<Pose>>> out;
+  out.reserve(pairs.size());
+  for (auto [a, b] : pairs) {
+    if (a < 0 || a >= nf || b < 0 || b >= nf) {
+      out.push_back(Error{"relative: frame id out of range"});
+      continue;
+    }
+    if (m.component[a] != m.component[b]) {
+      out.push_back(Error{"frames '" + m.names[a] + "' and '" + m.names[b] +
+                          "' are in different components: no chain of ATs relates them"});
+      continue;
+    }
+    typename Pose::Jacobian Ja, Jb;
+    ApproxTransform<Pose> r;
+    r.mean = between(m.poses[a], m.poses[b], &Ja, &Jb);
+    const Cross Saa = m.block_cov(a, a, cache), Sbb = m.block_cov(b, b, cache);
+    const Cross Sab = m.block_cov(a, b, cache);
+    const Cross JaSabJb = Ja * Sab * Jb.transpose();
+    r.cov = symmetrized(Cross(Ja * Saa * Ja.transpose() + Jb * Sbb * Jb.transpose() + JaSabJb +
+                              JaSabJb.transpose()));
+    out.push_back(r);
+  }
+  return out;
+}
+
+template class Marginals<Pose2>;
+template class Marginals<Pose3>;
+
+}  // namespace at::graph

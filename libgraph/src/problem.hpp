@@ -1,0 +1,271 @@
+// Internal to libgraph: the pieces of the least-squares problem shared by the batch estimator
+// and the marginals (weights of the ATs, the block index of the frames, the normal equations).
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+#include <vector>
+
+#include "at/expected.hpp"
+#include "atnet/graph/block_cholesky.hpp"
+#include "atnet/graph/estimate.hpp"
+#include "atnet/graph/network.hpp"
+#include "atnet/graph/noise.hpp"
+#include "atnet/graph/residual.hpp"
+
+namespace at::graph::detail {
+
+constexpr bool is2d(int dof) { return dof == 3; }
+
+// ---- per-AT weights -------------------------------------------------------------------------
+
+template <class Pose>
+struct Weights {
+  std::vector<typename Pose::Covariance> information;  // g2o local error; empty if singular
+  std::vector<char> regular;                            // information exists
+  bool rotations_exact = true;                          // every AT has an exactly known rotation
+};
+
+template <class Pose>
+Expected<Weights<Pose>> weights_of(const Network<Pose>& net) {
+  constexpr int kT = is2d(Pose::kDof) ? 2 : 3, kR = Pose::kDof - kT;
+  Weights<Pose> w;
+  w.information.resize(net.at_count());
+  w.regular.assign(net.at_count(), 0);
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const auto& e = net.at(k);
+    if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal) {
+      w.information[k] = e.file_noise->information;
+      w.regular[k] = 1;
+      w.rotations_exact = false;
+      continue;
+    }
+    auto info = information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal);
+    if (info) {
+      w.information[k] = info.value();
+      w.regular[k] = 1;
+    }
+    const bool rot_exact = e.at.cov.template bottomRightCorner<kR, kR>().isZero(0.0) &&
+                           e.at.cov.template topRightCorner<kT, kR>().isZero(0.0);
+    if (!rot_exact) {
+      w.rotations_exact = false;
+      if (!info) {
+        return Error{"AT '" + e.name + "' has a singular covariance (an exactly known component); "
+                     "the global estimator needs positive-definite covariances, except in "
+                     "networks without angular error. The reducer handles exact components."};
+      }
+    }
+  }
+  return w;
+}
+
+struct Index {
+  std::vector<int> block;  // per frame: its block, or −1 for a reference frame
+  int free = 0;
+};
+
+inline Index index_frames(int frames, const std::vector<FrameId>& ref) {
+  Index ix;
+  std::vector<char> is_ref(frames, 0);
+  for (FrameId f : ref) is_ref[f] = 1;
+  ix.block.resize(frames);
+  for (int f = 0; f < frames; ++f) ix.block[f] = is_ref[f] ? -1 : ix.free++;
+  return ix;
+}
+
+template <class Pose>
+std::vector<std::pair<int, int>> block_pairs(const Network<Pose>& net, const Index& ix) {
+  std::vector<std::pair<int, int>> pairs;
+  pairs.reserve(net.at_count());
+  for (const auto& e : net.ats()) {
+    const int a = ix.block[e.from], b = ix.block[e.to];
+    if (a >= 0 && b >= 0 && a != b) pairs.push_back({a, b});
+  }
+  return pairs;
+}
+
+inline double robust_weight(RobustLoss loss, double scale, double s) {
+  switch (loss) {
+    case RobustLoss::kNone: return 1.0;
+    case RobustLoss::kHuber: return s <= scale * scale ? 1.0 : scale / std::sqrt(s);
+    case RobustLoss::kCauchy: return 1.0 / (1.0 + s / (scale * scale));
+  }
+  return 1.0;
+}
+
+inline double robust_cost(RobustLoss loss, double scale, double s) {
+  switch (loss) {
+    case RobustLoss::kNone: return s;
+    case RobustLoss::kHuber: return s <= scale * scale ? s : 2.0 * scale * std::sqrt(s) - scale * scale;
+    case RobustLoss::kCauchy: return scale * scale * std::log1p(s / (scale * scale));
+  }
+  return s;
+}
+
+
+// H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks.
+template <class Pose>
+class NormalEquations {
+ public:
+  static constexpr int B = Pose::kDof;
+  NormalEquations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w)
+      : net_(net), ix_(ix), w_(w), chol(B, ix.free, block_pairs(net, ix)), g(B * ix.free) {
+    sii_.resize(net.at_count());
+    sjj_.resize(net.at_count());
+    sij_.resize(net.at_count());
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const int i = ix.block[net.at(k).from], j = ix.block[net.at(k).to];
+      if (i >= 0) sii_[k] = chol.slot(i, i);
+      if (j >= 0) sjj_[k] = chol.slot(j, j);
+      if (i >= 0 && j >= 0) sij_[k] = chol.slot(i, j);
+    }
+  }
+
+  void linearise(const std::vector<Pose>& poses, RobustLoss loss, double scale) {
+    using Jac = typename Pose::Jacobian;
+    using Vec = typename Pose::Tangent;
+    chol.set_zero();
+    g.setZero();
+    Jac Ji, Jj;
+    for (AtId k = 0; k < net_.at_count(); ++k) {
+      const auto& e = net_.at(k);
+      const Vec err = measurement_error(e.at.mean, poses[e.from], poses[e.to], &Ji, &Jj);
+      const auto& W0 = w_.information[k];
+      const double rw = robust_weight(loss, scale, err.dot(W0 * err));
+      const typename Pose::Covariance W = rw * W0;
+      const int i = ix_.block[e.from], j = ix_.block[e.to];
+      const Jac WJi = W * Ji, WJj = W * Jj;
+      if (i >= 0) {
+        chol.add(sii_[k], Ji.transpose() * WJi);
+        g.template segment<B>(B * i) += WJi.transpose() * err;
+      }
+      if (j >= 0) {
+        chol.add(sjj_[k], Jj.transpose() * WJj);
+        g.template segment<B>(B * j) += WJj.transpose() * err;
+      }
+      if (i >= 0 && j >= 0) chol.add(sij_[k], Ji.transpose() * WJj);
+    }
+  }
+
+ private:
+  const Network<Pose>& net_;
+  const Index& ix_;
+  const Weights<Pose>& w_;
+
+ public:
+  BlockCholesky chol;
+  Eigen::VectorXd g;
+
+ private:
+  std::vector<BlockCholesky::Slot> sii_, sjj_, sij_;
+};
+
+// A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once.
+template <int B>
+class LinearSystem {
+ public:
+  using Vec = Eigen::Matrix<double, B, 1>;
+  using Mat = Eigen::Matrix<double, B, B>;
+  LinearSystem(int blocks, const std::vector<std::pair<int, int>>& pairs)
+      : chol_(B, blocks, pairs), g_(Eigen::VectorXd::Zero(B * blocks)) {}
+  // Residual ρ = J_i x_i + J_j x_j − r (blocks −1 are fixed at zero contribution).
+  void add(int i, int j, const Mat& Ji, const Mat& Jj, const Vec& r, const Mat& W) {
+    if (i >= 0) {
+      chol_.add(chol_.slot(i, i), Ji.transpose() * W * Ji);
+      g_.segment<B>(B * i) += Ji.transpose() * W * r;
+    }
+    if (j >= 0) {
+      chol_.add(chol_.slot(j, j), Jj.transpose() * W * Jj);
+      g_.segment<B>(B * j) += Jj.transpose() * W * r;
+    }
+    if (i >= 0 && j >= 0 && i != j) chol_.add(chol_.slot(i, j), Ji.transpose() * W * Jj);
+  }
+  Expected<Eigen::VectorXd> solve() {
+    if (chol_.blocks() == 0) return Eigen::VectorXd();
+    if (Status s = chol_.factorize(); !s) return Error{s.message()};
+    return chol_.solve(g_);
+  }
+
+ public:
+  BlockCholesky chol_;
+
+ private:
+  Eigen::VectorXd g_;
+};
+
+// Translations given fixed rotations: the translation part of g2o's error,
+// e_t = R_zᵀ (R_iᵀ (t_j − t_i) − t_z), is linear in the translations.
+template <class Pose>
+using TranslationInformation =
+    std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>>;
+
+// The normal equations of the translations given the poses' rotations.
+template <class Pose>
+void build_translation_system(const Network<Pose>& net, const Index& ix,
+                              const TranslationInformation<Pose>& info_t,
+                              const std::vector<Pose>& poses,
+                              LinearSystem<Pose::kDof == 3 ? 2 : 3>& sys) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  using Mat = Eigen::Matrix<double, kT, kT>;
+  using Vec = Eigen::Matrix<double, kT, 1>;
+  auto rot = [](const Pose& p) -> Mat {
+    if constexpr (kT == 2) return p.rotation(); else return p.rotation();
+  };
+  auto trans = [](const Pose& p) -> Vec {
+    if constexpr (kT == 2) return p.translation(); else return p.t;
+  };
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const auto& e = net.at(k);
+    const Mat A = rot(e.at.mean).transpose() * rot(poses[e.from]).transpose();
+    const int i = ix.block[e.from], j = ix.block[e.to];
+    // Residual ρ = A t_j − A t_i − R_zᵀ t_z, with the fixed frames' terms moved into r.
+    Vec r = rot(e.at.mean).transpose() * trans(e.at.mean);
+    if (i < 0) r += A * trans(poses[e.from]);
+    if (j < 0) r -= A * trans(poses[e.to]);
+    sys.add(i, j, -A, A, r, info_t[k]);
+  }
+}
+
+template <class Pose>
+Status solve_translations(const Network<Pose>& net, const Index& ix,
+                          const TranslationInformation<Pose>& info_t, std::vector<Pose>& poses) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  using Vec = Eigen::Matrix<double, kT, 1>;
+  LinearSystem<kT> sys(ix.free, block_pairs(net, ix));
+  build_translation_system(net, ix, info_t, poses, sys);
+  auto x = sys.solve();
+  if (!x) return Error{"translation solve: " + x.error().message};
+  for (FrameId f = 0; f < net.frame_count(); ++f) {
+    const int b = ix.block[f];
+    if (b < 0) continue;
+    const Vec t = x.value().template segment<kT>(kT * b);
+    if constexpr (kT == 2) {
+      poses[f] = Pose2(t.x(), t.y(), poses[f].theta());
+    } else {
+      poses[f] = Pose3(t, poses[f].q);
+    }
+  }
+  return {};
+}
+
+template <class Pose>
+TranslationInformation<Pose> translation_information(const Network<Pose>& net,
+                                                     const Weights<Pose>& w) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  std::vector<Eigen::Matrix<double, kT, kT>> out(net.at_count());
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (w.regular[k]) {
+      out[k] = w.information[k].template topLeftCorner<kT, kT>();  // given the rotations
+    } else {
+      // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
+      const auto& a = net.at(k).at;
+      Eigen::Matrix<double, kT, kT> R;
+      if constexpr (kT == 2) R = a.mean.rotation(); else R = a.mean.rotation();
+      const Eigen::Matrix<double, kT, kT> local = R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
+      out[k] = local.inverse();
+    }
+  }
+  return out;
+}
+
+}  // namespace at::graph::detail

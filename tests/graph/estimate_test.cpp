@@ -1,0 +1,244 @@
+#include "atnet/graph/estimate.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/reduce.hpp"
+#include "atnet/io/network_io.hpp"
+#include "support/networks.hpp"
+
+namespace at::graph {
+namespace {
+
+void expect_same(const AT2& a, const AT2& b, double tol) {
+  EXPECT_LT(minus(a.mean, b.mean).norm(), tol) << a.mean.vector().transpose() << " vs "
+                                               << b.mean.vector().transpose();
+  EXPECT_LT((a.cov - b.cov).norm(), tol * std::max(1.0, b.cov.norm())) << a.cov << "\nvs\n" << b.cov;
+}
+
+// The Wheatstone bridge of Fig. 3 with exactly known rotations (consistent around both loops)
+// and full translation covariances.
+Network2 bridge(bool isotropic) {
+  Network2 n;
+  const Pose2 w(0, 0, 0), t(2.0, 0.5, 0.3), u(2.4, -2.1, -0.8), v(3.7, -0.8, -0.2);
+  const std::vector<std::pair<const char*, Pose2>> frames = {{"w", w}, {"t", t}, {"u", u}, {"v", v}};
+  for (const auto& [name, p] : frames) n.add_frame(name);
+  Rng rng(3);
+  auto at = [&](const char* name, int i, int j, double scale) {
+    const Pose2 truth = between(frames[i].second, frames[j].second);
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    if (isotropic) {
+      C.topLeftCorner<2, 2>() = scale * Eigen::Matrix2d::Identity();
+    } else {
+      Eigen::Matrix2d L;
+      L << rng.normal(), 0, rng.normal(), rng.normal();
+      C.topLeftCorner<2, 2>() = scale * (L * L.transpose() + 0.3 * Eigen::Matrix2d::Identity());
+    }
+    // Noisy translation, exact rotation.
+    const Pose2 m(truth.x + 0.05 * rng.normal(), truth.y + 0.05 * rng.normal(), truth.theta());
+    n.add_at(name, i, j, AT2{m, C}).value();
+  };
+  at("A", 0, 1, 0.01);
+  at("B", 0, 3, 0.04);
+  at("C", 1, 3, 0.02);
+  at("D", 1, 2, 0.03);
+  at("E", 2, 3, 0.015);
+  return n;
+}
+
+AT2 global_relative(const Network2& n, FrameId a, FrameId b, std::vector<FrameId> ref = {}) {
+  EstimateOptions o;
+  o.reference = ref;
+  auto e = estimate(n, o);
+  EXPECT_TRUE(e.ok()) << e.error().message;
+  auto m = Marginals<Pose2>::compute(n, e.value());
+  EXPECT_TRUE(m.ok()) << m.error().message;
+  auto r = m->relative(a, b);
+  EXPECT_TRUE(r.ok());
+  return r.value();
+}
+
+TEST(Estimate, NoAngularErrorEqualsTheReducerOnSeriesParallelPairs) {
+  const Network2 n = bridge(false);
+  auto e = estimate(n);
+  ASSERT_TRUE(e.ok()) << e.error().message;
+  EXPECT_EQ(e->reason, StopReason::kLinear);
+  // t → v is series-parallel: (A^R ⊕ B) ⊗ C ⊗ (D ⊕ E).
+  const auto red = reduce(n, 1, 3);
+  ASSERT_TRUE(red.ok());
+  ASSERT_EQ(red->kind, ReductionKind::kSeriesParallel);
+  expect_same(global_relative(n, 1, 3), red->at, 1e-9);
+  // And with the reference elsewhere.
+  expect_same(global_relative(n, 1, 3, {2}), red->at, 1e-9);
+}
+
+TEST(Estimate, WheatstoneBridgeEqualsDeltaYInTheScalarCase) {
+  const Network2 n = bridge(true);
+  const auto red = reduce(n, 0, 2);
+  ASSERT_TRUE(red.ok());
+  ASSERT_EQ(red->kind, ReductionKind::kDeltaY);
+  expect_same(global_relative(n, 0, 2), red->at, 1e-9);
+}
+
+TEST(Estimate, WithAngularErrorTheReducerIsCloseAndTheDifferenceIsReported) {
+  auto r = io::read_network(std::string(ATNET_DATA_DIR) + "/fig3.atn");
+  const Network2& n = std::get<io::Loaded<Pose2>>(r.value()).network;
+  const auto red = reduce(n, 1, 3);
+  const AT2 g = global_relative(n, 1, 3);
+  const double mean_gap = minus(red->at.mean, g.mean).norm();
+  const double cov_gap = (red->at.cov - g.cov).norm() / g.cov.norm();
+  std::printf("[ info ] fig3 t->v with angular error: reducer vs global mean gap %.3g, covariance gap %.3g (relative)\n",
+              mean_gap, cov_gap);
+  EXPECT_LT(mean_gap, 0.1 * std::sqrt(g.cov.trace()));
+  EXPECT_LT(cov_gap, 0.05);
+}
+
+TEST(Estimate, ErrorsNameTheFrames) {
+  Network2 n = bridge(false);
+  n.add_frame("island");
+  n.add_frame("island2");
+  n.add_at("Z", 4, 5, AT2{Pose2(1, 0, 0), Eigen::Matrix3d::Identity()}).value();
+  auto e = estimate(n);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("island"), std::string::npos) << e.error().message;
+  EXPECT_NE(e.error().message.find("not connected"), std::string::npos);
+  // A singular covariance outside the linear case.
+  Network2 m;
+  m.add_frame("a");
+  m.add_frame("b");
+  Eigen::Matrix3d C = Eigen::Matrix3d::Identity();
+  C(0, 0) = 0.0;
+  m.add_at("X", 0, 1, AT2{Pose2(1, 0, 0), C}).value();
+  auto s = estimate(m);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.error().message.find("'X'"), std::string::npos) << s.error().message;
+  EXPECT_FALSE(estimate(Network2{}).ok());
+  // Conflicting exact rotations around a loop.
+  Network2 k = bridge(false);
+  k.ats()[4].at.mean = Pose2(k.ats()[4].at.mean.x, k.ats()[4].at.mean.y, k.ats()[4].at.mean.theta() + 0.01);
+  auto c = estimate(k);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.error().message.find("rotation"), std::string::npos) << c.error().message;
+}
+
+template <class Pose>
+void converges_from_every_start() {
+  test::SyntheticOptions so;
+  so.frames = 60;
+  so.loop_closures = 20;
+  const auto s = test::synthetic_network<Pose>(so);
+  double best = std::numeric_limits<double>::infinity();
+  std::vector<double> finals;
+  for (auto init : {Initialisation::kFile, Initialisation::kSpanningTree, Initialisation::kChordal}) {
+    for (auto alg : {Algorithm::kGaussNewton, Algorithm::kLevenbergMarquardt}) {
+      EstimateOptions o;
+      o.initialisation = init;
+      o.algorithm = alg;
+      auto e = estimate(s.network, o);
+      ASSERT_TRUE(e.ok()) << e.error().message;
+      EXPECT_TRUE(e->converged()) << e->message;
+      EXPECT_LE(e->chi2_final, e->chi2_initial * (1 + 1e-12));
+      finals.push_back(e->chi2_final);
+      best = std::min(best, e->chi2_final);
+    }
+  }
+  for (double f : finals) EXPECT_NEAR(f, best, 1e-6 * best);
+  // The optimum is below the χ² at the truth (which is a sample of a χ² variable).
+  std::vector<Pose> truth = s.truth;
+  EXPECT_LT(best, chi2(s.network, truth));
+}
+
+TEST(Estimate, ConvergesFromEveryStart2D) { converges_from_every_start<Pose2>(); }
+TEST(Estimate, ConvergesFromEveryStart3D) { converges_from_every_start<Pose3>(); }
+
+TEST(Estimate, IterationLimitIsReported) {
+  const auto s = test::synthetic_network<Pose2>({});
+  EstimateOptions o;
+  o.max_iterations = 1;
+  o.initialisation = Initialisation::kSpanningTree;
+  auto e = estimate(s.network, o);
+  ASSERT_TRUE(e.ok());
+  EXPECT_EQ(e->reason, StopReason::kIterationLimit);
+  EXPECT_EQ(e->iterations, 1);
+}
+
+TEST(Estimate, RobustLossesResistAWrongLoopClosure) {
+  test::SyntheticOptions so;
+  so.frames = 80;
+  so.loop_closures = 25;
+  auto s = test::synthetic_network<Pose2>(so);
+  // A wrong loop closure: claims frames 10 and 60 are 1 m apart.
+  s.network.add_at("wrong", 10, 60, AT2{Pose2(1.0, 0.0, 0.0), 0.0025 * Eigen::Matrix3d::Identity()}).value();
+  auto error_to_truth = [&](RobustLoss loss) {
+    EstimateOptions o;
+    o.loss = loss;
+    o.loss_scale = 3.0;
+    o.max_iterations = 200;
+    auto e = estimate(s.network, o);
+    EXPECT_TRUE(e.ok());
+    double sum = 0.0;
+    for (int f = 0; f < so.frames; ++f) sum += minus(e->poses[f], s.truth[f]).head<2>().norm();
+    return sum / so.frames;
+  };
+  const double none = error_to_truth(RobustLoss::kNone);
+  const double huber = error_to_truth(RobustLoss::kHuber);
+  const double cauchy = error_to_truth(RobustLoss::kCauchy);
+  std::printf("[ info ] mean position error with a wrong loop closure: none %.3g, Huber %.3g, Cauchy %.3g\n",
+              none, huber, cauchy);
+  EXPECT_LT(huber, 0.7 * none);
+  EXPECT_LT(cauchy, 0.5 * none);
+}
+
+// The reference figures of g2o (Gauss-Newton, 20 iterations, the file's initial values) on real
+// logs; atnet must reach the same or lower.
+std::string shared_data() {
+  for (const char* c : {ATNET_SHARED_DATA_DIR, "../shared/data"})
+    if (std::filesystem::exists(c)) return c;
+  return "";
+}
+
+TEST(EstimateSharedData, ReachesG2oReferenceChi2) {
+  const std::string d = shared_data();
+  if (d.empty()) GTEST_SKIP() << "../shared/data not found: skipping the real-log χ² checks";
+  struct Case {
+    const char* file;
+    double g2o_chi2;
+    Initialisation init;
+  };
+  const Case cases[] = {
+      {"2d/intel.g2o", 45.0047, Initialisation::kFile},
+      {"2d/M3500.g2o", 137.913, Initialisation::kFile},
+      {"2d/manhattanOlson3500.g2o", 146.077, Initialisation::kFile},
+      {"2d/FR079.g2o", 37.5985, Initialisation::kFile},
+      {"2d/MIT.g2o", 526.334, Initialisation::kChordal},
+      {"2d/city10000.g2o", 511.985, Initialisation::kFile},
+      {"2d/input_M3500b_g2o.g2o", 14883.8, Initialisation::kChordal},
+      {"3d/sphere2500.g2o", 727.149, Initialisation::kFile},
+      {"3d/parking-garage.g2o", 1.23868, Initialisation::kFile},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.file);
+    const std::string path = d + "/" + c.file;
+    if (!std::filesystem::exists(path)) continue;
+    auto r = io::read_network(path);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    std::visit(
+        [&](const auto& l) {
+          EstimateOptions o;
+          o.initialisation = c.init;
+          auto e = estimate(l.network, o);
+          ASSERT_TRUE(e.ok()) << e.error().message;
+          EXPECT_TRUE(e->converged()) << e->message;
+          // g2o prints 6 significant digits.
+          EXPECT_LE(e->chi2_final, c.g2o_chi2 * (1 + 1e-5)) << e->chi2_final;
+          std::printf("[ info ] %-28s χ² %.6f (g2o %.6g), %d iterations\n", c.file, e->chi2_final,
+                      c.g2o_chi2, e->iterations);
+        },
+        r.value());
+  }
+}
+
+}  // namespace
+}  // namespace at::graph
