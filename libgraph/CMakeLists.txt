@@ -22,3 +22,11 @@ add_library(atnet::graph_io ALIAS graph_io)
 target_include_directories(graph_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/io/include)
 target_link_libraries(graph_io PUBLIC atnet::graph)
 target_compile_options(graph_io PRIVATE ${ATNET_WARNINGS})
+
+# libgraph/ceres: the same problem through Ceres (the independent cross-check backend).
+find_package(Ceres REQUIRED)
+add_library(graph_ceres ceres/src/ceres_backend.cpp)
+add_library(atnet::graph_ceres ALIAS graph_ceres)
+target_include_directories(graph_ceres PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/ceres/include)
+target_link_libraries(graph_ceres PUBLIC atnet::graph PRIVATE Ceres::ceres)
+target_compile_options(graph_ceres PRIVATE ${ATNET_WARNINGS})

@@ -37,3 +37,10 @@ target_compile_definitions(graph_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 gtest_discover_tests(graph_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(ceres_tests graph/ceres/ceres_backend_test.cpp)
+target_link_libraries(ceres_tests PRIVATE atnet::graph_ceres atnet::graph_io atnet_test_support GTest::gtest_main)
+target_compile_definitions(ceres_tests PRIVATE
+  ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+gtest_discover_tests(ceres_tests DISCOVERY_TIMEOUT 60)
