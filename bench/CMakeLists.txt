@@ -4,3 +4,7 @@ target_link_libraries(at_bench PRIVATE atnet::at benchmark::benchmark)
 add_executable(graph_bench graph_bench.cpp)
 target_link_libraries(graph_bench PRIVATE atnet::graph_io benchmark::benchmark)
 target_compile_definitions(graph_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+add_executable(estimate_bench estimate_bench.cpp)
+target_link_libraries(estimate_bench PRIVATE atnet::graph_ceres atnet::graph_io)
+target_compile_definitions(estimate_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

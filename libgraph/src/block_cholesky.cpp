@@ -24,7 +24,7 @@ BlockCholesky::BlockCholesky(int block_size, int blocks, const std::vector<std::
   m.common.error_handler = nullptr;
   m.common.supernodal = CHOLMOD_SUPERNODAL;
   m.common.nmethods = 1;
-  m.common.method[0].ordering = CHOLMOD_AMD;
+  m.common.method[0].ordering = CHOLMOD_AMD;  // METIS and NESDIS measured no faster here
   m.column_blocks.assign(n_, {});
   for (auto [i, j] : pairs) {
     if (i == j) continue;

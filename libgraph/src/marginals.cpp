@@ -1,6 +1,7 @@
 #include "atnet/graph/marginals.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <limits>
 #include <numeric>
 #include <optional>
@@ -32,6 +33,8 @@ struct Marginals<Pose>::Impl {
   mutable std::vector<Covariance> frame_cov;
   mutable std::vector<double> work;  // dense scratch, kept zero between uses
   mutable std::vector<int> mark;
+  mutable std::vector<double> wide;
+  mutable Timings timings;
 
   // Z(r, c) for r, c on the pattern (r ≥ c after swapping); NaN if off the pattern.
   double z_at(int r, int c) const {
@@ -123,15 +126,54 @@ struct Marginals<Pose>::Impl {
     auto columns = [&](FrameId f) -> const std::vector<Sparse>& {
       auto it = cache.find(f);
       if (it != cache.end()) return it->second;
-      std::vector<Sparse> ys(bs);
-      for (int r = 0; r < bs; ++r) ys[r] = solve_unit(pinv[bs * block[f] + r]);
-      return cache.emplace(f, std::move(ys)).first->second;
+      return cache.emplace(f, solve_frame(f)).first->second;
     };
     const auto& yu = columns(u);
     const auto& yv = columns(v);
     for (int r = 0; r < bs; ++r)
       for (int c = 0; c < bs; ++c) C(r, c) = dot(yu[r], yv[c]);
     return C;
+  }
+
+  // y_r = L⁻¹ e_{k_r} for the bs scalar columns of a frame at once: one pass over the union of
+  // their elimination-tree paths, every column of L read once for all right-hand sides.
+  std::vector<Sparse> solve_frame(FrameId f) const {
+    std::vector<int> starts(bs);
+    for (int r = 0; r < bs; ++r) starts[r] = pinv[bs * block[f] + r];
+    std::vector<int> path;
+    for (int k : starts)
+      for (int j = k; j != -1 && mark[j] == 0; j = parent[j]) {
+        mark[j] = 1;
+        path.push_back(j);
+      }
+    std::sort(path.begin(), path.end());
+    for (int j : path) mark[j] = 0;
+    // work holds bs interleaved vectors: work[bs * j + r].
+    if (wide.size() < static_cast<std::size_t>(bs) * n) wide.assign(static_cast<std::size_t>(bs) * n, 0.0);
+    for (int r = 0; r < bs; ++r) wide[static_cast<std::size_t>(bs) * starts[r] + r] = 1.0;
+    for (int j : path) {
+      double* wj = &wide[static_cast<std::size_t>(bs) * j];
+      const double inv = 1.0 / x[p[j]];
+      for (int r = 0; r < bs; ++r) wj[r] *= inv;
+      for (int q = p[j] + 1; q < p[j + 1]; ++q) {
+        double* wi = &wide[static_cast<std::size_t>(bs) * i[q]];
+        const double l = x[q];
+        for (int r = 0; r < bs; ++r) wi[r] -= l * wj[r];
+      }
+    }
+    std::vector<Sparse> ys(bs);
+    for (int r = 0; r < bs; ++r) {
+      ys[r].idx = path;
+      ys[r].val.resize(path.size());
+    }
+    for (std::size_t t = 0; t < path.size(); ++t) {
+      double* wj = &wide[static_cast<std::size_t>(bs) * path[t]];
+      for (int r = 0; r < bs; ++r) {
+        ys[r].val[t] = wj[r];
+        wj[r] = 0.0;
+      }
+    }
+    return ys;
   }
 
   static double dot(const Sparse& a, const Sparse& b) {
@@ -194,6 +236,13 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
   std::optional<detail::LinearSystem<kT>> lin;
   if (ix.free > 0) {
     BlockCholesky* chol = nullptr;
+    auto t0 = std::chrono::steady_clock::now();
+    auto lap = [&t0]() {
+      const auto t1 = std::chrono::steady_clock::now();
+      const double s = std::chrono::duration<double>(t1 - t0).count();
+      t0 = t1;
+      return s;
+    };
     if (w->rotations_exact) {
       impl->bs = kT;
       lin.emplace(ix.free, detail::block_pairs(net, ix));
@@ -205,8 +254,12 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
       ne->linearise(est.poses, options.loss, options.loss_scale);
       chol = &ne->chol;
     }
+    impl->timings.linearise = lap();
     if (Status s = chol->factorize(); !s) return singular_at(s);
+    impl->timings.factorize = lap();
+    impl->timings.factor_nonzeros = chol->factor_nonzeros();
     const auto F = chol->simplicial_factor();
+    impl->timings.to_simplicial = lap();
     impl->n = F.n;
     impl->p.assign(F.p, F.p + F.n + 1);
     impl->i.assign(F.i, F.i + impl->p.back());
@@ -228,8 +281,14 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
     for (int c = 0; c < F.n; ++c)
       if (impl->p[c + 1] - impl->p[c] > 1) impl->parent[c] = impl->i[impl->p[c] + 1];
     impl->work.assign(F.n, 0.0);
+    impl->mark.assign(F.n, 0);
   }
   return Marginals(std::move(impl));
+}
+
+template <class Pose>
+typename Marginals<Pose>::Timings Marginals<Pose>::timings() const {
+  return impl_->timings;
 }
 
 template <class Pose>
@@ -241,7 +300,10 @@ template <class Pose>
 const std::vector<typename Marginals<Pose>::Covariance>& Marginals<Pose>::all_covariances() const {
   if (impl_->frame_cov.empty()) {
     if (impl_->n > 0) {
+      const auto t0 = std::chrono::steady_clock::now();
       impl_->takahashi();
+      impl_->timings.inverse_subset =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     } else {
       impl_->frame_cov.assign(impl_->block.size(), Covariance::Zero());
     }

@@ -51,6 +51,16 @@ class Marginals {
   /// True once the recursion has run.
   bool has_inverse_subset() const;
 
+  /// Where the time went (seconds), for benchmarks.
+  struct Timings {
+    double linearise = 0.0;
+    double factorize = 0.0;       ///< one numeric supernodal factorisation
+    double to_simplicial = 0.0;   ///< converting the factor for the recursions
+    double inverse_subset = 0.0;  ///< the Takahashi recursion (0 until it has run)
+    double factor_nonzeros = 0.0;
+  };
+  Timings timings() const;
+
   Marginals(Marginals&&) noexcept;
   Marginals& operator=(Marginals&&) noexcept;
   ~Marginals();
