@@ -1,8 +1,10 @@
 add_executable(atnet
   atnet/main.cpp
   atnet/args.cpp
+  atnet/common.cpp
   atnet/commands.cpp
+  atnet/cmd_solve.cpp
   atnet/report.cpp
 )
-target_link_libraries(atnet PRIVATE atnet::graph_io)
+target_link_libraries(atnet PRIVATE atnet::graph_io atnet::graph_ceres Threads::Threads)
 target_compile_options(atnet PRIVATE ${ATNET_WARNINGS})

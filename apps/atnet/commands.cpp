@@ -5,6 +5,7 @@
 #include <variant>
 
 #include "args.hpp"
+#include "common.hpp"
 #include "at/angle.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/io/network_io.hpp"
@@ -15,52 +16,6 @@ namespace {
 
 using at::ApproxTransform;
 using at::graph::Network;
-
-void say(const std::string& msg) { std::fprintf(stderr, "atnet: %s\n", msg.c_str()); }
-
-int usage_error(const std::string& msg, const char* help) {
-  say(msg);
-  std::fprintf(stderr, "\n%s", help);
-  return kExitUsage;
-}
-
-// Common options of the commands that print ATs.
-struct Common {
-  PrintOptions print;
-  bool json = false;
-};
-
-bool read_common(Args& a, Common& c) {
-  c.print.degrees = a.flag("degrees");
-  c.json = a.flag("json");
-  if (auto p = a.number("confidence")) c.print.confidence = *p;
-  if (!a.ok()) return false;
-  if (!(c.print.confidence > 0.0 && c.print.confidence < 1.0)) return false;
-  return true;
-}
-
-std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
-  at::io::ReadOptions ro;
-  ro.skip_bad_ats = skip_bad;
-  auto r = at::io::read_network(path, ro);
-  if (!r) {
-    say(r.error().message);
-    return std::nullopt;
-  }
-  const auto& rep = std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; },
-                               r.value());
-  for (const auto& w : rep.warnings) say("warning: " + w);
-  for (const auto& s : rep.skipped_ats) say("skipped: " + s);
-  return std::move(r).value();
-}
-
-template <class Pose>
-std::optional<at::graph::FrameId> frame_named(const Network<Pose>& net, const std::string& name,
-                                              const std::string& file) {
-  auto f = net.find_frame(name);
-  if (!f) say(file + ": no frame named '" + name + "'");
-  return f;
-}
 
 // ---- chain ------------------------------------------------------------------------------------
 
@@ -304,7 +259,8 @@ int run_chain(const std::vector<std::string>& argv) {
   Args a(argv, {"help", "degrees", "json"}, {"merge", "confidence"});
   if (a.flag("help")) return std::fputs(kChainHelp, stdout), kExitOk;
   Common c;
-  if (!a.ok() || !read_common(a, c)) return usage_error(a.ok() ? "--confidence must be in (0, 1)" : a.error(), kChainHelp);
+  std::string err;
+  if (!a.ok() || !read_common(a, c, err)) return usage_error(a.ok() ? err : a.error(), kChainHelp);
   if (a.positional().size() < 3) return usage_error("chain needs a FILE and at least two frames", kChainHelp);
   const std::string file = a.positional()[0];
   const std::vector<std::string> path(a.positional().begin() + 1, a.positional().end());
@@ -317,7 +273,8 @@ int run_reduce(const std::vector<std::string>& argv) {
   Args a(argv, {"help", "degrees", "json", "skip-bad"}, {"confidence"});
   if (a.flag("help")) return std::fputs(kReduceHelp, stdout), kExitOk;
   Common c;
-  if (!a.ok() || !read_common(a, c)) return usage_error(a.ok() ? "--confidence must be in (0, 1)" : a.error(), kReduceHelp);
+  std::string err;
+  if (!a.ok() || !read_common(a, c, err)) return usage_error(a.ok() ? err : a.error(), kReduceHelp);
   if (a.positional().size() != 3) return usage_error("reduce needs FILE FROM TO", kReduceHelp);
   const auto& p = a.positional();
   auto net = load(p[0], a.flag("skip-bad"));

@@ -13,5 +13,7 @@ inline constexpr int kExitUsage = 2;
 int run_chain(const std::vector<std::string>& args);
 int run_reduce(const std::vector<std::string>& args);
 int run_info(const std::vector<std::string>& args);
+int run_solve(const std::vector<std::string>& args);
+int run_query(const std::vector<std::string>& args);
 
 }  // namespace atnet::cli

@@ -18,6 +18,9 @@ struct Command {
 };
 
 const Command kCommands[] = {
+    {"solve", "batch-solve logged networks with the global-frame estimator", atnet::cli::run_solve},
+    {"query", "the AT between any two frames, with covariance and confidence ellipse",
+     atnet::cli::run_query},
     {"chain", "compound the ATs along a path of frames, optionally merging with sensed ATs",
      atnet::cli::run_chain},
     {"reduce", "the series-parallel reducer's AT between two frames, with its expression",

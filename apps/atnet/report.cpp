@@ -45,13 +45,17 @@ Json& Json::end_array() {
 }
 Json& Json::key(const std::string& k) {
   comma();
-  value(k);
+  write_string(k);
   out_ += ":";
   after_key_ = true;
   return *this;
 }
 Json& Json::value(const std::string& s) {
   comma();
+  write_string(s);
+  return *this;
+}
+void Json::write_string(const std::string& s) {
   out_ += "\"";
   for (unsigned char c : s) {
     switch (c) {
@@ -71,7 +75,6 @@ Json& Json::value(const std::string& s) {
     }
   }
   out_ += "\"";
-  return *this;
 }
 Json& Json::value(double d) {
   comma();

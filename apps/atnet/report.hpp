@@ -28,6 +28,7 @@ class Json {
 
  private:
   void comma();
+  void write_string(const std::string& s);
   std::string out_;
   std::vector<bool> first_;
   bool after_key_ = false;

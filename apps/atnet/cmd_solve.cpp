@@ -1,0 +1,317 @@
+// atnet solve and atnet query.
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+#include <variant>
+
+#include "commands.hpp"
+#include "common.hpp"
+#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/reduce.hpp"
+
+namespace atnet::cli {
+namespace {
+
+using at::graph::Estimate;
+using at::graph::Network;
+
+std::set<std::string> with_solve_options(std::set<std::string> s) {
+  for (const auto& n : solve_option_names()) s.insert(n);
+  return s;
+}
+
+const char* kSolveHelp =
+    "usage: atnet solve FILE... [options]\n"
+    "\n"
+    "Batch-solves logged networks (g2o, TORO or native) with the global-frame estimator: every\n"
+    "frame's pose relative to the reference frame, by sparse Gauss-Newton or Levenberg-Marquardt.\n"
+    "Prints one summary line per file (frames, ATs, iterations, initial and final chi2, time).\n"
+    "\n"
+    "options:\n"
+    "  --out DIR             write the optimised network (input's format) and a JSON report per\n"
+    "                        file into DIR; existing files are kept unless --force\n"
+    "  --force               replace existing output files\n"
+    "  --jobs N              solve N files in parallel (default 1)\n"
+    "  --backend B           native (default) or ceres\n"
+    "  --init I              file (default), tree or chordal (default for logs without vertices)\n"
+    "  --algorithm A         gn (Gauss-Newton, default) or lm (Levenberg-Marquardt)\n"
+    "  --robust L            huber or cauchy (default none); --robust-scale S (default 1)\n"
+    "  --max-iterations N    default 100\n"
+    "  --reference FRAME     the gauge (default: the file's FIX frames, else the first frame)\n"
+    "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
+    "  --json                one JSON object per file (an array for several): file frames ats\n"
+    "                        iterations chi2_initial chi2_final converged seconds\n";
+
+struct Outcome {
+  std::string file;
+  bool ok = false;
+  bool input_error = false;
+  std::string error;
+  int frames = 0, ats = 0, iterations = 0;
+  double chi2_initial = 0, chi2_final = 0, seconds = 0;
+  bool converged = false;
+  std::string reason;
+};
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_signal(int) { g_interrupted = true; }
+
+std::string json_of(const Outcome& o) {
+  Json j;
+  j.begin_object().key("file").value(o.file);
+  if (!o.ok) {
+    j.key("error").value(o.error).end_object();
+    return j.str();
+  }
+  j.key("frames").value(o.frames).key("ats").value(o.ats).key("iterations").value(o.iterations);
+  j.key("chi2_initial").value(o.chi2_initial).key("chi2_final").value(o.chi2_final);
+  j.key("converged").value(o.converged).key("stop_reason").value(o.reason);
+  j.key("seconds").value(o.seconds).end_object();
+  return j.str();
+}
+
+template <class Pose>
+Network<Pose> with_poses(const Network<Pose>& net, const Estimate<Pose>& e) {
+  Network<Pose> out = net;
+  for (int f = 0; f < out.frame_count(); ++f) out.frames()[f].initial = e.poses[f];
+  return out;
+}
+
+Outcome solve_file(const std::string& file, const SolveOptions& so, bool skip_bad,
+                   const std::optional<std::string>& out_dir, bool force) {
+  Outcome o;
+  o.file = file;
+  at::io::ReadOptions ro;
+  ro.skip_bad_ats = skip_bad;
+  auto r = at::io::read_network(file, ro);
+  if (!r) {
+    o.error = r.error().message;
+    o.input_error = true;
+    return o;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  std::visit(
+      [&](const auto& l) {
+        const auto& net = l.network;
+        o.frames = net.frame_count();
+        o.ats = net.at_count();
+        auto e = solve(net, so);
+        o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (!e) {
+          o.error = file + ": " + e.error().message;
+          return;
+        }
+        o.ok = true;
+        o.iterations = e->iterations;
+        o.chi2_initial = e->chi2_initial;
+        o.chi2_final = e->chi2_final;
+        o.converged = e->converged();
+        o.reason = at::graph::stop_reason_name(e->reason) + (e->message.empty() ? "" : ": " + e->message);
+        if (!out_dir) return;
+        const std::filesystem::path in(file);
+        const std::filesystem::path target = std::filesystem::path(*out_dir) / in.filename();
+        std::error_code ec;
+        if (std::filesystem::equivalent(in, target, ec)) {
+          o.ok = false;
+          o.input_error = true;
+          o.error = target.string() + ": is the input file; refusing to overwrite it";
+          return;
+        }
+        auto text = at::io::write_network(with_poses(net, e.value()), l.report.format);
+        if (!text) {
+          o.ok = false;
+          o.error = file + ": cannot write the result: " + text.error().message;
+          return;
+        }
+        for (const auto& [path, content] :
+             {std::pair{target.string(), text.value()},
+              std::pair{target.string() + ".json", json_of(o) + "\n"}}) {
+          if (at::Status s = at::io::write_file_atomic(path, content, force); !s) {
+            o.ok = false;
+            o.input_error = true;
+            o.error = s.message() + (force ? "" : " (use --force to replace it)");
+            return;
+          }
+        }
+      },
+      r.value());
+  return o;
+}
+
+const char* kQueryHelp =
+    "usage: atnet query FILE FROM TO [options]\n"
+    "\n"
+    "The AT of TO relative to FROM: mean, covariance, standard deviations and the P-confidence\n"
+    "ellipse (2-D) or position ellipsoid (3-D). --method global (default) solves the whole\n"
+    "network with the global-frame estimator and takes the joint marginal of the two frames\n"
+    "(cross-covariance included); --method reduce uses the series-parallel reducer.\n"
+    "\n"
+    "options:\n"
+    "  --method M            global (default) or reduce\n"
+    "  --confidence P        probability of the ellipse (default 0.9)\n"
+    "  --degrees             print angles in degrees\n"
+    "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
+    "  --json                keys: from to method mean covariance sigma ellipse (and ellipsoid)\n"
+    "  and the estimator's options of 'atnet solve' (--backend --init --algorithm --robust ...)\n";
+
+template <class Pose>
+int query(const Network<Pose>& net, const std::string& file, const std::string& from,
+          const std::string& to, const std::string& method, const SolveOptions& so,
+          const Common& c) {
+  auto a = frame_named(net, from, file), b = frame_named(net, to, file);
+  if (!a || !b) return kExitUsage;
+  at::ApproxTransform<Pose> result;
+  std::string extra;
+  if (method == "reduce") {
+    auto r = at::graph::reduce(net, *a, *b);
+    if (!r) return say(r.error().message), kExitFailed;
+    result = r->at;
+    extra = r->expression;
+  } else {
+    auto e = solve(net, so);
+    if (!e) return say(file + ": " + e.error().message), kExitFailed;
+    if (!e->converged()) say("warning: the estimator did not converge (" + e->message + ")");
+    auto m = at::graph::Marginals<Pose>::compute(net, e.value(), so.estimate);
+    if (!m) return say(file + ": " + m.error().message), kExitFailed;
+    auto r = m->relative(*a, *b);
+    if (!r) return say(r.error().message), kExitFailed;
+    result = r.value();
+  }
+  if (c.json) {
+    Json j;
+    j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
+    j.key("method").value(method);
+    json_at(j, result, c.print);
+    if constexpr (Pose::kDof == 6) {
+      const auto el = at::error_ellipsoid(result.mean.t, result.cov.template topLeftCorner<3, 3>(),
+                                          c.print.confidence);
+      j.key("ellipsoid").begin_object().key("half_axes").numbers({el.half_axes(0), el.half_axes(1), el.half_axes(2)});
+      j.key("axes").begin_array();
+      for (int k = 0; k < 3; ++k) j.numbers({el.axes(0, k), el.axes(1, k), el.axes(2, k)});
+      j.end_array().key("confidence").value(c.print.confidence).end_object();
+    }
+    if (!extra.empty()) j.key("expression").value(extra);
+    j.end_object();
+    std::printf("%s\n", j.str().c_str());
+    return kExitOk;
+  }
+  std::string s = to + " relative to " + from + " (" + method + (extra.empty() ? "" : ": " + extra) + ")\n";
+  s += describe(result, c.print);
+  if constexpr (Pose::kDof == 6) {
+    const auto el = at::error_ellipsoid(result.mean.t, result.cov.template topLeftCorner<3, 3>(),
+                                        c.print.confidence);
+    s += "  " + fmt(100 * c.print.confidence, 4) + "% position ellipsoid: half-axes " +
+         fmt(el.half_axes(0), 4) + ", " + fmt(el.half_axes(1), 4) + ", " + fmt(el.half_axes(2), 4) + "\n";
+  }
+  std::fputs(s.c_str(), stdout);
+  return kExitOk;
+}
+
+}  // namespace
+
+int run_solve(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "json", "skip-bad", "force"}, with_solve_options({"out", "jobs"}));
+  if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
+  SolveOptions so;
+  std::string err;
+  if (!a.ok() || !read_solve_options(a, so, err)) return usage_error(a.ok() ? err : a.error(), kSolveHelp);
+  int jobs = 1;
+  if (auto j = a.number("jobs")) {
+    if (!(*j >= 1 && *j <= 256) || *j != static_cast<int>(*j)) return usage_error("--jobs must be a whole number from 1 to 256", kSolveHelp);
+    jobs = static_cast<int>(*j);
+  }
+  if (!a.ok()) return usage_error(a.error(), kSolveHelp);
+  const auto& files = a.positional();
+  if (files.empty()) return usage_error("solve needs at least one FILE", kSolveHelp);
+  const auto out_dir = a.option("out");
+  if (out_dir) {
+    std::error_code ec;
+    if (!std::filesystem::is_directory(*out_dir, ec)) {
+      say(*out_dir + ": not a directory (create it first)");
+      return kExitUsage;
+    }
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::vector<Outcome> outcomes(files.size());
+  std::vector<char> done(files.size(), 0);
+  std::atomic<std::size_t> next{0};
+  std::atomic<std::size_t> finished{0};
+  std::mutex print_mutex;
+  const bool bar = stderr_is_terminal() && files.size() > 1;
+  auto worker = [&]() {
+    while (!g_interrupted) {
+      const std::size_t k = next++;
+      if (k >= files.size()) return;
+      outcomes[k] = solve_file(files[k], so, a.flag("skip-bad"), out_dir, a.flag("force"));
+      done[k] = 1;
+      const std::size_t n = ++finished;
+      std::lock_guard<std::mutex> lock(print_mutex);
+      if (bar) std::fprintf(stderr, "\r[%zu/%zu] %s\033[K", n, files.size(), files[k].c_str());
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 0; t < std::min<int>(jobs, static_cast<int>(files.size())); ++t) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  if (bar) std::fprintf(stderr, "\r\033[K");
+  int code = kExitOk;
+  std::vector<std::string> json;
+  for (std::size_t k = 0; k < files.size(); ++k) {
+    if (!done[k]) continue;
+    const Outcome& o = outcomes[k];
+    if (!o.ok) {
+      say(o.error);
+      code = std::max(code, o.input_error ? kExitUsage : kExitFailed);
+    } else if (!o.converged) {
+      code = std::max(code, kExitFailed);
+    }
+    if (a.flag("json")) {
+      json.push_back(json_of(o));
+    } else if (o.ok) {
+      std::printf("%s: %d frames, %d ATs, %d iterations, chi2 %.6g -> %.6g, %s, %.3f s\n",
+                  o.file.c_str(), o.frames, o.ats, o.iterations, o.chi2_initial, o.chi2_final,
+                  o.reason.c_str(), o.seconds);
+    }
+  }
+  if (a.flag("json")) {
+    if (json.size() == 1) {
+      std::printf("%s\n", json[0].c_str());
+    } else {
+      std::string s = "[";
+      for (std::size_t k = 0; k < json.size(); ++k) s += (k ? "," : "") + json[k];
+      std::printf("%s]\n", s.c_str());
+    }
+  }
+  if (g_interrupted) {
+    std::string finished_files;
+    for (std::size_t k = 0; k < files.size(); ++k)
+      if (done[k]) finished_files += " " + files[k];
+    say("interrupted; finished:" + (finished_files.empty() ? std::string(" none") : finished_files));
+    return 130;
+  }
+  return code;
+}
+
+int run_query(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "json", "degrees", "skip-bad"}, with_solve_options({"method", "confidence"}));
+  if (a.flag("help")) return std::fputs(kQueryHelp, stdout), kExitOk;
+  Common c;
+  SolveOptions so;
+  std::string err;
+  if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err)) {
+    return usage_error(a.ok() ? err : a.error(), kQueryHelp);
+  }
+  const std::string method = a.option("method").value_or("global");
+  if (method != "global" && method != "reduce") return usage_error("--method must be global or reduce", kQueryHelp);
+  const auto& p = a.positional();
+  if (p.size() != 3) return usage_error("query needs FILE FROM TO", kQueryHelp);
+  auto net = load(p[0], a.flag("skip-bad"));
+  if (!net) return kExitUsage;
+  return std::visit([&](const auto& l) { return query(l.network, p[0], p[1], p[2], method, so, c); }, *net);
+}
+
+}  // namespace atnet::cli

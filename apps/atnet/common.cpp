@@ -1,0 +1,121 @@
+#include "common.hpp"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <variant>
+
+#include "atnet/ceres/ceres_backend.hpp"
+
+namespace atnet::cli {
+
+void say(const std::string& msg) { std::fprintf(stderr, "atnet: %s\n", msg.c_str()); }
+
+int usage_error(const std::string& msg, const char* help) {
+  say(msg);
+  std::fprintf(stderr, "\n%s", help);
+  return 2;
+}
+
+std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
+  at::io::ReadOptions ro;
+  ro.skip_bad_ats = skip_bad;
+  auto r = at::io::read_network(path, ro);
+  if (!r) {
+    say(r.error().message);
+    return std::nullopt;
+  }
+  const auto& rep = std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; },
+                               r.value());
+  for (const auto& w : rep.warnings) say("warning: " + w);
+  for (const auto& s : rep.skipped_ats) say("skipped: " + s);
+  int unknown = 0;
+  for (const auto& [tag, n] : rep.skipped_tags) unknown += n;
+  if (unknown > 0) say(path + ": skipped " + std::to_string(unknown) + " records with unknown tags");
+  return std::move(r).value();
+}
+
+bool read_common(Args& a, Common& c, std::string& error) {
+  c.print.degrees = a.flag("degrees");
+  c.json = a.flag("json");
+  if (auto p = a.number("confidence")) c.print.confidence = *p;
+  if (!a.ok()) {
+    error = a.error();
+    return false;
+  }
+  if (!(c.print.confidence > 0.0 && c.print.confidence < 1.0)) {
+    error = "--confidence must be a probability in (0, 1)";
+    return false;
+  }
+  return true;
+}
+
+std::vector<std::string> solve_option_names() {
+  return {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations", "reference"};
+}
+
+bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
+  using namespace at::graph;
+  auto& e = s.estimate;
+  if (auto b = a.option("backend")) {
+    if (*b == "ceres") s.ceres = true;
+    else if (*b != "native") return error = "--backend must be native or ceres", false;
+  }
+  if (auto i = a.option("init")) {
+    if (*i == "file") e.initialisation = Initialisation::kFile;
+    else if (*i == "tree") e.initialisation = Initialisation::kSpanningTree;
+    else if (*i == "chordal") e.initialisation = Initialisation::kChordal;
+    else return error = "--init must be file, tree or chordal", false;
+  }
+  if (auto g = a.option("algorithm")) {
+    if (*g == "gn") e.algorithm = Algorithm::kGaussNewton;
+    else if (*g == "lm") e.algorithm = Algorithm::kLevenbergMarquardt;
+    else return error = "--algorithm must be gn or lm", false;
+  }
+  if (auto r = a.option("robust")) {
+    if (*r == "huber") e.loss = RobustLoss::kHuber;
+    else if (*r == "cauchy") e.loss = RobustLoss::kCauchy;
+    else if (*r == "none") e.loss = RobustLoss::kNone;
+    else return error = "--robust must be huber, cauchy or none", false;
+  }
+  if (auto v = a.number("robust-scale")) {
+    if (!(*v > 0)) return error = "--robust-scale must be positive", false;
+    e.loss_scale = *v;
+  }
+  if (auto v = a.number("max-iterations")) {
+    if (!(*v >= 1 && *v <= 1e6) || *v != static_cast<int>(*v)) {
+      return error = "--max-iterations must be a whole number from 1 to 1000000", false;
+    }
+    e.max_iterations = static_cast<int>(*v);
+  }
+  if (auto r = a.option("reference")) s.reference_name = *r;
+  if (!a.ok()) return error = a.error(), false;
+  return true;
+}
+
+template <class Pose>
+at::Expected<at::graph::Estimate<Pose>> solve(const at::graph::Network<Pose>& net,
+                                              const SolveOptions& s) {
+  at::graph::EstimateOptions o = s.estimate;
+  if (!s.reference_name.empty()) {
+    auto f = net.find_frame(s.reference_name);
+    if (!f) return at::Error{"no frame named '" + s.reference_name + "' (--reference)"};
+    o.reference = {*f};
+  }
+  // A log without initial estimates starts from the chordal relaxation unless told otherwise.
+  bool any_initial = false;
+  for (const auto& f : net.frames()) any_initial = any_initial || f.initial.has_value();
+  if (!any_initial && o.initialisation == at::graph::Initialisation::kFile) {
+    o.initialisation = at::graph::Initialisation::kChordal;
+  }
+  return s.ceres ? at::ceres_backend::estimate(net, o) : at::graph::estimate(net, o);
+}
+
+template at::Expected<at::graph::Estimate<at::Pose2>> solve(const at::graph::Network<at::Pose2>&,
+                                                            const SolveOptions&);
+template at::Expected<at::graph::Estimate<at::Pose3>> solve(const at::graph::Network<at::Pose3>&,
+                                                            const SolveOptions&);
+
+bool stderr_is_terminal() { return isatty(2) == 1; }
+
+}  // namespace atnet::cli

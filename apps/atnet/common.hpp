@@ -1,0 +1,59 @@
+// Helpers shared by the subcommands: messages, loading networks, options common to several.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "args.hpp"
+#include "at/expected.hpp"
+#include "atnet/graph/estimate.hpp"
+#include "atnet/io/network_io.hpp"
+#include "report.hpp"
+
+namespace atnet::cli {
+
+/// "atnet: MSG" on stderr.
+void say(const std::string& msg);
+/// Says the message, prints the help to stderr, returns the usage exit code.
+int usage_error(const std::string& msg, const char* help);
+
+/// Reads a network, reporting warnings and skipped ATs on stderr; nullopt (after saying why)
+/// when the file cannot be read or parsed.
+std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad);
+
+template <class Pose>
+std::optional<at::graph::FrameId> frame_named(const at::graph::Network<Pose>& net,
+                                              const std::string& name, const std::string& file) {
+  auto f = net.find_frame(name);
+  if (!f) say(file + ": no frame named '" + name + "'");
+  return f;
+}
+
+/// --degrees, --json, --confidence.
+struct Common {
+  PrintOptions print;
+  bool json = false;
+};
+/// Reads the common options; false (with a.error() or a message said) on bad values.
+bool read_common(Args& a, Common& c, std::string& error);
+
+/// --backend, --init, --algorithm, --robust, --robust-scale, --max-iterations, --reference.
+struct SolveOptions {
+  at::graph::EstimateOptions estimate;
+  bool ceres = false;
+  std::string reference_name;
+};
+bool read_solve_options(Args& a, SolveOptions& s, std::string& error);
+/// The option names read_solve_options understands (for Args).
+std::vector<std::string> solve_option_names();
+
+/// Solves with the chosen backend.
+template <class Pose>
+at::Expected<at::graph::Estimate<Pose>> solve(const at::graph::Network<Pose>& net,
+                                              const SolveOptions& s);
+
+/// Whether stderr is a terminal (progress bars).
+bool stderr_is_terminal();
+
+}  // namespace atnet::cli
