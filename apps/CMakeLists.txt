@@ -4,6 +4,8 @@ add_executable(atnet
   atnet/common.cpp
   atnet/commands.cpp
   atnet/cmd_solve.cpp
+  atnet/cmd_mc.cpp
+  atnet/svg.cpp
   atnet/report.cpp
 )
 target_link_libraries(atnet PRIVATE atnet::graph_io atnet::graph_ceres Threads::Threads)
