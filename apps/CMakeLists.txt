@@ -5,6 +5,7 @@ add_executable(atnet
   atnet/commands.cpp
   atnet/cmd_solve.cpp
   atnet/cmd_mc.cpp
+  atnet/cmd_draw.cpp
   atnet/svg.cpp
   atnet/report.cpp
 )

@@ -4,6 +4,7 @@ add_library(atnet_test_support STATIC
   support/derivative_checker.cpp
   support/poses.cpp
   support/networks.cpp
+  support/json.cpp
 )
 target_include_directories(atnet_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(atnet_test_support PUBLIC atnet::graph GTest::gtest)
@@ -44,3 +45,11 @@ target_compile_definitions(ceres_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 gtest_discover_tests(ceres_tests DISCOVERY_TIMEOUT 60)
+
+add_executable(cli_tests apps/atnet_cli_test.cpp)
+target_link_libraries(cli_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
+target_compile_definitions(cli_tests PRIVATE
+  ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  ATNET_BINARY="$<TARGET_FILE:atnet>")
+add_dependencies(cli_tests atnet)
+gtest_discover_tests(cli_tests DISCOVERY_TIMEOUT 60)

@@ -17,5 +17,7 @@ int run_solve(const std::vector<std::string>& args);
 int run_query(const std::vector<std::string>& args);
 int run_mc(const std::vector<std::string>& args);
 int run_compare(const std::vector<std::string>& args);
+int run_plot(const std::vector<std::string>& args);
+int run_simulate(const std::vector<std::string>& args);
 
 }  // namespace atnet::cli

@@ -28,6 +28,8 @@ const Command kCommands[] = {
     {"mc", "Monte Carlo check of a query (Section 6.3), with an SVG like Fig. 5", atnet::cli::run_mc},
     {"reduce", "the series-parallel reducer's AT between two frames, with its expression",
      atnet::cli::run_reduce},
+    {"plot", "the network drawn to scale with each frame's ellipse (SVG)", atnet::cli::run_plot},
+    {"simulate", "a synthetic Manhattan-world log with its ground truth", atnet::cli::run_simulate},
     {"info", "what a network file holds: counts, dimension, components, skipped records",
      atnet::cli::run_info},
 };

@@ -1,0 +1,235 @@
+// atnet plot and atnet simulate.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <unordered_map>
+#include <variant>
+
+#include "at/monte_carlo.hpp"
+#include "atnet/graph/marginals.hpp"
+#include "commands.hpp"
+#include "common.hpp"
+#include "svg.hpp"
+
+namespace atnet::cli {
+namespace {
+
+using at::graph::Network;
+
+std::set<std::string> with_solve_options(std::set<std::string> s) {
+  for (const auto& n : solve_option_names()) s.insert(n);
+  return s;
+}
+
+Eigen::Vector2d xy(const at::Pose2& p) { return {p.x, p.y}; }
+Eigen::Vector2d xy(const at::Pose3& p) { return p.t.head<2>(); }
+double heading(const at::Pose2& p) { return p.theta(); }
+double heading(const at::Pose3& p) {
+  const Eigen::Vector3d x = p.q * Eigen::Vector3d::UnitX();
+  return std::atan2(x.y(), x.x());
+}
+
+const char* kPlotHelp =
+    "usage: atnet plot FILE [--svg OUT] [options]\n"
+    "\n"
+    "Draws the network to scale after solving it: frames (with their headings), ATs, and each\n"
+    "frame's position ellipse at the confidence (2-D; a top view for 3-D). The SVG goes to OUT, or\n"
+    "to stdout without --svg.\n"
+    "\n"
+    "options:\n"
+    "  --svg OUT         the picture's file (kept if it exists, unless --force)\n"
+    "  --confidence P    probability of the ellipses (default 0.9)\n"
+    "  --no-ellipses     skip the covariances (large logs)\n"
+    "  --skip-bad, and the estimator's options of 'atnet solve'\n";
+
+template <class Pose>
+int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& so, double P,
+         bool ellipses, const std::optional<std::string>& svg, bool force) {
+  auto e = solve(net, so);
+  if (!e) return say(file + ": " + e.error().message), kExitFailed;
+  std::vector<typename Pose::Covariance> cov;
+  if (ellipses) {
+    auto m = at::graph::Marginals<Pose>::compute(net, e.value(), so.estimate);
+    if (!m) return say(file + ": " + m.error().message), kExitFailed;
+    cov = m->all_covariances();
+  }
+  Eigen::Vector2d lo = xy(e->poses[0]), hi = lo;
+  for (const auto& p : e->poses) lo = lo.cwiseMin(xy(p)), hi = hi.cwiseMax(xy(p));
+  const Eigen::Vector2d pad = 0.05 * (hi - lo) + Eigen::Vector2d::Constant(0.5);
+  Svg pic(lo - pad, hi + pad, 1000);
+  // Heading ticks at 40% of the median AT length; at most ~150 ellipses, so a long log stays
+  // readable.
+  std::vector<double> lengths;
+  for (const auto& a : net.ats()) lengths.push_back((xy(e->poses[a.from]) - xy(e->poses[a.to])).norm());
+  std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
+  const double tick = 0.4 * std::max(lengths[lengths.size() / 2], 1e-3);
+  const int stride = std::max(1, net.frame_count() / 150);
+  for (const auto& a : net.ats()) {
+    const bool odometry = std::abs(a.to - a.from) == 1;
+    pic.line(xy(e->poses[a.from]), xy(e->poses[a.to]), odometry ? "#555" : "#e9b96e", odometry ? 1.0 : 0.7,
+             odometry ? 0.9 : 0.6);
+  }
+  const bool labels = net.frame_count() <= 60;
+  for (int f = 0; f < net.frame_count(); ++f) {
+    const Eigen::Vector2d p = xy(e->poses[f]);
+    const double h = heading(e->poses[f]);
+    pic.line(p, p + tick * Eigen::Vector2d(std::cos(h), std::sin(h)), "#204a87", 1.2);
+    pic.dot(p, net.frame_count() > 2000 ? 0.8 : 2.2, "#204a87");
+    if (labels) pic.text(p, net.frame(f).name, 12);
+    if (ellipses && f % stride == 0) {
+      at::ApproxTransform<Pose> a{e->poses[f], cov[f]};
+      const auto el = position_ellipse(a, P);
+      if (el.half_major > 0) pic.ellipse(el.center, el.half_major, el.half_minor, el.angle, "#cc0000", 1.0);
+    }
+  }
+  pic.label(50, 24, file + ": " + std::to_string(net.frame_count()) + " frames, " +
+                        std::to_string(net.at_count()) + " ATs, chi2 " + fmt(e->chi2_final, 6) +
+                        (ellipses ? "; " + fmt(100 * P, 3) + "% position ellipses" +
+                                     (stride > 1 ? " of every " + std::to_string(stride) + "th frame" : "")
+                               : "") +
+                        (Pose::kDof == 6 ? " (top view)" : ""));
+  pic.scale_bar();
+  if (!svg) {
+    std::fputs(pic.str().c_str(), stdout);
+    return kExitOk;
+  }
+  if (at::Status st = at::io::write_file_atomic(*svg, pic.str(), force); !st) {
+    return say(st.message() + (force ? "" : " (use --force to replace it)")), kExitUsage;
+  }
+  std::fprintf(stderr, "atnet: wrote %s\n", svg->c_str());
+  return kExitOk;
+}
+
+const char* kSimulateHelp =
+    "usage: atnet simulate --poses N --out FILE [options]\n"
+    "\n"
+    "Writes a synthetic Manhattan-world log (g2o, 2-D): a robot on a unit grid moves forward and\n"
+    "turns by 90 degrees at random; odometry ATs between consecutive poses and loop closures when\n"
+    "it revisits a place, all measured with the given noise. The vertices hold the dead-reckoning\n"
+    "estimate. The ground truth (true poses, exact measurements) goes to FILE.truth.g2o.\n"
+    "\n"
+    "options:\n"
+    "  --poses N             number of poses (1 to 10000000)\n"
+    "  --out FILE            the log (kept if it exists, unless --force)\n"
+    "  --seed S              random seed (default 1)\n"
+    "  --loop-closures R     probability of a loop closure at each revisit (default 0.5)\n"
+    "  --noise SX,SY,STH     standard deviations of each AT: metres and radians (default\n"
+    "                        0.05,0.05,0.01)\n"
+    "  --force               replace existing files\n";
+
+}  // namespace
+
+int run_plot(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "skip-bad", "force", "no-ellipses"}, with_solve_options({"svg", "confidence"}));
+  if (a.flag("help")) return std::fputs(kPlotHelp, stdout), kExitOk;
+  Common c;
+  SolveOptions so;
+  std::string err;
+  if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err)) {
+    return usage_error(a.ok() ? err : a.error(), kPlotHelp);
+  }
+  if (a.positional().size() != 1) return usage_error("plot needs one FILE", kPlotHelp);
+  auto net = load(a.positional()[0], a.flag("skip-bad"));
+  if (!net) return kExitUsage;
+  return std::visit([&](const auto& l) {
+    return plot(l.network, a.positional()[0], so, c.print.confidence, !a.flag("no-ellipses"), a.option("svg"), a.flag("force"));
+  }, *net);
+}
+
+int run_simulate(const std::vector<std::string>& argv) {
+  Args a(argv, {"help", "force"}, {"poses", "out", "seed", "loop-closures", "noise"});
+  if (a.flag("help")) return std::fputs(kSimulateHelp, stdout), kExitOk;
+  if (!a.ok()) return usage_error(a.error(), kSimulateHelp);
+  if (!a.positional().empty()) return usage_error("simulate takes no positional arguments", kSimulateHelp);
+  const auto poses = a.number("poses");
+  const auto out = a.option("out");
+  const double seed = a.number("seed").value_or(1.0);
+  const double rate = a.number("loop-closures").value_or(0.5);
+  if (!a.ok()) return usage_error(a.error(), kSimulateHelp);
+  if (!poses || !(*poses >= 1 && *poses <= 1e7) || *poses != std::floor(*poses)) {
+    return usage_error("--poses N is required: a whole number from 1 to 10000000", kSimulateHelp);
+  }
+  if (!out) return usage_error("--out FILE is required", kSimulateHelp);
+  if (!(rate >= 0 && rate <= 1)) return usage_error("--loop-closures must be a probability in [0, 1]", kSimulateHelp);
+  if (!(seed >= 0) || seed != std::floor(seed)) return usage_error("--seed must be a non-negative whole number", kSimulateHelp);
+  Eigen::Vector3d sigma(0.05, 0.05, 0.01);
+  if (auto n = a.option("noise")) {
+    double v[3];
+    if (std::sscanf(n->c_str(), "%lf,%lf,%lf", &v[0], &v[1], &v[2]) != 3 || !(v[0] > 0 && v[1] > 0 && v[2] > 0) ||
+        !std::isfinite(v[0] + v[1] + v[2])) {
+      return usage_error("--noise must be three positive numbers SX,SY,STH", kSimulateHelp);
+    }
+    sigma = {v[0], v[1], v[2]};
+  }
+  const int n = static_cast<int>(*poses);
+  at::Rng rng(static_cast<std::uint64_t>(seed));
+  const Eigen::Matrix3d C = sigma.cwiseAbs2().asDiagonal();
+  // The true path on the grid.
+  std::vector<at::Pose2> truth;
+  truth.reserve(n);
+  truth.emplace_back(0, 0, 0);
+  int gx = 0, gy = 0, dir = 0;
+  const int dx[4] = {1, 0, -1, 0}, dy[4] = {0, 1, 0, -1};
+  std::vector<std::pair<int, int>> cells = {{0, 0}};
+  for (int k = 1; k < n; ++k) {
+    const double u = rng.uniform();
+    if (u < 0.15) dir = (dir + 1) % 4;
+    else if (u < 0.30) dir = (dir + 3) % 4;
+    gx += dx[dir];
+    gy += dy[dir];
+    truth.emplace_back(gx, gy, dir * std::numbers::pi / 2);
+    cells.push_back({gx, gy});
+  }
+  at::graph::Network2 noisy, exact;
+  noisy.reserve(n, 2 * n);
+  exact.reserve(n, 2 * n);
+  for (int k = 0; k < n; ++k) {
+    noisy.add_frame(std::to_string(k));
+    exact.add_frame(std::to_string(k), truth[k]);
+  }
+  noisy.frames()[0].fixed = exact.frames()[0].fixed = true;
+  auto add = [&](int i, int j) {
+    const at::Pose2 rel = between(truth[i], truth[j]);
+    at::AT2 z{rel, C};
+    z.mean = at::AtSampler<at::Pose2>(z).draw(rng);
+    noisy.add_at("", i, j, z).value();
+    exact.add_at("", i, j, at::AT2{rel, C}).value();
+  };
+  for (int k = 1; k < n; ++k) add(k - 1, k);
+  std::unordered_map<long long, int> last_visit;
+  last_visit.reserve(n);
+  int closures = 0;
+  for (int k = 0; k < n; ++k) {
+    const long long key = (static_cast<long long>(cells[k].first) << 32) ^ static_cast<unsigned>(cells[k].second);
+    auto it = last_visit.find(key);
+    if (it != last_visit.end() && k - it->second > 10 && rng.uniform() < rate) {
+      add(it->second, k);
+      ++closures;
+    }
+    last_visit[key] = k;
+  }
+  // Dead reckoning for the vertices.
+  at::Pose2 p = truth[0];
+  noisy.frames()[0].initial = p;
+  for (int k = 1; k < n; ++k) {
+    p = compose(p, noisy.at(k - 1).at.mean);
+    noisy.frames()[k].initial = p;
+  }
+  auto text = at::io::write_network(noisy, at::io::Format::kG2o);
+  auto truth_text = at::io::write_network(exact, at::io::Format::kG2o);
+  if (!text || !truth_text) return say("cannot write the log"), kExitFailed;
+  std::string truth_path = *out;
+  if (truth_path.size() > 4 && truth_path.substr(truth_path.size() - 4) == ".g2o") truth_path.resize(truth_path.size() - 4);
+  truth_path += ".truth.g2o";
+  for (const auto& [path, content] : {std::pair{*out, text.value()}, std::pair{truth_path, truth_text.value()}}) {
+    if (at::Status s = at::io::write_file_atomic(path, content, a.flag("force")); !s) {
+      return say(s.message() + (a.flag("force") ? "" : " (use --force to replace it)")), kExitUsage;
+    }
+  }
+  std::printf("%s: %d poses, %d ATs (%d loop closures); ground truth in %s\n", out->c_str(), n,
+              noisy.at_count(), closures, truth_path.c_str());
+  return kExitOk;
+}
+
+}  // namespace atnet::cli

@@ -1,0 +1,190 @@
+// Drives the real atnet binary: exit codes, messages, JSON validity and values against the library.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "at/gaussian.hpp"
+#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/reduce.hpp"
+#include "atnet/io/network_io.hpp"
+#include "support/json.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using at::test::JsonValue;
+
+struct Outcome {
+  int code = -1;
+  std::string out, err;
+};
+
+Outcome atnet(const std::string& args) {
+  const fs::path dir = fs::temp_directory_path() / ("atnet_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string err_file = (dir / "stderr").string();
+  const std::string cmd = std::string(ATNET_BINARY) + " " + args + " 2>" + err_file;
+  Outcome r;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  for (std::size_t n; (n = std::fread(buf.data(), 1, buf.size(), p)) > 0;) r.out.append(buf.data(), n);
+  const int status = ::pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream e(err_file);
+  r.err.assign(std::istreambuf_iterator<char>(e), {});
+  return r;
+}
+
+JsonValue json(const Outcome& r) {
+  JsonValue v;
+  std::string error;
+  EXPECT_TRUE(at::test::parse_json(r.out, v, error)) << error << "\n" << r.out;
+  return v;
+}
+
+const std::string kData = ATNET_DATA_DIR;
+
+struct TempDir {
+  fs::path path = fs::temp_directory_path() / ("atnet_cli_out_" + std::to_string(::getpid()) + "_" +
+                                               std::to_string(reinterpret_cast<std::uintptr_t>(this)));
+  TempDir() { fs::create_directories(path); }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+TEST(Cli, HelpAndUsage) {
+  EXPECT_EQ(atnet("--help").code, 0);
+  EXPECT_EQ(atnet("").code, 2);
+  const Outcome u = atnet("frobnicate");
+  EXPECT_EQ(u.code, 2);
+  EXPECT_NE(u.err.find("unknown command 'frobnicate'"), std::string::npos);
+  for (const char* c : {"solve", "query", "reduce", "compare", "mc", "plot", "simulate", "info", "chain"}) {
+    SCOPED_TRACE(c);
+    const Outcome h = atnet(std::string(c) + " --help");
+    EXPECT_EQ(h.code, 0);
+    EXPECT_NE(h.out.find("usage: atnet " + std::string(c)), std::string::npos);
+    EXPECT_EQ(atnet(std::string(c) + " --no-such-option").code, 2);
+  }
+  EXPECT_EQ(atnet("query " + kData + "/fig3.atn t").code, 2);
+  EXPECT_EQ(atnet("query " + kData + "/fig3.atn t v --confidence 1.5").code, 2);
+  EXPECT_EQ(atnet("solve " + kData + "/fig3.atn --backend magic").code, 2);
+}
+
+TEST(Cli, BadInputNamesTheFileAndLine) {
+  TempDir t;
+  const std::string bad = (t.path / "bad.g2o").string();
+  std::ofstream(bad) << "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 nan 1\n";
+  const Outcome r = atnet("solve " + bad);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(bad + ":3:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("not a finite number"), std::string::npos) << r.err;
+  const Outcome m = atnet("query " + (t.path / "missing.g2o").string() + " 0 1");
+  EXPECT_EQ(m.code, 2);
+  EXPECT_NE(m.err.find("missing.g2o"), std::string::npos);
+  const Outcome f = atnet("query " + kData + "/fig3.atn t nowhere");
+  EXPECT_EQ(f.code, 2);
+  EXPECT_NE(f.err.find("no frame named 'nowhere'"), std::string::npos);
+}
+
+TEST(Cli, QueryJsonMatchesTheLibrary) {
+  const Outcome r = atnet("query " + kData + "/fig3.atn t v --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const JsonValue j = json(r);
+  EXPECT_EQ(j["from"].string, "t");
+  EXPECT_EQ(j["method"].string, "global");
+  auto loaded = at::io::read_network(kData + "/fig3.atn");
+  const auto& net = std::get<at::io::Loaded<at::Pose2>>(loaded.value()).network;
+  auto e = at::graph::estimate(net);
+  auto m = at::graph::Marginals<at::Pose2>::compute(net, e.value());
+  const auto rel = m->relative(*net.find_frame("t"), *net.find_frame("v")).value();
+  // The command line starts a file without initial estimates from the chordal relaxation, the
+  // library from the tree: both converge to the optimum within the estimator's tolerance.
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(j["mean"][i].number, rel.mean.vector()(i), 1e-8);
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), 1e-10 * rel.cov.norm());
+  }
+  const auto el = at::error_ellipse({rel.mean.x, rel.mean.y}, rel.cov.topLeftCorner<2, 2>(), 0.9);
+  EXPECT_NEAR(j["ellipse"]["half_major"].number, el.half_major, 1e-8);
+  EXPECT_NEAR(j["ellipse"]["confidence"].number, 0.9, 0);
+}
+
+TEST(Cli, ReduceJsonGivesThePapersExpression) {
+  const Outcome r = atnet("reduce " + kData + "/fig3.atn t v --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const JsonValue j = json(r);
+  EXPECT_EQ(j["expression"].string, "(A^R \u2295 B) \u2297 C \u2297 (D \u2295 E)");
+  EXPECT_EQ(j["kind"].string, "series-parallel");
+  const JsonValue d = json(atnet("reduce " + kData + "/fig3.atn w u --json"));
+  EXPECT_EQ(d["kind"].string, "delta-y");
+}
+
+TEST(Cli, SolveWritesAtomicallyAndNeverOverwritesUnasked) {
+  TempDir t;
+  const std::string log = (t.path / "sim.g2o").string();
+  ASSERT_EQ(atnet("simulate --poses 300 --seed 4 --out " + log).code, 0);
+  ASSERT_TRUE(fs::exists(t.path / "sim.truth.g2o"));
+  EXPECT_EQ(atnet("simulate --poses 300 --out " + log).code, 2);  // exists
+  fs::create_directories(t.path / "out");
+  const Outcome s = atnet("solve " + log + " --out " + (t.path / "out").string() + " --json");
+  ASSERT_EQ(s.code, 0) << s.err;
+  const JsonValue j = json(s);
+  EXPECT_EQ(j["frames"].number, 300);
+  EXPECT_TRUE(j["converged"].boolean);
+  EXPECT_LT(j["chi2_final"].number, j["chi2_initial"].number);
+  ASSERT_TRUE(fs::exists(t.path / "out" / "sim.g2o"));
+  ASSERT_TRUE(fs::exists(t.path / "out" / "sim.g2o.json"));
+  // The written network re-reads, and solving it again changes nothing.
+  const JsonValue again = json(atnet("solve " + (t.path / "out" / "sim.g2o").string() + " --json"));
+  EXPECT_NEAR(again["chi2_initial"].number, j["chi2_final"].number, 1e-6 * j["chi2_final"].number);
+  // A second run keeps the existing output; --force replaces it.
+  EXPECT_EQ(atnet("solve " + log + " --out " + (t.path / "out").string()).code, 2);
+  EXPECT_EQ(atnet("solve " + log + " --out " + (t.path / "out").string() + " --force").code, 0);
+  // The input itself is never the output.
+  EXPECT_EQ(atnet("solve " + log + " --out " + t.path.string() + " --force").code, 2);
+  // An output folder that does not exist or cannot be written.
+  EXPECT_EQ(atnet("solve " + log + " --out " + (t.path / "nope").string()).code, 2);
+  for (const auto& p : fs::directory_iterator(t.path / "out"))
+    EXPECT_EQ(p.path().string().find(".tmp."), std::string::npos) << p.path();
+}
+
+TEST(Cli, SeveralFilesInParallel) {
+  const Outcome r = atnet("solve " + kData + "/fig1.atn " + kData + "/fig2.atn " + kData + "/fig3.atn --jobs 2 --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const JsonValue j = json(r);
+  ASSERT_EQ(j.array.size(), 3u);
+  EXPECT_NE(j[2]["file"].string.find("fig3.atn"), std::string::npos);
+}
+
+TEST(Cli, MonteCarloIsReproducibleAndDrawsASvg) {
+  TempDir t;
+  const std::string svg = (t.path / "mc.svg").string();
+  const Outcome a = atnet("mc " + kData + "/fig1.atn W R4 --samples 500 --seed 7 --json --svg " + svg);
+  const Outcome b = atnet("mc " + kData + "/fig1.atn W R4 --samples 500 --seed 7 --json");
+  ASSERT_EQ(a.code, 0) << a.err;
+  EXPECT_EQ(a.out, b.out);
+  const JsonValue j = json(a);
+  EXPECT_EQ(j["samples"].number, 500);
+  std::ifstream in(svg);
+  const std::string pic((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(pic.find("<svg"), std::string::npos);
+  EXPECT_NE(pic.find("<ellipse"), std::string::npos);
+  EXPECT_EQ(atnet("mc " + kData + "/fig1.atn W R4 --samples 100 --svg " + svg).code, 2);  // exists
+}
+
+TEST(Cli, CompareInfoAndPlot) {
+  const JsonValue c = json(atnet("compare " + kData + "/fig3.atn w u --samples 200 --json"));
+  ASSERT_EQ(c["methods"].array.size(), 3u);
+  EXPECT_EQ(c["methods"][1]["method"].string, "reduce");
+  EXPECT_GT(c["methods"][1]["mahalanobis_to_global"].number, 0.0);
+  const JsonValue i = json(atnet("info " + kData + "/fig3.atn w u --json"));
+  EXPECT_EQ(i["frames"].number, 4);
+  EXPECT_FALSE(i["series_parallel"].boolean);
+  const Outcome p = atnet("plot " + kData + "/fig3.atn");
+  EXPECT_EQ(p.code, 0);
+  EXPECT_NE(p.out.find("</svg>"), std::string::npos);
+}
+
+}  // namespace
