@@ -86,7 +86,7 @@ int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& 
   pic.label(50, 24, file + ": " + std::to_string(net.frame_count()) + " frames, " +
                         std::to_string(net.at_count()) + " ATs, chi2 " + fmt(e->chi2_final, 6) +
                         (ellipses ? "; " + fmt(100 * P, 3) + "% position ellipses" +
-                                     (stride > 1 ? " of every " + std::to_string(stride) + "th frame" : "")
+                                     (stride > 1 ? " (one frame in " + std::to_string(stride) + ")" : "")
                                : "") +
                         (Pose::kDof == 6 ? " (top view)" : ""));
   pic.scale_bar();

@@ -240,9 +240,13 @@ int info(const at::io::Loaded<Pose>& l, const std::vector<std::string>& between,
     for (int i = 0; i < comps.count && i < 10; ++i) std::printf(" %d", sizes[i]);
     std::printf("%s)", comps.count > 10 ? " ..." : "");
   }
-  std::printf("\nfixed frames:");
-  if (net.fixed_frames().empty()) std::printf(" none");
-  for (auto f : net.fixed_frames()) std::printf(" %s", net.frame(f).name.c_str());
+  std::printf("\nfixed frames: %zu", net.fixed_frames().size());
+  if (!net.fixed_frames().empty()) {
+    std::printf(" (");
+    for (std::size_t k = 0; k < net.fixed_frames().size() && k < 10; ++k)
+      std::printf("%s%s", k ? " " : "", net.frame(net.fixed_frames()[k]).name.c_str());
+    std::printf("%s)", net.fixed_frames().size() > 10 ? " ..." : "");
+  }
   std::printf("\n");
   for (const auto& [t, n] : l.report.skipped_tags) std::printf("skipped records: %d %s\n", n, t.c_str());
   if (!l.report.skipped_ats.empty()) std::printf("skipped ATs: %zu\n", l.report.skipped_ats.size());
