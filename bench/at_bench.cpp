@@ -64,7 +64,8 @@ void BM_Reverse(benchmark::State& state) {
 template <class Pose>
 void BM_Merge(benchmark::State& state) {
   auto v = inputs<Pose>(64);
-  for (std::size_t k = 1; k < v.size(); k += 2) v[k].mean = plus(v[k - 1].mean, typename Pose::Tangent(Pose::Tangent::Constant(0.01)));
+  for (std::size_t k = 1; k < v.size(); k += 2)
+    v[k].mean = plus(v[k - 1].mean, typename Pose::Tangent(Pose::Tangent::Constant(0.01)));
   std::size_t i = 0;
   for (auto _ : state) {
     const std::size_t k = (2 * i) & 63;

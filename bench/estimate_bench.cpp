@@ -35,7 +35,9 @@ struct Row {
   bool ok = false;
 };
 
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 template <class Pose>
 Row run(const graph::Network<Pose>& n, bool ceres, int max_iterations) {
@@ -85,7 +87,9 @@ Row run_in_child(const std::string& path, bool ceres, int max_iterations) {
     close(fd[0]);
     Row r;
     auto net = io::read_network(path);
-    if (net) r = std::visit([&](const auto& l) { return run(l.network, ceres, max_iterations); }, net.value());
+    if (net)
+      r = std::visit([&](const auto& l) { return run(l.network, ceres, max_iterations); },
+                     net.value());
     if (write(fd[1], &r, sizeof r) != static_cast<ssize_t>(sizeof r)) _exit(1);
     _exit(0);
   }
@@ -102,9 +106,9 @@ Row run_in_child(const std::string& path, bool ceres, int max_iterations) {
 
 int main(int argc, char** argv) {
   std::string dir = ATNET_SHARED_DATA_DIR;
-  std::vector<std::string> logs = {"2d/intel.g2o", "2d/M3500.g2o", "2d/manhattanOlson3500.g2o",
-                                   "2d/city10000.g2o", "2d/FR079.g2o", "3d/sphere2500.g2o",
-                                   "3d/parking-garage.g2o", "3d/torus3D.g2o"};
+  std::vector<std::string> logs = {
+      "2d/intel.g2o", "2d/M3500.g2o",      "2d/manhattanOlson3500.g2o", "2d/city10000.g2o",
+      "2d/FR079.g2o", "3d/sphere2500.g2o", "3d/parking-garage.g2o",     "3d/torus3D.g2o"};
   int max_iterations = 100;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -122,9 +126,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "estimate_bench: %s not found: nothing to measure\n", dir.c_str());
     return 0;
   }
-  std::printf("%-26s %6s %6s | %4s %12s %12s %8s %8s | %4s %12s %8s | %6s | %8s %8s %6s %8s | %7s %7s\n",
-              "log", "frames", "ATs", "it", "chi2 start", "chi2 atnet", "s", "s/it", "it", "chi2 ceres",
-              "s", "ceres/x", "factor", "allcov", "ratio", "pair ms", "MB", "MB cer");
+  std::printf(
+      "%-26s %6s %6s | %4s %12s %12s %8s %8s | %4s %12s %8s | %6s | %8s %8s %6s %8s | %7s %7s\n",
+      "log", "frames", "ATs", "it", "chi2 start", "chi2 atnet", "s", "s/it", "it", "chi2 ceres",
+      "s", "ceres/x", "factor", "allcov", "ratio", "pair ms", "MB", "MB cer");
   for (const auto& log : logs) {
     const std::string path = dir + "/" + log;
     if (!std::filesystem::exists(path)) continue;
@@ -135,12 +140,14 @@ int main(int argc, char** argv) {
       std::printf("%-26s failed\n", log.c_str());
       continue;
     }
-    std::printf("%-26s %6d %6d | %4d %12.6g %12.6f %8.3f %8.4f | %4d %12.6f %8.3f | %6.2f | %8.4f %8.4f %6.2f %8.3f | %7.1f %7.1f\n",
-                log.c_str(), a.frames, a.ats, a.iterations, a.chi2_initial, a.chi2_final, a.seconds,
-                a.seconds / std::max(1, a.iterations), c.iterations, c.chi2_final, c.seconds,
-                c.seconds / a.seconds, a.factorize, a.all_covariances,
-                a.all_covariances / std::max(a.factorize, 1e-9), 1e3 * a.pair_query, a.peak_kb / 1024.0,
-                c.peak_kb / 1024.0);
+    std::printf(
+        "%-26s %6d %6d | %4d %12.6g %12.6f %8.3f %8.4f | %4d %12.6f %8.3f | %6.2f | %8.4f %8.4f "
+        "%6.2f %8.3f | %7.1f %7.1f\n",
+        log.c_str(), a.frames, a.ats, a.iterations, a.chi2_initial, a.chi2_final, a.seconds,
+        a.seconds / std::max(1, a.iterations), c.iterations, c.chi2_final, c.seconds,
+        c.seconds / a.seconds, a.factorize, a.all_covariances,
+        a.all_covariances / std::max(a.factorize, 1e-9), 1e3 * a.pair_query, a.peak_kb / 1024.0,
+        c.peak_kb / 1024.0);
     std::fflush(stdout);
   }
   return 0;

@@ -38,7 +38,8 @@ void BM_ParseG2o(benchmark::State& state) {
     if (!r.ok()) state.SkipWithError(r.error().message.c_str());
     benchmark::DoNotOptimize(r);
   }
-  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(text.size()));
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) *
+                          static_cast<int64_t>(text.size()));
   state.counters["MB"] = static_cast<double>(text.size()) / 1e6;
 }
 BENCHMARK(BM_ParseG2o)->Unit(benchmark::kMillisecond);
@@ -66,7 +67,11 @@ void BM_ReduceSeriesParallel(benchmark::State& state) {
   }
   state.SetComplexityN(n);
 }
-BENCHMARK(BM_ReduceSeriesParallel)->RangeMultiplier(10)->Range(1000, 100000)->Unit(benchmark::kMillisecond)->Complexity();
+BENCHMARK(BM_ReduceSeriesParallel)
+    ->RangeMultiplier(10)
+    ->Range(1000, 100000)
+    ->Unit(benchmark::kMillisecond)
+    ->Complexity();
 
 }  // namespace
 

@@ -34,7 +34,8 @@ const char* kPlotHelp =
     "usage: atnet plot FILE [--svg OUT] [options]\n"
     "\n"
     "Draws the network to scale after solving it: frames (with their headings), ATs, and each\n"
-    "frame's position ellipse at the confidence (2-D; a top view for 3-D). The SVG goes to OUT, or\n"
+    "frame's position ellipse at the confidence (2-D; a top view for 3-D). The SVG goes to OUT, "
+    "or\n"
     "to stdout without --svg.\n"
     "\n"
     "options:\n"
@@ -61,14 +62,15 @@ int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& 
   // Heading ticks at 40% of the median AT length; at most ~150 ellipses, so a long log stays
   // readable.
   std::vector<double> lengths;
-  for (const auto& a : net.ats()) lengths.push_back((xy(e->poses[a.from]) - xy(e->poses[a.to])).norm());
+  for (const auto& a : net.ats())
+    lengths.push_back((xy(e->poses[a.from]) - xy(e->poses[a.to])).norm());
   std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
   const double tick = 0.4 * std::max(lengths[lengths.size() / 2], 1e-3);
   const int stride = std::max(1, net.frame_count() / 150);
   for (const auto& a : net.ats()) {
     const bool odometry = std::abs(a.to - a.from) == 1;
-    pic.line(xy(e->poses[a.from]), xy(e->poses[a.to]), odometry ? "#555" : "#e9b96e", odometry ? 1.0 : 0.7,
-             odometry ? 0.9 : 0.6);
+    pic.line(xy(e->poses[a.from]), xy(e->poses[a.to]), odometry ? "#555" : "#e9b96e",
+             odometry ? 1.0 : 0.7, odometry ? 0.9 : 0.6);
   }
   const bool labels = net.frame_count() <= 60;
   for (int f = 0; f < net.frame_count(); ++f) {
@@ -80,15 +82,17 @@ int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& 
     if (ellipses && f % stride == 0) {
       at::ApproxTransform<Pose> a{e->poses[f], cov[f]};
       const auto el = position_ellipse(a, P);
-      if (el.half_major > 0) pic.ellipse(el.center, el.half_major, el.half_minor, el.angle, "#cc0000", 1.0);
+      if (el.half_major > 0)
+        pic.ellipse(el.center, el.half_major, el.half_minor, el.angle, "#cc0000", 1.0);
     }
   }
-  pic.label(50, 24, file + ": " + std::to_string(net.frame_count()) + " frames, " +
-                        std::to_string(net.at_count()) + " ATs, chi2 " + fmt(e->chi2_final, 6) +
-                        (ellipses ? "; " + fmt(100 * P, 3) + "% position ellipses" +
-                                     (stride > 1 ? " (one frame in " + std::to_string(stride) + ")" : "")
-                               : "") +
-                        (Pose::kDof == 6 ? " (top view)" : ""));
+  pic.label(50, 24,
+            file + ": " + std::to_string(net.frame_count()) + " frames, " +
+                std::to_string(net.at_count()) + " ATs, chi2 " + fmt(e->chi2_final, 6) +
+                (ellipses ? "; " + fmt(100 * P, 3) + "% position ellipses" +
+                                (stride > 1 ? " (one frame in " + std::to_string(stride) + ")" : "")
+                          : "") +
+                (Pose::kDof == 6 ? " (top view)" : ""));
   pic.scale_bar();
   if (!svg) {
     std::fputs(pic.str().c_str(), stdout);
@@ -121,7 +125,8 @@ const char* kSimulateHelp =
 }  // namespace
 
 int run_plot(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "skip-bad", "force", "no-ellipses"}, with_solve_options({"svg", "confidence"}));
+  Args a(argv, {"help", "skip-bad", "force", "no-ellipses"},
+         with_solve_options({"svg", "confidence"}));
   if (a.flag("help")) return std::fputs(kPlotHelp, stdout), kExitOk;
   Common c;
   SolveOptions so;
@@ -132,16 +137,20 @@ int run_plot(const std::vector<std::string>& argv) {
   if (a.positional().size() != 1) return usage_error("plot needs one FILE", kPlotHelp);
   auto net = load(a.positional()[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
-  return std::visit([&](const auto& l) {
-    return plot(l.network, a.positional()[0], so, c.print.confidence, !a.flag("no-ellipses"), a.option("svg"), a.flag("force"));
-  }, *net);
+  return std::visit(
+      [&](const auto& l) {
+        return plot(l.network, a.positional()[0], so, c.print.confidence, !a.flag("no-ellipses"),
+                    a.option("svg"), a.flag("force"));
+      },
+      *net);
 }
 
 int run_simulate(const std::vector<std::string>& argv) {
   Args a(argv, {"help", "force"}, {"poses", "out", "seed", "loop-closures", "noise"});
   if (a.flag("help")) return std::fputs(kSimulateHelp, stdout), kExitOk;
   if (!a.ok()) return usage_error(a.error(), kSimulateHelp);
-  if (!a.positional().empty()) return usage_error("simulate takes no positional arguments", kSimulateHelp);
+  if (!a.positional().empty())
+    return usage_error("simulate takes no positional arguments", kSimulateHelp);
   const auto poses = a.number("poses");
   const auto out = a.option("out");
   const double seed = a.number("seed").value_or(1.0);
@@ -151,13 +160,15 @@ int run_simulate(const std::vector<std::string>& argv) {
     return usage_error("--poses N is required: a whole number from 1 to 10000000", kSimulateHelp);
   }
   if (!out) return usage_error("--out FILE is required", kSimulateHelp);
-  if (!(rate >= 0 && rate <= 1)) return usage_error("--loop-closures must be a probability in [0, 1]", kSimulateHelp);
-  if (!(seed >= 0) || seed != std::floor(seed)) return usage_error("--seed must be a non-negative whole number", kSimulateHelp);
+  if (!(rate >= 0 && rate <= 1))
+    return usage_error("--loop-closures must be a probability in [0, 1]", kSimulateHelp);
+  if (!(seed >= 0) || seed != std::floor(seed))
+    return usage_error("--seed must be a non-negative whole number", kSimulateHelp);
   Eigen::Vector3d sigma(0.05, 0.05, 0.01);
   if (auto n = a.option("noise")) {
     double v[3];
-    if (std::sscanf(n->c_str(), "%lf,%lf,%lf", &v[0], &v[1], &v[2]) != 3 || !(v[0] > 0 && v[1] > 0 && v[2] > 0) ||
-        !std::isfinite(v[0] + v[1] + v[2])) {
+    if (std::sscanf(n->c_str(), "%lf,%lf,%lf", &v[0], &v[1], &v[2]) != 3 ||
+        !(v[0] > 0 && v[1] > 0 && v[2] > 0) || !std::isfinite(v[0] + v[1] + v[2])) {
       return usage_error("--noise must be three positive numbers SX,SY,STH", kSimulateHelp);
     }
     sigma = {v[0], v[1], v[2]};
@@ -174,8 +185,10 @@ int run_simulate(const std::vector<std::string>& argv) {
   std::vector<std::pair<int, int>> cells = {{0, 0}};
   for (int k = 1; k < n; ++k) {
     const double u = rng.uniform();
-    if (u < 0.15) dir = (dir + 1) % 4;
-    else if (u < 0.30) dir = (dir + 3) % 4;
+    if (u < 0.15)
+      dir = (dir + 1) % 4;
+    else if (u < 0.30)
+      dir = (dir + 3) % 4;
     gx += dx[dir];
     gy += dy[dir];
     truth.emplace_back(gx, gy, dir * std::numbers::pi / 2);
@@ -201,7 +214,8 @@ int run_simulate(const std::vector<std::string>& argv) {
   last_visit.reserve(n);
   int closures = 0;
   for (int k = 0; k < n; ++k) {
-    const long long key = (static_cast<long long>(cells[k].first) << 32) ^ static_cast<unsigned>(cells[k].second);
+    const long long key =
+        (static_cast<long long>(cells[k].first) << 32) ^ static_cast<unsigned>(cells[k].second);
     auto it = last_visit.find(key);
     if (it != last_visit.end() && k - it->second > 10 && rng.uniform() < rate) {
       add(it->second, k);
@@ -220,9 +234,11 @@ int run_simulate(const std::vector<std::string>& argv) {
   auto truth_text = at::io::write_network(exact, at::io::Format::kG2o);
   if (!text || !truth_text) return say("cannot write the log"), kExitFailed;
   std::string truth_path = *out;
-  if (truth_path.size() > 4 && truth_path.substr(truth_path.size() - 4) == ".g2o") truth_path.resize(truth_path.size() - 4);
+  if (truth_path.size() > 4 && truth_path.substr(truth_path.size() - 4) == ".g2o")
+    truth_path.resize(truth_path.size() - 4);
   truth_path += ".truth.g2o";
-  for (const auto& [path, content] : {std::pair{*out, text.value()}, std::pair{truth_path, truth_text.value()}}) {
+  for (const auto& [path, content] :
+       {std::pair{*out, text.value()}, std::pair{truth_path, truth_text.value()}}) {
     if (at::Status s = at::io::write_file_atomic(path, content, a.flag("force")); !s) {
       return say(s.message() + (a.flag("force") ? "" : " (use --force to replace it)")), kExitUsage;
     }

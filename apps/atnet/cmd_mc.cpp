@@ -42,6 +42,7 @@ at::Expected<ApproxTransform<Pose>> first_order(const Network<Pose>& net, FrameI
 }
 
 struct Progress {
+  Progress(bool show_, std::size_t total_) : show(show_), total(total_) {}
   bool show;
   std::size_t total;
   std::atomic<std::size_t> done{0};
@@ -67,7 +68,7 @@ std::vector<Pose> resample(const Network<Pose>& net, FrameId a, FrameId b, Metho
   std::vector<std::optional<Pose>> out(n);
   std::atomic<std::size_t> next{0};
   std::atomic<int> failed{0};
-  Progress progress{stderr_is_terminal(), n};
+  Progress progress(stderr_is_terminal(), n);
   SolveOptions draw_options = so;
   draw_options.estimate.initialisation = at::graph::Initialisation::kFile;
   draw_options.estimate.max_iterations = std::min(draw_options.estimate.max_iterations, 30);
@@ -80,15 +81,22 @@ std::vector<Pose> resample(const Network<Pose>& net, FrameId a, FrameId b, Metho
       for (int e = 0; e < copy.at_count(); ++e) copy.ats()[e].at.mean = samplers[e].draw(rng);
       if (m == Method::kReduce) {
         auto r = at::graph::reduce(copy, a, b);
-        if (r) out[k] = r->at.mean; else ++failed;
+        if (r)
+          out[k] = r->at.mean;
+        else
+          ++failed;
       } else {
         auto e = solve(copy, draw_options);
-        if (e && e->converged()) out[k] = between(e->poses[a], e->poses[b]); else ++failed;
+        if (e && e->converged())
+          out[k] = between(e->poses[a], e->poses[b]);
+        else
+          ++failed;
       }
       progress.tick();
     }
   };
-  const int threads = std::max(1, std::min<int>(static_cast<int>(std::thread::hardware_concurrency()), 8));
+  const int threads =
+      std::max(1, std::min<int>(static_cast<int>(std::thread::hardware_concurrency()), 8));
   std::vector<std::thread> pool;
   for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
@@ -117,8 +125,10 @@ const char* kMcHelp =
     "usage: atnet mc FILE FROM TO [options]\n"
     "\n"
     "Monte Carlo check of a query (the paper's Section 6.3): every AT is redrawn from its own\n"
-    "distribution, the network is solved again for each draw, and the AT of TO relative to FROM is\n"
-    "collected. Prints the relative error of the first-order mean and covariance entries, and warns\n"
+    "distribution, the network is solved again for each draw, and the AT of TO relative to FROM "
+    "is\n"
+    "collected. Prints the relative error of the first-order mean and covariance entries, and "
+    "warns\n"
     "when the distribution is visibly non-Gaussian (the crescent of Fig. 5).\n"
     "\n"
     "options:\n"
@@ -134,7 +144,8 @@ const char* kCompareHelp =
     "\n"
     "The AT of TO relative to FROM by the reducer, the global estimator and Monte Carlo, side by\n"
     "side: means, standard deviations, and each one's difference from the global estimate\n"
-    "(Mahalanobis distance of the means in the global covariance, relative covariance difference).\n"
+    "(Mahalanobis distance of the means in the global covariance, relative covariance "
+    "difference).\n"
     "\n"
     "options:\n"
     "  --samples N       Monte Carlo draws (default 1000; 0 skips Monte Carlo)\n"
@@ -148,11 +159,13 @@ std::set<std::string> with_solve_options(std::set<std::string> s) {
 
 bool read_samples(Args& a, std::size_t& samples, std::uint64_t& seed, std::string& err) {
   if (auto n = a.number("samples")) {
-    if (!(*n >= 0 && *n <= 1e8) || *n != std::floor(*n)) return err = "--samples must be a whole number up to 1e8", false;
+    if (!(*n >= 0 && *n <= 1e8) || *n != std::floor(*n))
+      return err = "--samples must be a whole number up to 1e8", false;
     samples = static_cast<std::size_t>(*n);
   }
   if (auto s = a.number("seed")) {
-    if (!(*s >= 0) || *s != std::floor(*s)) return err = "--seed must be a non-negative whole number", false;
+    if (!(*s >= 0) || *s != std::floor(*s))
+      return err = "--seed must be a non-negative whole number", false;
     seed = static_cast<std::uint64_t>(*s);
   }
   if (!a.ok()) return err = a.error(), false;
@@ -171,7 +184,8 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   if (!fo) return say(file + ": " + fo.error().message), kExitFailed;
   int failures = 0;
   const auto s = resample(net, *a, *b, method, so, warm, samples, seed, failures);
-  if (s.size() < 10) return say("too few draws could be solved (" + std::to_string(s.size()) + ")"), kExitFailed;
+  if (s.size() < 10)
+    return say("too few draws could be solved (" + std::to_string(s.size()) + ")"), kExitFailed;
   const auto check = at::compare_with_samples<Pose>(fo.value(), s);
   const double in50 = fraction_inside(s, check.sampled.at, 0.5);
   const double in90 = fraction_inside(s, check.sampled.at, 0.9);
@@ -182,13 +196,15 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   int wi = 0, wj = 0;
   for (int i = 0; i < Pose::kDof; ++i)
     for (int j = 0; j < Pose::kDof; ++j)
-      if (std::abs(check.cov_error(i, j)) > worst) worst = std::abs(check.cov_error(i, j)), wi = i, wj = j;
+      if (std::abs(check.cov_error(i, j)) > worst)
+        worst = std::abs(check.cov_error(i, j)), wi = i, wj = j;
   if (svg) {
     Eigen::Vector2d lo = position(s[0]), hi = lo;
     for (const auto& p : s) lo = lo.cwiseMin(position(p)), hi = hi.cwiseMax(position(p));
     const Eigen::Vector2d pad = 0.1 * (hi - lo) + Eigen::Vector2d::Constant(1e-6);
     Svg pic(lo - pad, hi + pad, 800);
-    for (std::size_t k = 0; k < s.size() && k < 20000; ++k) pic.dot(position(s[k]), 1.3, "#3465a4", 0.35);
+    for (std::size_t k = 0; k < s.size() && k < 20000; ++k)
+      pic.dot(position(s[k]), 1.3, "#3465a4", 0.35);
     for (double P : {0.5, 0.9}) {
       const auto e = position_ellipse(fo.value(), P);
       pic.ellipse(e.center, e.half_major, e.half_minor, e.angle, "#cc0000", 2.0);
@@ -196,8 +212,10 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
       pic.ellipse(es.center, es.half_major, es.half_minor, es.angle, "#4e9a06", 1.5, "6,4");
     }
     pic.dot(position(fo->mean), 3.0, "#cc0000");
-    pic.label(50, 24, to + " relative to " + from + ": " + std::to_string(s.size()) +
-                          " Monte Carlo draws; red: first-order 50% and 90% ellipses; green dashed: sampled");
+    pic.label(
+        50, 24,
+        to + " relative to " + from + ": " + std::to_string(s.size()) +
+            " Monte Carlo draws; red: first-order 50% and 90% ellipses; green dashed: sampled");
     pic.scale_bar();
     if (at::Status st = at::io::write_file_atomic(*svg, pic.str(), force); !st) {
       return say(st.message() + (force ? "" : " (use --force to replace it)")), kExitUsage;
@@ -221,34 +239,50 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
       j.numbers(row);
     }
     j.end_array();
-    std::vector<double> me(check.mean_error_sigmas.data(), check.mean_error_sigmas.data() + Pose::kDof);
+    std::vector<double> me(check.mean_error_sigmas.data(),
+                           check.mean_error_sigmas.data() + Pose::kDof);
     j.key("mean_error_sigmas").numbers(me);
-    j.key("inside_50").value(in50).key("inside_90").value(in90).key("non_gaussian").value(non_gaussian);
+    j.key("inside_50")
+        .value(in50)
+        .key("inside_90")
+        .value(in90)
+        .key("non_gaussian")
+        .value(non_gaussian);
     j.end_object();
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
   }
-  std::string out = to + " relative to " + from + ": " + std::to_string(s.size()) + " Monte Carlo draws (seed " +
-                    std::to_string(seed) + ")" + (failures ? ", " + std::to_string(failures) + " draws failed to solve" : "") + "\n";
-  out += "first order (" + std::string(method == Method::kGlobal ? "global" : "reduce") + "):\n" + describe(fo.value(), c.print);
+  std::string out = to + " relative to " + from + ": " + std::to_string(s.size()) +
+                    " Monte Carlo draws (seed " + std::to_string(seed) + ")" +
+                    (failures ? ", " + std::to_string(failures) + " draws failed to solve" : "") +
+                    "\n";
+  out += "first order (" + std::string(method == Method::kGlobal ? "global" : "reduce") + "):\n" +
+         describe(fo.value(), c.print);
   out += "Monte Carlo:\n" + describe(check.sampled.at, c.print);
   out += "mean difference (first order − Monte Carlo) in sampled standard deviations:";
   for (int i = 0; i < Pose::kDof; ++i) out += " " + fmt(check.mean_error_sigmas(i), 3);
-  out += "\ncovariance error on the correlation scale (first order − MC)/√(C_ii C_jj), ± its standard error:\n";
+  out +=
+      "\ncovariance error on the correlation scale (first order − MC)/√(C_ii C_jj), ± its standard "
+      "error:\n";
   for (int i = 0; i < Pose::kDof; ++i) {
     out += "   ";
     for (int j = 0; j < Pose::kDof; ++j) {
       char buf[48];
-      std::snprintf(buf, sizeof buf, " %+8.4f±%.4f", check.cov_error(i, j), check.cov_error_sigma(i, j));
+      std::snprintf(buf, sizeof buf, " %+8.4f±%.4f", check.cov_error(i, j),
+                    check.cov_error_sigma(i, j));
       out += buf;
     }
     out += "\n";
   }
-  out += "worst entry (" + std::to_string(wi) + "," + std::to_string(wj) + "): " + fmt(100 * worst, 3) + "%\n";
-  out += "samples inside the sampled 50% / 90% ellipses: " + fmt(100 * in50, 3) + "% / " + fmt(100 * in90, 3) + "%\n";
+  out += "worst entry (" + std::to_string(wi) + "," + std::to_string(wj) +
+         "): " + fmt(100 * worst, 3) + "%\n";
+  out += "samples inside the sampled 50% / 90% ellipses: " + fmt(100 * in50, 3) + "% / " +
+         fmt(100 * in90, 3) + "%\n";
   if (non_gaussian) {
-    out += "warning: the distribution is visibly non-Gaussian (the crescent of Fig. 5): the first-order "
-           "ellipse misstates the region where the frame lies\n";
+    out +=
+        "warning: the distribution is visibly non-Gaussian (the crescent of Fig. 5): the "
+        "first-order "
+        "ellipse misstates the region where the frame lies\n";
   }
   std::fputs(out.c_str(), stdout);
   if (non_gaussian) say("warning: visibly non-Gaussian distribution");
@@ -272,8 +306,11 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
   std::vector<Entry> rows;
   rows.push_back({"global", g.value(), ""});
   auto r = at::graph::reduce(net, *a, *b);
-  if (r) rows.push_back({"reduce", r->at, r->expression + " [" + at::graph::reduction_kind_name(r->kind) + "]"});
-  else rows.push_back({"reduce", std::nullopt, r.error().message});
+  if (r)
+    rows.push_back(
+        {"reduce", r->at, r->expression + " [" + at::graph::reduction_kind_name(r->kind) + "]"});
+  else
+    rows.push_back({"reduce", std::nullopt, r.error().message});
   if (samples > 0) {
     int failures = 0;
     const auto s = resample(net, *a, *b, Method::kGlobal, so, warm, samples, seed, failures);
@@ -316,7 +353,8 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
     if (e.name != "global") {
       out += "  vs global: mean differs by " + fmt(mahalanobis(*e.at), 3) +
              " (Mahalanobis, in the global covariance); covariance differs by " +
-             fmt(100 * (e.at->cov - g->cov).norm() / g->cov.norm(), 3) + "% (Frobenius, relative)\n";
+             fmt(100 * (e.at->cov - g->cov).norm() / g->cov.norm(), 3) +
+             "% (Frobenius, relative)\n";
     }
   }
   std::fputs(out.c_str(), stdout);
@@ -339,19 +377,23 @@ int run_mc(const std::vector<std::string>& argv) {
     return usage_error(a.ok() ? err : a.error(), kMcHelp);
   }
   const std::string m = a.option("method").value_or("global");
-  if (m != "global" && m != "reduce") return usage_error("--method must be global or reduce", kMcHelp);
+  if (m != "global" && m != "reduce")
+    return usage_error("--method must be global or reduce", kMcHelp);
   const auto& p = a.positional();
   if (p.size() != 3) return usage_error("mc needs FILE FROM TO", kMcHelp);
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
-  return std::visit([&](const auto& l) {
-    return mc(l.network, p[0], p[1], p[2], m == "global" ? Method::kGlobal : Method::kReduce, so, c,
-              samples, seed, a.option("svg"), a.flag("force"));
-  }, *net);
+  return std::visit(
+      [&](const auto& l) {
+        return mc(l.network, p[0], p[1], p[2], m == "global" ? Method::kGlobal : Method::kReduce,
+                  so, c, samples, seed, a.option("svg"), a.flag("force"));
+      },
+      *net);
 }
 
 int run_compare(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "degrees", "skip-bad"}, with_solve_options({"samples", "seed", "confidence"}));
+  Args a(argv, {"help", "json", "degrees", "skip-bad"},
+         with_solve_options({"samples", "seed", "confidence"}));
   if (a.flag("help")) return std::fputs(kCompareHelp, stdout), kExitOk;
   Common c;
   SolveOptions so;
@@ -366,7 +408,9 @@ int run_compare(const std::vector<std::string>& argv) {
   if (p.size() != 3) return usage_error("compare needs FILE FROM TO", kCompareHelp);
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
-  return std::visit([&](const auto& l) { return compare(l.network, p[0], p[1], p[2], so, c, samples, seed); }, *net);
+  return std::visit(
+      [&](const auto& l) { return compare(l.network, p[0], p[1], p[2], so, c, samples, seed); },
+      *net);
 }
 
 }  // namespace atnet::cli

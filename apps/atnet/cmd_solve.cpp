@@ -8,10 +8,10 @@
 #include <thread>
 #include <variant>
 
-#include "commands.hpp"
-#include "common.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/reduce.hpp"
+#include "commands.hpp"
+#include "common.hpp"
 
 namespace atnet::cli {
 namespace {
@@ -110,7 +110,8 @@ Outcome solve_file(const std::string& file, const SolveOptions& so, bool skip_ba
         o.chi2_initial = e->chi2_initial;
         o.chi2_final = e->chi2_final;
         o.converged = e->converged();
-        o.reason = at::graph::stop_reason_name(e->reason) + (e->message.empty() ? "" : ": " + e->message);
+        o.reason =
+            at::graph::stop_reason_name(e->reason) + (e->message.empty() ? "" : ": " + e->message);
         if (!out_dir) return;
         const std::filesystem::path in(file);
         const std::filesystem::path target = std::filesystem::path(*out_dir) / in.filename();
@@ -189,7 +190,10 @@ int query(const Network<Pose>& net, const std::string& file, const std::string& 
     if constexpr (Pose::kDof == 6) {
       const auto el = at::error_ellipsoid(result.mean.t, result.cov.template topLeftCorner<3, 3>(),
                                           c.print.confidence);
-      j.key("ellipsoid").begin_object().key("half_axes").numbers({el.half_axes(0), el.half_axes(1), el.half_axes(2)});
+      j.key("ellipsoid")
+          .begin_object()
+          .key("half_axes")
+          .numbers({el.half_axes(0), el.half_axes(1), el.half_axes(2)});
       j.key("axes").begin_array();
       for (int k = 0; k < 3; ++k) j.numbers({el.axes(0, k), el.axes(1, k), el.axes(2, k)});
       j.end_array().key("confidence").value(c.print.confidence).end_object();
@@ -199,13 +203,15 @@ int query(const Network<Pose>& net, const std::string& file, const std::string& 
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
   }
-  std::string s = to + " relative to " + from + " (" + method + (extra.empty() ? "" : ": " + extra) + ")\n";
+  std::string s =
+      to + " relative to " + from + " (" + method + (extra.empty() ? "" : ": " + extra) + ")\n";
   s += describe(result, c.print);
   if constexpr (Pose::kDof == 6) {
     const auto el = at::error_ellipsoid(result.mean.t, result.cov.template topLeftCorner<3, 3>(),
                                         c.print.confidence);
     s += "  " + fmt(100 * c.print.confidence, 4) + "% position ellipsoid: half-axes " +
-         fmt(el.half_axes(0), 4) + ", " + fmt(el.half_axes(1), 4) + ", " + fmt(el.half_axes(2), 4) + "\n";
+         fmt(el.half_axes(0), 4) + ", " + fmt(el.half_axes(1), 4) + ", " + fmt(el.half_axes(2), 4) +
+         "\n";
   }
   std::fputs(s.c_str(), stdout);
   return kExitOk;
@@ -218,10 +224,12 @@ int run_solve(const std::vector<std::string>& argv) {
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
   SolveOptions so;
   std::string err;
-  if (!a.ok() || !read_solve_options(a, so, err)) return usage_error(a.ok() ? err : a.error(), kSolveHelp);
+  if (!a.ok() || !read_solve_options(a, so, err))
+    return usage_error(a.ok() ? err : a.error(), kSolveHelp);
   int jobs = 1;
   if (auto j = a.number("jobs")) {
-    if (!(*j >= 1 && *j <= 256) || *j != static_cast<int>(*j)) return usage_error("--jobs must be a whole number from 1 to 256", kSolveHelp);
+    if (!(*j >= 1 && *j <= 256) || *j != static_cast<int>(*j))
+      return usage_error("--jobs must be a whole number from 1 to 256", kSolveHelp);
     jobs = static_cast<int>(*j);
   }
   if (!a.ok()) return usage_error(a.error(), kSolveHelp);
@@ -255,7 +263,8 @@ int run_solve(const std::vector<std::string>& argv) {
     }
   };
   std::vector<std::thread> pool;
-  for (int t = 0; t < std::min<int>(jobs, static_cast<int>(files.size())); ++t) pool.emplace_back(worker);
+  for (int t = 0; t < std::min<int>(jobs, static_cast<int>(files.size())); ++t)
+    pool.emplace_back(worker);
   for (auto& t : pool) t.join();
   if (bar) std::fprintf(stderr, "\r\033[K");
   int code = kExitOk;
@@ -290,14 +299,16 @@ int run_solve(const std::vector<std::string>& argv) {
     std::string finished_files;
     for (std::size_t k = 0; k < files.size(); ++k)
       if (done[k]) finished_files += " " + files[k];
-    say("interrupted; finished:" + (finished_files.empty() ? std::string(" none") : finished_files));
+    say("interrupted; finished:" +
+        (finished_files.empty() ? std::string(" none") : finished_files));
     return 130;
   }
   return code;
 }
 
 int run_query(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "degrees", "skip-bad"}, with_solve_options({"method", "confidence"}));
+  Args a(argv, {"help", "json", "degrees", "skip-bad"},
+         with_solve_options({"method", "confidence"}));
   if (a.flag("help")) return std::fputs(kQueryHelp, stdout), kExitOk;
   Common c;
   SolveOptions so;
@@ -306,12 +317,14 @@ int run_query(const std::vector<std::string>& argv) {
     return usage_error(a.ok() ? err : a.error(), kQueryHelp);
   }
   const std::string method = a.option("method").value_or("global");
-  if (method != "global" && method != "reduce") return usage_error("--method must be global or reduce", kQueryHelp);
+  if (method != "global" && method != "reduce")
+    return usage_error("--method must be global or reduce", kQueryHelp);
   const auto& p = a.positional();
   if (p.size() != 3) return usage_error("query needs FILE FROM TO", kQueryHelp);
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
-  return std::visit([&](const auto& l) { return query(l.network, p[0], p[1], p[2], method, so, c); }, *net);
+  return std::visit(
+      [&](const auto& l) { return query(l.network, p[0], p[1], p[2], method, so, c); }, *net);
 }
 
 }  // namespace atnet::cli

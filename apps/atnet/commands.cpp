@@ -5,10 +5,10 @@
 #include <variant>
 
 #include "args.hpp"
-#include "common.hpp"
 #include "at/angle.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/io/network_io.hpp"
+#include "common.hpp"
 #include "report.hpp"
 
 namespace atnet::cli {
@@ -25,7 +25,8 @@ const char* kChainHelp =
     "Compounds the ATs along a path of frames (Eqs. 1-4; an AT pointing backwards is reversed,\n"
     "Eqs. 5-7; parallel ATs between two consecutive frames are merged first), printing the AT of\n"
     "each frame relative to FRAME0. --merge then merges the result with an AT between FRAME0 and\n"
-    "FRAMEn (Eqs. 8-10), e.g. the paper's Fig. 1: atnet chain data/fig1.atn W R1 R2 R3 R4 --merge S\n"
+    "FRAMEn (Eqs. 8-10), e.g. the paper's Fig. 1: atnet chain data/fig1.atn W R1 R2 R3 R4 --merge "
+    "S\n"
     "\n"
     "options:\n"
     "  --merge AT        merge with this AT (between FRAME0 and FRAMEn, either direction)\n"
@@ -124,7 +125,8 @@ const char* kReduceHelp =
     "\n"
     "The AT of TO relative to FROM by the paper's Section 5 procedure: ATs on no path between the\n"
     "frames are pruned, then series steps (compounding through a frame with two ATs) and parallel\n"
-    "steps (merging) repeat until one AT is left. Irreducible networks (the Wheatstone bridge) use\n"
+    "steps (merging) repeat until one AT is left. Irreducible networks (the Wheatstone bridge) "
+    "use\n"
     "the Delta-Y transform, and where that cannot finish, loop-forming ATs are deleted (named).\n"
     "\n"
     "options:\n"
@@ -175,7 +177,8 @@ int reduce(const Network<Pose>& net, const std::string& file, const std::string&
     for (const auto& d : red.deleted) s += " " + d + ";";
     s.back() = '\n';
   }
-  if (!red.pruned.empty()) s += "pruned (on no path between the frames): " + std::to_string(red.pruned.size()) + " ATs\n";
+  if (!red.pruned.empty())
+    s += "pruned (on no path between the frames): " + std::to_string(red.pruned.size()) + " ATs\n";
   for (const auto& n : red.notes) s += "note: " + n + "\n";
   s += describe(red.at, c.print);
   std::fputs(s.c_str(), stdout);
@@ -230,8 +233,8 @@ int info(const at::io::Loaded<Pose>& l, const std::vector<std::string>& between,
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
   }
-  std::printf("%s: %s, %d-D\n", l.report.source.c_str(), at::io::format_name(l.report.format).c_str(),
-              l.report.dimension);
+  std::printf("%s: %s, %d-D\n", l.report.source.c_str(),
+              at::io::format_name(l.report.format).c_str(), l.report.dimension);
   std::printf("frames: %d (%d with initial estimates)\nATs: %d\n", net.frame_count(), with_initial,
               net.at_count());
   std::printf("components: %d", comps.count);
@@ -248,11 +251,13 @@ int info(const at::io::Loaded<Pose>& l, const std::vector<std::string>& between,
     std::printf("%s)", net.fixed_frames().size() > 10 ? " ..." : "");
   }
   std::printf("\n");
-  for (const auto& [t, n] : l.report.skipped_tags) std::printf("skipped records: %d %s\n", n, t.c_str());
+  for (const auto& [t, n] : l.report.skipped_tags)
+    std::printf("skipped records: %d %s\n", n, t.c_str());
   if (!l.report.skipped_ats.empty()) std::printf("skipped ATs: %zu\n", l.report.skipped_ats.size());
   if (sp) {
-    std::printf("between %s and %s: %s\n", between[0].c_str(), between[1].c_str(),
-                *sp ? "series-parallel" : ("not series-parallel (the reducer needs " + kind + ")").c_str());
+    std::printf(
+        "between %s and %s: %s\n", between[0].c_str(), between[1].c_str(),
+        *sp ? "series-parallel" : ("not series-parallel (the reducer needs " + kind + ")").c_str());
   }
   return kExitOk;
 }
@@ -265,12 +270,14 @@ int run_chain(const std::vector<std::string>& argv) {
   Common c;
   std::string err;
   if (!a.ok() || !read_common(a, c, err)) return usage_error(a.ok() ? err : a.error(), kChainHelp);
-  if (a.positional().size() < 3) return usage_error("chain needs a FILE and at least two frames", kChainHelp);
+  if (a.positional().size() < 3)
+    return usage_error("chain needs a FILE and at least two frames", kChainHelp);
   const std::string file = a.positional()[0];
   const std::vector<std::string> path(a.positional().begin() + 1, a.positional().end());
   auto net = load(file, false);
   if (!net) return kExitUsage;
-  return std::visit([&](const auto& l) { return chain(l.network, file, path, a.all("merge"), c); }, *net);
+  return std::visit([&](const auto& l) { return chain(l.network, file, path, a.all("merge"), c); },
+                    *net);
 }
 
 int run_reduce(const std::vector<std::string>& argv) {
@@ -296,8 +303,10 @@ int run_info(const std::vector<std::string>& argv) {
   if (p.empty()) return usage_error("info needs a FILE", kInfoHelp);
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
-  if (p.size() == 3) between = {p[1], p[2]};
-  else if (p.size() != 1) return usage_error("info takes FILE [FROM TO]", kInfoHelp);
+  if (p.size() == 3)
+    between = {p[1], p[2]};
+  else if (p.size() != 1)
+    return usage_error("info takes FILE [FROM TO]", kInfoHelp);
   return std::visit([&](const auto& l) { return info(l, between, a.flag("json")); }, *net);
 }
 

@@ -25,13 +25,14 @@ std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
     say(r.error().message);
     return std::nullopt;
   }
-  const auto& rep = std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; },
-                               r.value());
+  const auto& rep =
+      std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; }, r.value());
   for (const auto& w : rep.warnings) say("warning: " + w);
   for (const auto& s : rep.skipped_ats) say("skipped: " + s);
   int unknown = 0;
   for (const auto& [tag, n] : rep.skipped_tags) unknown += n;
-  if (unknown > 0) say(path + ": skipped " + std::to_string(unknown) + " records with unknown tags");
+  if (unknown > 0)
+    say(path + ": skipped " + std::to_string(unknown) + " records with unknown tags");
   return std::move(r).value();
 }
 
@@ -58,25 +59,38 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
   using namespace at::graph;
   auto& e = s.estimate;
   if (auto b = a.option("backend")) {
-    if (*b == "ceres") s.ceres = true;
-    else if (*b != "native") return error = "--backend must be native or ceres", false;
+    if (*b == "ceres")
+      s.ceres = true;
+    else if (*b != "native")
+      return error = "--backend must be native or ceres", false;
   }
   if (auto i = a.option("init")) {
-    if (*i == "file") e.initialisation = Initialisation::kFile;
-    else if (*i == "tree") e.initialisation = Initialisation::kSpanningTree;
-    else if (*i == "chordal") e.initialisation = Initialisation::kChordal;
-    else return error = "--init must be file, tree or chordal", false;
+    if (*i == "file")
+      e.initialisation = Initialisation::kFile;
+    else if (*i == "tree")
+      e.initialisation = Initialisation::kSpanningTree;
+    else if (*i == "chordal")
+      e.initialisation = Initialisation::kChordal;
+    else
+      return error = "--init must be file, tree or chordal", false;
   }
   if (auto g = a.option("algorithm")) {
-    if (*g == "gn") e.algorithm = Algorithm::kGaussNewton;
-    else if (*g == "lm") e.algorithm = Algorithm::kLevenbergMarquardt;
-    else return error = "--algorithm must be gn or lm", false;
+    if (*g == "gn")
+      e.algorithm = Algorithm::kGaussNewton;
+    else if (*g == "lm")
+      e.algorithm = Algorithm::kLevenbergMarquardt;
+    else
+      return error = "--algorithm must be gn or lm", false;
   }
   if (auto r = a.option("robust")) {
-    if (*r == "huber") e.loss = RobustLoss::kHuber;
-    else if (*r == "cauchy") e.loss = RobustLoss::kCauchy;
-    else if (*r == "none") e.loss = RobustLoss::kNone;
-    else return error = "--robust must be huber, cauchy or none", false;
+    if (*r == "huber")
+      e.loss = RobustLoss::kHuber;
+    else if (*r == "cauchy")
+      e.loss = RobustLoss::kCauchy;
+    else if (*r == "none")
+      e.loss = RobustLoss::kNone;
+    else
+      return error = "--robust must be huber, cauchy or none", false;
   }
   if (auto v = a.number("robust-scale")) {
     if (!(*v > 0)) return error = "--robust-scale must be positive", false;

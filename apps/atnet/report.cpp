@@ -59,11 +59,21 @@ void Json::write_string(const std::string& s) {
   out_ += "\"";
   for (unsigned char c : s) {
     switch (c) {
-      case '"': out_ += "\\\""; break;
-      case '\\': out_ += "\\\\"; break;
-      case '\n': out_ += "\\n"; break;
-      case '\t': out_ += "\\t"; break;
-      case '\r': out_ += "\\r"; break;
+      case '"':
+        out_ += "\\\"";
+        break;
+      case '\\':
+        out_ += "\\\\";
+        break;
+      case '\n':
+        out_ += "\\n";
+        break;
+      case '\t':
+        out_ += "\\t";
+        break;
+      case '\r':
+        out_ += "\\r";
+        break;
       default:
         if (c < 0x20) {
           char buf[8];
@@ -153,8 +163,8 @@ std::string describe(const at::ApproxTransform<Pose>& a, const PrintOptions& o,
   if constexpr (Pose::kDof == 3) {
     s += " x " + fmt(m[0]) + "  y " + fmt(m[1]) + "  θ " + fmt(m[2]) + unit + "\n";
   } else {
-    s += " x " + fmt(m[0]) + "  y " + fmt(m[1]) + "  z " + fmt(m[2]) + "  q (" + fmt(m[3]) +
-         ", " + fmt(m[4]) + ", " + fmt(m[5]) + ", " + fmt(m[6]) + ")\n";
+    s += " x " + fmt(m[0]) + "  y " + fmt(m[1]) + "  z " + fmt(m[2]) + "  q (" + fmt(m[3]) + ", " +
+         fmt(m[4]) + ", " + fmt(m[5]) + ", " + fmt(m[6]) + ")\n";
   }
   s += ind + "sigma ";
   for (int i = 0; i < Pose::kDof; ++i) {
@@ -162,8 +172,8 @@ std::string describe(const at::ApproxTransform<Pose>& a, const PrintOptions& o,
     if (comps[i].second && o.degrees) sd = at::rad_to_deg(sd);
     s += std::string(" ") + comps[i].first + " " + fmt(sd, 4) + (comps[i].second ? unit : "");
   }
-  s += "\n" + ind + "covariance (" + (Pose::kDof == 3 ? "x y θ" : "x y z φx φy φz") +
-       ", radians)\n";
+  s +=
+      "\n" + ind + "covariance (" + (Pose::kDof == 3 ? "x y θ" : "x y z φx φy φz") + ", radians)\n";
   for (int i = 0; i < Pose::kDof; ++i) {
     s += ind + "   ";
     for (int j = 0; j < Pose::kDof; ++j) {

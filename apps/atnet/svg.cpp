@@ -17,17 +17,22 @@ std::string num(double v) {
 std::string escape(const std::string& s) {
   std::string o;
   for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else
+      o += c;
   }
   return o;
 }
 
 }  // namespace
 
-Svg::Svg(Eigen::Vector2d lo, Eigen::Vector2d hi, double width) : lo_(lo), width_(width), margin_(40.0) {
+Svg::Svg(Eigen::Vector2d lo, Eigen::Vector2d hi, double width)
+    : lo_(lo), width_(width), margin_(40.0) {
   Eigen::Vector2d span = (hi - lo).cwiseMax(1e-9);
   // Square world units; the page height follows the aspect ratio (within limits).
   scale_ = (width_ - 2 * margin_) / span.x();
@@ -65,10 +70,12 @@ void Svg::ellipse(const Eigen::Vector2d& c, double a, double b, double angle,
            (dash.empty() ? "" : " stroke-dasharray=\"" + dash + "\"") + "/>\n";
 }
 
-void Svg::text(const Eigen::Vector2d& p, const std::string& s, double size, const std::string& color) {
+void Svg::text(const Eigen::Vector2d& p, const std::string& s, double size,
+               const std::string& color) {
   const auto q = page(p);
   body_ += "<text x=\"" + num(q.x() + 3) + "\" y=\"" + num(q.y() - 3) + "\" font-size=\"" +
-           num(size) + "\" fill=\"" + color + "\" font-family=\"sans-serif\">" + escape(s) + "</text>\n";
+           num(size) + "\" fill=\"" + color + "\" font-family=\"sans-serif\">" + escape(s) +
+           "</text>\n";
 }
 
 void Svg::label(double x, double y, const std::string& s, double size) {

@@ -10,7 +10,8 @@ class Svg {
  public:
   /// The world box [lo, hi] is fitted into a page `width` pixels wide with a margin.
   Svg(Eigen::Vector2d lo, Eigen::Vector2d hi, double width = 900.0);
-  void dot(const Eigen::Vector2d& p, double radius_px, const std::string& color, double opacity = 1.0);
+  void dot(const Eigen::Vector2d& p, double radius_px, const std::string& color,
+           double opacity = 1.0);
   void line(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const std::string& color,
             double width_px = 1.0, double opacity = 1.0);
   /// An ellipse with half-axes in world units and the major axis at `angle` (radians, from x).

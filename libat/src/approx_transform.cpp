@@ -166,7 +166,7 @@ Expected<ApproxTransform<Pose>> merge(const ApproxTransform<Pose>& a,
     Kt = U * inv.asDiagonal() * U.transpose() * a.cov;
   }
   ApproxTransform<Pose> r;
-  r.mean = plus(a.mean, V(Kt.transpose() * d));  // Eq. (10)
+  r.mean = plus(a.mean, V(Kt.transpose() * d));            // Eq. (10)
   r.cov = symmetrized(M(a.cov - Kt.transpose() * a.cov));  // Eq. (9)
   return r;
 }

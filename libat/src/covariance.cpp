@@ -50,9 +50,9 @@ Status check_common(const Eigen::MatrixXd& C, const CovarianceTolerance& tol) {
 
 Status check_covariance(const Eigen::MatrixXd& C, const CovarianceTolerance& tol) {
   if (Status s = check_common(C, tol); !s) return Error{"covariance " + s.message()};
-  const Eigen::VectorXd lambda =
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(0.5 * (C + C.transpose()), Eigen::EigenvaluesOnly)
-          .eigenvalues();
+  const Eigen::VectorXd lambda = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(
+                                     0.5 * (C + C.transpose()), Eigen::EigenvaluesOnly)
+                                     .eigenvalues();
   const double lmax = std::max(lambda.maxCoeff(), std::numeric_limits<double>::min());
   if (lambda.minCoeff() < -tol.negative_eigenvalue * lmax) {
     std::ostringstream os;

@@ -51,9 +51,7 @@ double chi2_pdf(double x, int n) {
 
 double normal_cdf(double x) { return 0.5 * std::erfc(-x / std::numbers::sqrt2); }
 
-double normal_pdf(double x) {
-  return std::exp(-0.5 * x * x) / std::sqrt(2.0 * std::numbers::pi);
-}
+double normal_pdf(double x) { return std::exp(-0.5 * x * x) / std::sqrt(2.0 * std::numbers::pi); }
 
 double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();
@@ -133,7 +131,10 @@ double chi2_quantile(double p, int n) {
   double x = 0.5 * (lo + hi);
   for (int it = 0; it < 200; ++it) {
     const double f = chi2_cdf(x, n) - p;
-    if (f > 0.0) hi = x; else lo = x;
+    if (f > 0.0)
+      hi = x;
+    else
+      lo = x;
     const double pdf = chi2_pdf(x, n);
     double next = pdf > 0.0 ? x - f / pdf : 0.5 * (lo + hi);
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
@@ -291,7 +292,8 @@ Expected<double> probability_in_polygon(const Eigen::Vector2d& mean, const Eigen
       for (int i = 0; i < GaussLegendre::kN; ++i) {
         const double z1 = c + 0.5 * h * gl.x[i];
         auto [lo, hi] = clip_line(w, Eigen::Vector2d(z1, 0.0), Eigen::Vector2d::UnitY());
-        if (lo < hi) total += 0.5 * h * gl.w[i] * normal_pdf(z1) * (normal_cdf(hi) - normal_cdf(lo));
+        if (lo < hi)
+          total += 0.5 * h * gl.w[i] * normal_pdf(z1) * (normal_cdf(hi) - normal_cdf(lo));
       }
     }
   }

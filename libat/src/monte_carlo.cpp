@@ -152,16 +152,15 @@ MonteCarloCheck<Pose> monte_carlo_compound_chain(std::span<const ApproxTransform
   return monte_carlo<Pose>(chain, f, compound_chain<Pose>(chain), n, seed);
 }
 
-#define AT_INSTANTIATE(Pose)                                                                   \
-  template class AtSampler<Pose>;                                                              \
-  template SampleMoments<Pose> sample_moments(std::span<const Pose>, const Pose&);             \
-  template MonteCarloCheck<Pose> compare_with_samples(const ApproxTransform<Pose>&,            \
-                                                      std::span<const Pose>);                  \
-  template MonteCarloCheck<Pose> monte_carlo(std::span<const ApproxTransform<Pose>>,           \
-                                             const std::function<Pose(std::span<const Pose>)>&, \
-                                             const ApproxTransform<Pose>&, std::size_t,         \
-                                             std::uint64_t);                                    \
-  template MonteCarloCheck<Pose> monte_carlo_compound_chain(                                   \
+#define AT_INSTANTIATE(Pose)                                                                     \
+  template class AtSampler<Pose>;                                                                \
+  template SampleMoments<Pose> sample_moments(std::span<const Pose>, const Pose&);               \
+  template MonteCarloCheck<Pose> compare_with_samples(const ApproxTransform<Pose>&,              \
+                                                      std::span<const Pose>);                    \
+  template MonteCarloCheck<Pose> monte_carlo(                                                    \
+      std::span<const ApproxTransform<Pose>>, const std::function<Pose(std::span<const Pose>)>&, \
+      const ApproxTransform<Pose>&, std::size_t, std::uint64_t);                                 \
+  template MonteCarloCheck<Pose> monte_carlo_compound_chain(                                     \
       std::span<const ApproxTransform<Pose>>, std::size_t, std::uint64_t);
 
 AT_INSTANTIATE(Pose2)

@@ -12,11 +12,12 @@ struct BlockCholesky::Impl {
   cholmod_sparse* A = nullptr;
   cholmod_factor* L = nullptr;
   std::vector<std::vector<int>> column_blocks;  // per block column: sorted off-diagonal block rows
-  std::vector<int> diag_index;                   // per scalar column: position of its diagonal
+  std::vector<int> diag_index;                  // per scalar column: position of its diagonal
   bool simplicial = false;
 };
 
-BlockCholesky::BlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs)
+BlockCholesky::BlockCholesky(int block_size, int blocks,
+                             const std::vector<std::pair<int, int>>& pairs)
     : impl_(std::make_unique<Impl>()), b_(block_size), n_(blocks) {
   Impl& m = *impl_;
   cholmod_start(&m.common);
@@ -127,7 +128,8 @@ Status BlockCholesky::factorize() {
     return Error{"the normal equations are not positive definite at block " +
                  std::to_string(row / b_)};
   }
-  if (m.common.status < CHOLMOD_OK) return Error{"CHOLMOD failed with status " + std::to_string(m.common.status)};
+  if (m.common.status < CHOLMOD_OK)
+    return Error{"CHOLMOD failed with status " + std::to_string(m.common.status)};
   return {};
 }
 

@@ -16,15 +16,15 @@
 namespace at::graph {
 namespace {
 
-using detail::Index;
-using detail::Weights;
 using detail::block_pairs;
+using detail::Index;
 using detail::index_frames;
-using detail::robust_cost;
-using detail::weights_of;
 using detail::LinearSystem;
+using detail::robust_cost;
 using detail::solve_translations;
 using detail::translation_information;
+using detail::Weights;
+using detail::weights_of;
 
 // ---- connectivity, reference, tree ------------------------------------------------------------
 
@@ -80,7 +80,9 @@ void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
     const auto& a = net.at(e);
     const bool forward = a.to == f;
     const FrameId from = forward ? a.from : a.to;
-    if (!pose[f]) pose[f] = forward ? compose(*pose[from], a.at.mean) : compose(*pose[from], inverse(a.at.mean));
+    if (!pose[f])
+      pose[f] =
+          forward ? compose(*pose[from], a.at.mean) : compose(*pose[from], inverse(a.at.mean));
     if (tree_edges) tree_edges->push_back({e, forward});
     visit(f);
   }
@@ -99,7 +101,8 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M Mz = e.at.mean.rotation();  // v_j = M_z v_i for v = (cos, sin)
-      const double wt = w.regular[k] ? w.information[k](2, 2) : 1.0 / std::max(e.at.cov(2, 2), 1e-12);
+      const double wt =
+          w.regular[k] ? w.information[k](2, 2) : 1.0 / std::max(e.at.cov(2, 2), 1e-12);
       const int i = ix.block[e.from], j = ix.block[e.to];
       Eigen::Vector2d r = Eigen::Vector2d::Zero();
       const Eigen::Vector2d vi(poses[e.from].cos_theta(), poses[e.from].sin_theta());
@@ -124,7 +127,8 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
       const Eigen::Matrix3d Rz = e.at.mean.rotation();
       M A = M::Zero();  // vec(R_i R_z) = (R_zᵀ ⊗ I) vec(R_i)
       for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) A.block<3, 3>(3 * a, 3 * b) = Rz(b, a) * Eigen::Matrix3d::Identity();
+        for (int b = 0; b < 3; ++b)
+          A.block<3, 3>(3 * a, 3 * b) = Rz(b, a) * Eigen::Matrix3d::Identity();
       double wt;
       if (w.regular[k]) {
         wt = w.information[k].template bottomRightCorner<3, 3>().trace() / 12.0;  // q_vec ≈ φ/2
@@ -158,10 +162,14 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
 
 std::string stop_reason_name(StopReason r) {
   switch (r) {
-    case StopReason::kConverged: return "converged";
-    case StopReason::kIterationLimit: return "iteration limit";
-    case StopReason::kNumericalFailure: return "numerical failure";
-    case StopReason::kLinear: return "linear (solved exactly)";
+    case StopReason::kConverged:
+      return "converged";
+    case StopReason::kIterationLimit:
+      return "iteration limit";
+    case StopReason::kNumericalFailure:
+      return "numerical failure";
+    case StopReason::kLinear:
+      return "linear (solved exactly)";
   }
   return "?";
 }
@@ -242,12 +250,15 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
       const Pose pred = between(est.poses[e.from], est.poses[e.to]);
       const Vec d = minus(pred, e.at.mean);
       if (d.template tail<B - (B == 3 ? 2 : 3)>().norm() > 1e-9) {
-        return Error{"AT '" + e.name + "' closes a loop of exactly known rotations with a "
-                     "rotation error of " + std::to_string(d.template tail<B - (B == 3 ? 2 : 3)>().norm()) + " rad"};
+        return Error{"AT '" + e.name +
+                     "' closes a loop of exactly known rotations with a "
+                     "rotation error of " +
+                     std::to_string(d.template tail<B - (B == 3 ? 2 : 3)>().norm()) + " rad"};
       }
     }
     est.chi2_initial = chi2(net, est.poses);
-    if (Status s = solve_translations(net, ix, translation_information(net, w.value()), est.poses); !s) {
+    if (Status s = solve_translations(net, ix, translation_information(net, w.value()), est.poses);
+        !s) {
       return Error{s.message()};
     }
     est.chi2_final = chi2(net, est.poses);
@@ -363,7 +374,9 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
         lambda *= nu;
         nu *= 2.0;
       }
-      if (o.on_iteration) o.on_iteration({it, accepted ? new_plain : plain, lambda, delta.cwiseAbs().maxCoeff(), accepted});
+      if (o.on_iteration)
+        o.on_iteration(
+            {it, accepted ? new_plain : plain, lambda, delta.cwiseAbs().maxCoeff(), accepted});
     }
     est.iterations = it;
     const double step = delta.size() ? delta.cwiseAbs().maxCoeff() : 0.0;
@@ -394,11 +407,11 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
   return est;
 }
 
-#define AT_INSTANTIATE(Pose)                                                                  \
-  template std::vector<FrameId> default_reference(const Network<Pose>&);                     \
-  template double chi2(const Network<Pose>&, const std::vector<Pose>&);                       \
-  template Expected<std::vector<Pose>> initial_values(const Network<Pose>&,                   \
-                                                      const std::vector<FrameId>&, Initialisation); \
+#define AT_INSTANTIATE(Pose)                                              \
+  template std::vector<FrameId> default_reference(const Network<Pose>&);  \
+  template double chi2(const Network<Pose>&, const std::vector<Pose>&);   \
+  template Expected<std::vector<Pose>> initial_values(                    \
+      const Network<Pose>&, const std::vector<FrameId>&, Initialisation); \
   template Expected<Estimate<Pose>> estimate(const Network<Pose>&, const EstimateOptions&);
 
 AT_INSTANTIATE(Pose2)

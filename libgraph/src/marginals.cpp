@@ -7,7 +7,6 @@
 #include <optional>
 
 #include "at/covariance.hpp"
-
 #include "problem.hpp"
 
 namespace at::graph {
@@ -80,7 +79,8 @@ struct Marginals<Pose>::Impl {
     for (std::size_t f = 0; f < block.size(); ++f) {
       if (block[f] < 0) continue;
       for (int a = 0; a < bs; ++a)
-        for (int b = 0; b < bs; ++b) frame_cov[f](a, b) = z_at(pinv[bs * block[f] + a], pinv[bs * block[f] + b]);
+        for (int b = 0; b < bs; ++b)
+          frame_cov[f](a, b) = z_at(pinv[bs * block[f] + a], pinv[bs * block[f] + b]);
     }
   }
 
@@ -118,8 +118,10 @@ struct Marginals<Pose>::Impl {
       for (int r = 0; r < bs && on; ++r)
         for (int c = 0; c < bs && on; ++c) {
           const double val = z_at(pinv[bs * bu + r], pinv[bs * bv + c]);
-          if (std::isnan(val)) on = false;
-          else C(r, c) = val;
+          if (std::isnan(val))
+            on = false;
+          else
+            C(r, c) = val;
         }
       if (on) return C;
     }
@@ -149,7 +151,8 @@ struct Marginals<Pose>::Impl {
     std::sort(path.begin(), path.end());
     for (int j : path) mark[j] = 0;
     // work holds bs interleaved vectors: work[bs * j + r].
-    if (wide.size() < static_cast<std::size_t>(bs) * n) wide.assign(static_cast<std::size_t>(bs) * n, 0.0);
+    if (wide.size() < static_cast<std::size_t>(bs) * n)
+      wide.assign(static_cast<std::size_t>(bs) * n, 0.0);
     for (int r = 0; r < bs; ++r) wide[static_cast<std::size_t>(bs) * starts[r] + r] = 1.0;
     for (int j : path) {
       double* wj = &wide[static_cast<std::size_t>(bs) * j];
@@ -181,9 +184,12 @@ struct Marginals<Pose>::Impl {
     double s = 0.0;
     std::size_t u = 0, v = 0;
     while (u < a.idx.size() && v < b.idx.size()) {
-      if (a.idx[u] == b.idx[v]) s += a.val[u++] * b.val[v++];
-      else if (a.idx[u] < b.idx[v]) ++u;
-      else ++v;
+      if (a.idx[u] == b.idx[v])
+        s += a.val[u++] * b.val[v++];
+      else if (a.idx[u] < b.idx[v])
+        ++u;
+      else
+        ++v;
     }
     return s;
   }
@@ -208,7 +214,8 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
   if (!w->rotations_exact) {
     for (AtId k = 0; k < net.at_count(); ++k) {
       if (!w->regular[k]) {
-        return Error{"AT '" + net.at(k).name + "' has a singular covariance: its information is "
+        return Error{"AT '" + net.at(k).name +
+                     "' has a singular covariance: its information is "
                      "infinite (use the reducer for networks with exactly known components)"};
       }
     }

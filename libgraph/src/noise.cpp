@@ -61,8 +61,9 @@ Expected<typename Pose::Covariance> information_from_covariance(const Pose& z,
   const double scale = local.diagonal().cwiseAbs().maxCoeff();
   if (llt.info() != Eigen::Success || !(scale > 0.0) ||
       llt.matrixLLT().diagonal().cwiseAbs2().minCoeff() <= 1e-14 * scale) {
-    return Error{"covariance is singular: a g2o/TORO file cannot represent an exactly known "
-                 "component"};
+    return Error{
+        "covariance is singular: a g2o/TORO file cannot represent an exactly known "
+        "component"};
   }
   return symmetrized(M(llt.solve(M::Identity())));
 }

@@ -22,8 +22,8 @@ constexpr bool is2d(int dof) { return dof == 3; }
 template <class Pose>
 struct Weights {
   std::vector<typename Pose::Covariance> information;  // g2o local error; empty if singular
-  std::vector<char> regular;                            // information exists
-  bool rotations_exact = true;                          // every AT has an exactly known rotation
+  std::vector<char> regular;                           // information exists
+  bool rotations_exact = true;                         // every AT has an exactly known rotation
 };
 
 template <class Pose>
@@ -50,7 +50,8 @@ Expected<Weights<Pose>> weights_of(const Network<Pose>& net) {
     if (!rot_exact) {
       w.rotations_exact = false;
       if (!info) {
-        return Error{"AT '" + e.name + "' has a singular covariance (an exactly known component); "
+        return Error{"AT '" + e.name +
+                     "' has a singular covariance (an exactly known component); "
                      "the global estimator needs positive-definite covariances, except in "
                      "networks without angular error. The reducer handles exact components."};
       }
@@ -86,22 +87,27 @@ std::vector<std::pair<int, int>> block_pairs(const Network<Pose>& net, const Ind
 
 inline double robust_weight(RobustLoss loss, double scale, double s) {
   switch (loss) {
-    case RobustLoss::kNone: return 1.0;
-    case RobustLoss::kHuber: return s <= scale * scale ? 1.0 : scale / std::sqrt(s);
-    case RobustLoss::kCauchy: return 1.0 / (1.0 + s / (scale * scale));
+    case RobustLoss::kNone:
+      return 1.0;
+    case RobustLoss::kHuber:
+      return s <= scale * scale ? 1.0 : scale / std::sqrt(s);
+    case RobustLoss::kCauchy:
+      return 1.0 / (1.0 + s / (scale * scale));
   }
   return 1.0;
 }
 
 inline double robust_cost(RobustLoss loss, double scale, double s) {
   switch (loss) {
-    case RobustLoss::kNone: return s;
-    case RobustLoss::kHuber: return s <= scale * scale ? s : 2.0 * scale * std::sqrt(s) - scale * scale;
-    case RobustLoss::kCauchy: return scale * scale * std::log1p(s / (scale * scale));
+    case RobustLoss::kNone:
+      return s;
+    case RobustLoss::kHuber:
+      return s <= scale * scale ? s : 2.0 * scale * std::sqrt(s) - scale * scale;
+    case RobustLoss::kCauchy:
+      return scale * scale * std::log1p(s / (scale * scale));
   }
   return s;
 }
-
 
 // H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks.
 template <class Pose>
@@ -209,10 +215,16 @@ void build_translation_system(const Network<Pose>& net, const Index& ix,
   using Mat = Eigen::Matrix<double, kT, kT>;
   using Vec = Eigen::Matrix<double, kT, 1>;
   auto rot = [](const Pose& p) -> Mat {
-    if constexpr (kT == 2) return p.rotation(); else return p.rotation();
+    if constexpr (kT == 2)
+      return p.rotation();
+    else
+      return p.rotation();
   };
   auto trans = [](const Pose& p) -> Vec {
-    if constexpr (kT == 2) return p.translation(); else return p.t;
+    if constexpr (kT == 2)
+      return p.translation();
+    else
+      return p.t;
   };
   for (AtId k = 0; k < net.at_count(); ++k) {
     const auto& e = net.at(k);
@@ -260,8 +272,12 @@ TranslationInformation<Pose> translation_information(const Network<Pose>& net,
       // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
       const auto& a = net.at(k).at;
       Eigen::Matrix<double, kT, kT> R;
-      if constexpr (kT == 2) R = a.mean.rotation(); else R = a.mean.rotation();
-      const Eigen::Matrix<double, kT, kT> local = R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
+      if constexpr (kT == 2)
+        R = a.mean.rotation();
+      else
+        R = a.mean.rotation();
+      const Eigen::Matrix<double, kT, kT> local =
+          R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
       out[k] = local.inverse();
     }
   }

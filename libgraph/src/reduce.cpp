@@ -288,8 +288,7 @@ class Reducer {
       ends[e] = {edges_[e].u, edges_[e].v};
       alive[e] = edges_[e].alive;
     }
-    const std::vector<int> keep =
-        edges_between(static_cast<int>(inc_.size()), ends, alive, s_, t_);
+    const std::vector<int> keep = edges_between(static_cast<int>(inc_.size()), ends, alive, s_, t_);
     std::vector<char> kept(edges_.size(), 0);
     for (int e : keep) kept[e] = 1;
     for (std::size_t e = 0; e < edges_.size(); ++e)
@@ -334,7 +333,8 @@ class Reducer {
     const int X = static_cast<int>(inc_.size());
     inc_.emplace_back();
     degree_.push_back(0);
-    for (int e : {pair_.at(pair_key(p, q)), pair_.at(pair_key(p, r)), pair_.at(pair_key(q, r))}) kill(e);
+    for (int e : {pair_.at(pair_key(p, q)), pair_.at(pair_key(p, r)), pair_.at(pair_key(q, r))})
+      kill(e);
     const std::vector<ExprRef> sides = {eA, eB, eC};
     const ExprRef arm_p = ex_->arm(label + "p", sides);
     const ExprRef arm_q = ex_->arm(label + "q", sides);
@@ -342,11 +342,12 @@ class Reducer {
     if (Status st = add(p, X, dy->p_to_x, arm_p); !st) return Error{st.message()};
     if (Status st = add(X, q, dy->x_to_q, arm_q); !st) return Error{st.message()};
     if (Status st = add(X, r, dy->x_to_r, arm_r); !st) return Error{st.message()};
-    std::string note = "Delta-Y " + label + ": the triangle of A = " + ex_->render(eA, false) +
-                       ", B = " + ex_->render(eB, false) + ", C = " + ex_->render(eC, false) +
-                       " becomes the star " + label + "p, " + label + "q, " + label +
-                       "r around a new frame (A' = A \u2297 (B \u2295 C^R), B' = B \u2297 (A \u2295 C), "
-                       "C' = C \u2297 (A^R \u2295 B))";
+    std::string note =
+        "Delta-Y " + label + ": the triangle of A = " + ex_->render(eA, false) +
+        ", B = " + ex_->render(eB, false) + ", C = " + ex_->render(eC, false) +
+        " becomes the star " + label + "p, " + label + "q, " + label +
+        "r around a new frame (A' = A \u2297 (B \u2295 C^R), B' = B \u2297 (A \u2295 C), "
+        "C' = C \u2297 (A^R \u2295 B))";
     if (dy->clipped) note += "; a half-sum covariance was indefinite and was clipped to PSD";
     notes.push_back(std::move(note));
     return true;
@@ -422,8 +423,8 @@ double trace_of(const ApproxTransform<Pose>& at, const std::vector<int>& comps) 
 // Reduces to completion: series-parallel, then Delta-Y, then deletions (exhaustive trials on small
 // cores when `exhaustive`, greedy otherwise).
 template <class Pose>
-Status finish(Reducer<Pose>& red, std::vector<std::string>& deleted, std::vector<std::string>& notes,
-              const ReduceOptions& options, bool exhaustive) {
+Status finish(Reducer<Pose>& red, std::vector<std::string>& deleted,
+              std::vector<std::string>& notes, const ReduceOptions& options, bool exhaustive) {
   int delta_y_budget = -1;
   while (true) {
     if (Status st = red.series_parallel(); !st) return st;
@@ -504,9 +505,12 @@ Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& A,
 
 std::string reduction_kind_name(ReductionKind k) {
   switch (k) {
-    case ReductionKind::kSeriesParallel: return "series-parallel";
-    case ReductionKind::kDeltaY: return "delta-y";
-    case ReductionKind::kDeletion: return "deletion";
+    case ReductionKind::kSeriesParallel:
+      return "series-parallel";
+    case ReductionKind::kDeltaY:
+      return "delta-y";
+    case ReductionKind::kDeletion:
+      return "deletion";
   }
   return "?";
 }
@@ -558,7 +562,7 @@ Expected<Reduction<Pose>> reduce(const Network<Pose>& net, FrameId from, FrameId
   result.expression_ascii = ex->render(root, true);
   for (int id : ex->leaves(root)) result.used.push_back(net.at(id).name);
   result.delta_y_steps = red.delta_y_count();
-  result.kind = !result.deleted.empty() ? ReductionKind::kDeletion
+  result.kind = !result.deleted.empty()    ? ReductionKind::kDeletion
                 : result.delta_y_steps > 0 ? ReductionKind::kDeltaY
                                            : ReductionKind::kSeriesParallel;
   return result;
@@ -571,14 +575,14 @@ Expected<bool> is_series_parallel(const Network<Pose>& net, FrameId from, FrameI
   return r->kind == ReductionKind::kSeriesParallel;
 }
 
-#define AT_INSTANTIATE(Pose)                                                                 \
-  template std::vector<AtId> ats_between(const Network<Pose>&, FrameId, FrameId);            \
-  template Expected<Reduction<Pose>> reduce(const Network<Pose>&, FrameId, FrameId,          \
-                                            const ReduceOptions&);                           \
-  template Expected<bool> is_series_parallel(const Network<Pose>&, FrameId, FrameId);          \
-  template Expected<DeltaY<Pose>> delta_y_transform(                                         \
-      const ApproxTransform<Pose>&, const ApproxTransform<Pose>&, const ApproxTransform<Pose>&, \
-      double);
+#define AT_INSTANTIATE(Pose)                                                          \
+  template std::vector<AtId> ats_between(const Network<Pose>&, FrameId, FrameId);     \
+  template Expected<Reduction<Pose>> reduce(const Network<Pose>&, FrameId, FrameId,   \
+                                            const ReduceOptions&);                    \
+  template Expected<bool> is_series_parallel(const Network<Pose>&, FrameId, FrameId); \
+  template Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>&,     \
+                                                    const ApproxTransform<Pose>&,     \
+                                                    const ApproxTransform<Pose>&, double);
 
 AT_INSTANTIATE(Pose2)
 AT_INSTANTIATE(Pose3)

@@ -31,7 +31,8 @@ Outcome atnet(const std::string& args) {
   Outcome r;
   FILE* p = ::popen(cmd.c_str(), "r");
   std::array<char, 4096> buf{};
-  for (std::size_t n; (n = std::fread(buf.data(), 1, buf.size(), p)) > 0;) r.out.append(buf.data(), n);
+  for (std::size_t n; (n = std::fread(buf.data(), 1, buf.size(), p)) > 0;)
+    r.out.append(buf.data(), n);
   const int status = ::pclose(p);
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   std::ifstream e(err_file);
@@ -49,8 +50,9 @@ JsonValue json(const Outcome& r) {
 const std::string kData = ATNET_DATA_DIR;
 
 struct TempDir {
-  fs::path path = fs::temp_directory_path() / ("atnet_cli_out_" + std::to_string(::getpid()) + "_" +
-                                               std::to_string(reinterpret_cast<std::uintptr_t>(this)));
+  fs::path path =
+      fs::temp_directory_path() / ("atnet_cli_out_" + std::to_string(::getpid()) + "_" +
+                                   std::to_string(reinterpret_cast<std::uintptr_t>(this)));
   TempDir() { fs::create_directories(path); }
   ~TempDir() { fs::remove_all(path); }
 };
@@ -61,7 +63,8 @@ TEST(Cli, HelpAndUsage) {
   const Outcome u = atnet("frobnicate");
   EXPECT_EQ(u.code, 2);
   EXPECT_NE(u.err.find("unknown command 'frobnicate'"), std::string::npos);
-  for (const char* c : {"solve", "query", "reduce", "compare", "mc", "plot", "simulate", "info", "chain"}) {
+  for (const char* c :
+       {"solve", "query", "reduce", "compare", "mc", "plot", "simulate", "info", "chain"}) {
     SCOPED_TRACE(c);
     const Outcome h = atnet(std::string(c) + " --help");
     EXPECT_EQ(h.code, 0);
@@ -76,7 +79,8 @@ TEST(Cli, HelpAndUsage) {
 TEST(Cli, BadInputNamesTheFileAndLine) {
   TempDir t;
   const std::string bad = (t.path / "bad.g2o").string();
-  std::ofstream(bad) << "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 nan 1\n";
+  std::ofstream(bad)
+      << "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 nan 1\n";
   const Outcome r = atnet("solve " + bad);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find(bad + ":3:"), std::string::npos) << r.err;
@@ -104,7 +108,8 @@ TEST(Cli, QueryJsonMatchesTheLibrary) {
   // library from the tree: both converge to the optimum within the estimator's tolerance.
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(j["mean"][i].number, rel.mean.vector()(i), 1e-8);
-    for (int k = 0; k < 3; ++k) EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), 1e-10 * rel.cov.norm());
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), 1e-10 * rel.cov.norm());
   }
   const auto el = at::error_ellipse({rel.mean.x, rel.mean.y}, rel.cov.topLeftCorner<2, 2>(), 0.9);
   EXPECT_NEAR(j["ellipse"]["half_major"].number, el.half_major, 1e-8);
@@ -151,7 +156,8 @@ TEST(Cli, SolveWritesAtomicallyAndNeverOverwritesUnasked) {
 }
 
 TEST(Cli, SeveralFilesInParallel) {
-  const Outcome r = atnet("solve " + kData + "/fig1.atn " + kData + "/fig2.atn " + kData + "/fig3.atn --jobs 2 --json");
+  const Outcome r = atnet("solve " + kData + "/fig1.atn " + kData + "/fig2.atn " + kData +
+                          "/fig3.atn --jobs 2 --json");
   ASSERT_EQ(r.code, 0) << r.err;
   const JsonValue j = json(r);
   ASSERT_EQ(j.array.size(), 3u);
@@ -161,7 +167,8 @@ TEST(Cli, SeveralFilesInParallel) {
 TEST(Cli, MonteCarloIsReproducibleAndDrawsASvg) {
   TempDir t;
   const std::string svg = (t.path / "mc.svg").string();
-  const Outcome a = atnet("mc " + kData + "/fig1.atn W R4 --samples 500 --seed 7 --json --svg " + svg);
+  const Outcome a =
+      atnet("mc " + kData + "/fig1.atn W R4 --samples 500 --seed 7 --json --svg " + svg);
   const Outcome b = atnet("mc " + kData + "/fig1.atn W R4 --samples 500 --seed 7 --json");
   ASSERT_EQ(a.code, 0) << a.err;
   EXPECT_EQ(a.out, b.out);

@@ -229,7 +229,8 @@ TEST(Merge, ExactComponentsPassThroughAndConflictsAreErrors) {
   EXPECT_DOUBLE_EQ(m->mean.theta(), 0.5);
   EXPECT_EQ(m->cov(2, 2), 0.0);
   // The xy block equals the information-form merge of the xy blocks.
-  const Eigen::Matrix2d C = (Ca.topLeftCorner<2, 2>().inverse() + Cb.topLeftCorner<2, 2>().inverse()).inverse();
+  const Eigen::Matrix2d C =
+      (Ca.topLeftCorner<2, 2>().inverse() + Cb.topLeftCorner<2, 2>().inverse()).inverse();
   EXPECT_LT((m->cov.topLeftCorner<2, 2>() - C).norm(), 1e-12);
   // One exact, one uncertain: the exact one wins in that component.
   AT2 c = b;
@@ -248,9 +249,7 @@ TEST(Merge, ExactComponentsPassThroughAndConflictsAreErrors) {
   EXPECT_TRUE(merge(e, e).ok());
 }
 
-TEST(Merge, EmptyListIsAnError) {
-  EXPECT_FALSE(merge_all<Pose2>(std::span<const AT2>()).ok());
-}
+TEST(Merge, EmptyListIsAnError) { EXPECT_FALSE(merge_all<Pose2>(std::span<const AT2>()).ok()); }
 
 }  // namespace
 }  // namespace at

@@ -31,8 +31,8 @@ TEST(Chi2, QuantilesMatchTables) {
     int n;
     double x;
   };
-  const Row rows[] = {{0.95, 1, 3.841}, {0.99, 1, 6.635},  {0.5, 1, 0.455},   {0.95, 3, 7.815},
-                      {0.99, 3, 11.345}, {0.5, 3, 2.366},  {0.9, 3, 6.251},   {0.95, 6, 12.592},
+  const Row rows[] = {{0.95, 1, 3.841},   {0.99, 1, 6.635}, {0.5, 1, 0.455},   {0.95, 3, 7.815},
+                      {0.99, 3, 11.345},  {0.5, 3, 2.366},  {0.9, 3, 6.251},   {0.95, 6, 12.592},
                       {0.99, 10, 23.209}, {0.05, 4, 0.711}, {0.999, 2, 13.816}};
   for (const auto& r : rows) {
     SCOPED_TRACE(::testing::Message() << "p=" << r.p << " n=" << r.n);
@@ -58,7 +58,8 @@ TEST(Chi2, CdfEqualsClosedFormsOfAppendixA) {
 
 TEST(Ellipse, AxesAndAngleOfARotatedCovariance) {
   const double a = 0.7, s1 = 2.0, s2 = 0.5;
-  const Eigen::Matrix2d C = rot(a) * Eigen::Vector2d(s1 * s1, s2 * s2).asDiagonal() * rot(a).transpose();
+  const Eigen::Matrix2d C =
+      rot(a) * Eigen::Vector2d(s1 * s1, s2 * s2).asDiagonal() * rot(a).transpose();
   const Ellipse e = error_ellipse(Eigen::Vector2d(1, 2), C, 0.9);
   const double k = std::sqrt(-2.0 * std::log(0.1));
   EXPECT_NEAR(e.half_major, k * s1, 1e-12);
@@ -67,8 +68,9 @@ TEST(Ellipse, AxesAndAngleOfARotatedCovariance) {
   // The paper's form: tan 2α = 2σxy/(σx² − σy²).
   EXPECT_NEAR(std::tan(2 * e.angle), 2 * C(0, 1) / (C(0, 0) - C(1, 1)), 1e-10);
   // Angle range (−π/2, π/2].
-  const Ellipse e2 = error_ellipse(Eigen::Vector2d::Zero(),
-                                   rot(2.5) * Eigen::Vector2d(4, 1).asDiagonal() * rot(2.5).transpose(), 0.5);
+  const Ellipse e2 =
+      error_ellipse(Eigen::Vector2d::Zero(),
+                    rot(2.5) * Eigen::Vector2d(4, 1).asDiagonal() * rot(2.5).transpose(), 0.5);
   EXPECT_NEAR(e2.angle, 2.5 - std::numbers::pi, 1e-12);
 }
 
@@ -91,7 +93,8 @@ TEST(Ellipse, ContainsItsProbabilityInMonteCarlo) {
 }
 
 TEST(Ellipsoid, AxesOfARotatedCovariance) {
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   const Eigen::Matrix3d C = R * Eigen::Vector3d(9, 4, 1).asDiagonal() * R.transpose();
   const Ellipsoid e = error_ellipsoid(Eigen::Vector3d::Zero(), C, 0.95);
   const double k = std::sqrt(7.8147279);
@@ -114,7 +117,7 @@ TEST(Mahalanobis, RegularAndSingular) {
 
 TEST(Gate, AcceptsAndRejectsAtTheChi2Threshold) {
   const Eigen::Matrix2d C = Eigen::Vector2d(1.0, 4.0).asDiagonal();
-  const double k2 = chi2_quantile(0.95, 2);  // 5.991
+  const double k2 = chi2_quantile(0.95, 2);                               // 5.991
   const Eigen::Vector2d dir(1.0 / std::sqrt(2.0), 2.0 / std::sqrt(2.0));  // m² = r²
   EXPECT_TRUE(chi2_gate(std::sqrt(k2 * 0.999) * dir, C, 0.95).accepted);
   EXPECT_FALSE(chi2_gate(std::sqrt(k2 * 1.001) * dir, C, 0.95).accepted);
@@ -125,8 +128,8 @@ TEST(Polygon, Validation) {
   EXPECT_FALSE(check_convex_polygon({{0, 0}, {1, 0}}).ok());
   EXPECT_FALSE(check_convex_polygon({{0, 0}, {1, 0}, {2, 0}}).ok());
   EXPECT_FALSE(check_convex_polygon({{0, 0}, {2, 0}, {1, 0.2}, {2, 2}, {0, 2}}).ok());  // dent
-  EXPECT_FALSE(check_convex_polygon({{0, 0}, {1, 1}, {1, 0}, {0, 1}}).ok());  // bow tie
-  EXPECT_TRUE(check_convex_polygon({{0, 0}, {0, 1}, {1, 1}, {1, 0}}).ok());    // clockwise
+  EXPECT_FALSE(check_convex_polygon({{0, 0}, {1, 1}, {1, 0}, {0, 1}}).ok());            // bow tie
+  EXPECT_TRUE(check_convex_polygon({{0, 0}, {0, 1}, {1, 1}, {1, 0}}).ok());             // clockwise
   const double nan = std::numeric_limits<double>::quiet_NaN();
   EXPECT_FALSE(check_convex_polygon({{0, 0}, {1, nan}, {1, 1}}).ok());
 }
@@ -149,7 +152,7 @@ TEST(EllipseInsidePolygon, AgreesWithTheEllipseBoundary) {
     for (int i = 0; i < 4000; ++i) {
       const double t = 2 * std::numbers::pi * i / 4000;
       const Eigen::Vector2d p = m + rot(e.angle) * Eigen::Vector2d(e.half_major * std::cos(t),
-                                                                    e.half_minor * std::sin(t));
+                                                                   e.half_minor * std::sin(t));
       margin = std::min({margin, p.x() + 1, 1 - p.x(), p.y(), 0.3 - p.y()});
       all_inside = all_inside && std::abs(p.x()) <= 1 && p.y() >= 0 && p.y() <= 0.3;
     }
@@ -166,8 +169,8 @@ TEST(ProbabilityInPolygon, AxisAlignedRectangleEqualsProductOfPhi) {
   const Eigen::Vector2d m(0.3, -0.2);
   const Eigen::Matrix2d C = Eigen::Vector2d(0.25, 1.44).asDiagonal();
   const Polygon r = {{-0.5, -1.0}, {1.0, -1.0}, {1.0, 2.0}, {-0.5, 2.0}};
-  const double expected =
-      (Phi((1.0 - 0.3) / 0.5) - Phi((-0.5 - 0.3) / 0.5)) * (Phi((2.0 + 0.2) / 1.2) - Phi((-1.0 + 0.2) / 1.2));
+  const double expected = (Phi((1.0 - 0.3) / 0.5) - Phi((-0.5 - 0.3) / 0.5)) *
+                          (Phi((2.0 + 0.2) / 1.2) - Phi((-1.0 + 0.2) / 1.2));
   EXPECT_NEAR(probability_in_polygon(m, C, r).value(), expected, 1e-10);
 }
 
@@ -223,8 +226,10 @@ TEST(ProbabilityInPolygon, SingularCovariances) {
               Phi(0.5 / 0.8) - Phi(-1.5 / 0.8), 1e-14);
   EXPECT_NEAR(probability_in_polygon(Eigen::Vector2d(0.5, 1.5), C1, sq).value(), 0.0, 1e-14);
   // Rank 0: a point.
-  EXPECT_EQ(probability_in_polygon(Eigen::Vector2d(0.5, 0.5), Eigen::Matrix2d::Zero(), sq).value(), 1.0);
-  EXPECT_EQ(probability_in_polygon(Eigen::Vector2d(1.5, 0.5), Eigen::Matrix2d::Zero(), sq).value(), 0.0);
+  EXPECT_EQ(probability_in_polygon(Eigen::Vector2d(0.5, 0.5), Eigen::Matrix2d::Zero(), sq).value(),
+            1.0);
+  EXPECT_EQ(probability_in_polygon(Eigen::Vector2d(1.5, 0.5), Eigen::Matrix2d::Zero(), sq).value(),
+            0.0);
   EXPECT_FALSE(probability_in_polygon(Eigen::Vector2d::Zero(), C1, {{0, 0}, {1, 1}}).ok());
 }
 

@@ -9,16 +9,18 @@ namespace at {
 namespace {
 
 TEST(Rpy, RoundTrip) {
-  for (const Eigen::Vector3d rpy : {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(-3.0, 1.2, 3.1),
-                                    Eigen::Vector3d(0, 0, -3.14159)}) {
+  for (const Eigen::Vector3d rpy :
+       {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(-3.0, 1.2, 3.1),
+        Eigen::Vector3d(0, 0, -3.14159)}) {
     const Eigen::Vector3d back = rpy_from_quaternion(quaternion_from_rpy(rpy(0), rpy(1), rpy(2)));
     EXPECT_NEAR((back - rpy).norm(), 0.0, 1e-12);
   }
 }
 
 TEST(Rpy, JacobianMatchesCentralDifferences) {
-  for (const Eigen::Vector3d rpy : {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(2.0, 1.0, -2.5),
-                                    Eigen::Vector3d(0.0, 0.0, 0.0)}) {
+  for (const Eigen::Vector3d rpy :
+       {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(2.0, 1.0, -2.5),
+        Eigen::Vector3d(0.0, 0.0, 0.0)}) {
     const auto f = [](const Eigen::Vector3d& v) { return quaternion_from_rpy(v(0), v(1), v(2)); };
     EXPECT_TRUE(test::jacobian_matches(f, rpy, rotation_from_rpy_jacobian(rpy(0), rpy(1), rpy(2))));
   }

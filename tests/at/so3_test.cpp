@@ -12,9 +12,10 @@ namespace {
 
 std::vector<Eigen::Vector3d> rotation_vectors() {
   Rng rng(3);
-  std::vector<Eigen::Vector3d> v = {Eigen::Vector3d::Zero(), Eigen::Vector3d(1e-9, -2e-9, 1e-9),
-                                    Eigen::Vector3d(3e-5, 1e-5, -2e-5),
-                                    (std::numbers::pi - 1e-3) * Eigen::Vector3d(1, -1, 2).normalized()};
+  std::vector<Eigen::Vector3d> v = {
+      Eigen::Vector3d::Zero(), Eigen::Vector3d(1e-9, -2e-9, 1e-9),
+      Eigen::Vector3d(3e-5, 1e-5, -2e-5),
+      (std::numbers::pi - 1e-3) * Eigen::Vector3d(1, -1, 2).normalized()};
   for (int i = 0; i < 10; ++i) v.emplace_back(rng.normal(), rng.normal(), rng.normal());
   for (auto& p : v) {  // keep angles ≤ π − 1e-3 so Log is the inverse of Exp
     if (p.norm() > std::numbers::pi - 1e-3) p *= (std::numbers::pi - 1e-3) / p.norm();
@@ -40,7 +41,8 @@ TEST(So3, JacobiansMatchCentralDifferences) {
     SCOPED_TRACE(::testing::PrintToString(phi.transpose()));
     Eigen::Matrix3d J, Jinv;
     const Eigen::Quaterniond q = so3::exp(phi, &J);
-    EXPECT_TRUE(test::jacobian_matches([](const Eigen::Vector3d& x) { return so3::exp(x); }, phi, J));
+    EXPECT_TRUE(
+        test::jacobian_matches([](const Eigen::Vector3d& x) { return so3::exp(x); }, phi, J));
     so3::log(q, &Jinv);
     EXPECT_TRUE(test::jacobian_matches([](const Eigen::Quaterniond& x) { return so3::log(x); }, q,
                                        Jinv, 1e-5));

@@ -13,9 +13,10 @@ namespace at::graph {
 namespace {
 
 void expect_same(const AT2& a, const AT2& b, double tol) {
-  EXPECT_LT(minus(a.mean, b.mean).norm(), tol) << a.mean.vector().transpose() << " vs "
-                                               << b.mean.vector().transpose();
-  EXPECT_LT((a.cov - b.cov).norm(), tol * std::max(1.0, b.cov.norm())) << a.cov << "\nvs\n" << b.cov;
+  EXPECT_LT(minus(a.mean, b.mean).norm(), tol)
+      << a.mean.vector().transpose() << " vs " << b.mean.vector().transpose();
+  EXPECT_LT((a.cov - b.cov).norm(), tol * std::max(1.0, b.cov.norm())) << a.cov << "\nvs\n"
+                                                                       << b.cov;
 }
 
 // The Wheatstone bridge of Fig. 3 with exactly known rotations (consistent around both loops)
@@ -23,7 +24,8 @@ void expect_same(const AT2& a, const AT2& b, double tol) {
 Network2 bridge(bool isotropic) {
   Network2 n;
   const Pose2 w(0, 0, 0), t(2.0, 0.5, 0.3), u(2.4, -2.1, -0.8), v(3.7, -0.8, -0.2);
-  const std::vector<std::pair<const char*, Pose2>> frames = {{"w", w}, {"t", t}, {"u", u}, {"v", v}};
+  const std::vector<std::pair<const char*, Pose2>> frames = {
+      {"w", w}, {"t", t}, {"u", u}, {"v", v}};
   for (const auto& [name, p] : frames) n.add_frame(name);
   Rng rng(3);
   auto at = [&](const char* name, int i, int j, double scale) {
@@ -89,8 +91,10 @@ TEST(Estimate, WithAngularErrorTheReducerIsCloseAndTheDifferenceIsReported) {
   const AT2 g = global_relative(n, 1, 3);
   const double mean_gap = minus(red->at.mean, g.mean).norm();
   const double cov_gap = (red->at.cov - g.cov).norm() / g.cov.norm();
-  std::printf("[ info ] fig3 t->v with angular error: reducer vs global mean gap %.3g, covariance gap %.3g (relative)\n",
-              mean_gap, cov_gap);
+  std::printf(
+      "[ info ] fig3 t->v with angular error: reducer vs global mean gap %.3g, covariance gap %.3g "
+      "(relative)\n",
+      mean_gap, cov_gap);
   EXPECT_LT(mean_gap, 0.1 * std::sqrt(g.cov.trace()));
   EXPECT_LT(cov_gap, 0.05);
 }
@@ -117,7 +121,8 @@ TEST(Estimate, ErrorsNameTheFrames) {
   EXPECT_FALSE(estimate(Network2{}).ok());
   // Conflicting exact rotations around a loop.
   Network2 k = bridge(false);
-  k.ats()[4].at.mean = Pose2(k.ats()[4].at.mean.x, k.ats()[4].at.mean.y, k.ats()[4].at.mean.theta() + 0.01);
+  k.ats()[4].at.mean =
+      Pose2(k.ats()[4].at.mean.x, k.ats()[4].at.mean.y, k.ats()[4].at.mean.theta() + 0.01);
   auto c = estimate(k);
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.error().message.find("rotation"), std::string::npos) << c.error().message;
@@ -131,7 +136,8 @@ void converges_from_every_start() {
   const auto s = test::synthetic_network<Pose>(so);
   double best = std::numeric_limits<double>::infinity();
   std::vector<double> finals;
-  for (auto init : {Initialisation::kFile, Initialisation::kSpanningTree, Initialisation::kChordal}) {
+  for (auto init :
+       {Initialisation::kFile, Initialisation::kSpanningTree, Initialisation::kChordal}) {
     for (auto alg : {Algorithm::kGaussNewton, Algorithm::kLevenbergMarquardt}) {
       EstimateOptions o;
       o.initialisation = init;
@@ -170,7 +176,8 @@ TEST(Estimate, RobustLossesResistAWrongLoopClosure) {
   so.loop_closures = 25;
   auto s = test::synthetic_network<Pose2>(so);
   // A wrong loop closure: claims frames 10 and 60 are 1 m apart.
-  s.network.add_at("wrong", 10, 60, AT2{Pose2(1.0, 0.0, 0.0), 0.0025 * Eigen::Matrix3d::Identity()}).value();
+  s.network.add_at("wrong", 10, 60, AT2{Pose2(1.0, 0.0, 0.0), 0.0025 * Eigen::Matrix3d::Identity()})
+      .value();
   auto error_to_truth = [&](RobustLoss loss) {
     EstimateOptions o;
     o.loss = loss;
@@ -185,8 +192,10 @@ TEST(Estimate, RobustLossesResistAWrongLoopClosure) {
   const double none = error_to_truth(RobustLoss::kNone);
   const double huber = error_to_truth(RobustLoss::kHuber);
   const double cauchy = error_to_truth(RobustLoss::kCauchy);
-  std::printf("[ info ] mean position error with a wrong loop closure: none %.3g, Huber %.3g, Cauchy %.3g\n",
-              none, huber, cauchy);
+  std::printf(
+      "[ info ] mean position error with a wrong loop closure: none %.3g, Huber %.3g, Cauchy "
+      "%.3g\n",
+      none, huber, cauchy);
   EXPECT_LT(huber, 0.7 * none);
   EXPECT_LT(cauchy, 0.5 * none);
 }

@@ -47,7 +47,8 @@ void against_dense_inverse(int frames) {
   Rng rng(5);
   std::vector<std::pair<int, int>> pairs;
   for (int k = 0; k < 40; ++k)
-    pairs.push_back({1 + static_cast<int>(rng.uniform() * (frames - 1)), 1 + static_cast<int>(rng.uniform() * (frames - 1))});
+    pairs.push_back({1 + static_cast<int>(rng.uniform() * (frames - 1)),
+                     1 + static_cast<int>(rng.uniform() * (frames - 1))});
   for (auto [a, b] : pairs) {
     const Eigen::MatrixXd C = m->cross_covariance(a, b);
     EXPECT_LT((C - block(a, b)).norm(), 1e-9 * block(a, a).norm()) << a << "," << b;
@@ -93,7 +94,8 @@ void gauge_invariance() {
   ASSERT_TRUE(e0.ok() && e1.ok());
   auto m0 = Marginals<Pose>::compute(s.network, e0.value());
   auto m1 = Marginals<Pose>::compute(s.network, e1.value());
-  for (auto [a, b] : std::vector<std::pair<int, int>>{{3, 80}, {0, 57}, {57, 0}, {20, 21}, {99, 1}}) {
+  for (auto [a, b] :
+       std::vector<std::pair<int, int>>{{3, 80}, {0, 57}, {57, 0}, {20, 21}, {99, 1}}) {
     const auto r0 = m0->relative(a, b).value(), r1 = m1->relative(a, b).value();
     EXPECT_LT(minus(r0.mean, r1.mean).norm(), 1e-8);
     EXPECT_LT((r0.cov - r1.cov).norm(), 1e-8 * r0.cov.norm()) << a << "," << b;
@@ -127,7 +129,8 @@ TEST(Marginals, RelativeAgreesWithMonteCarloOfTheLinearisedPosterior) {
   const auto check = compare_with_samples<Pose2>(r, samples);
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
-      EXPECT_LT(std::abs(check.cov_error(i, j)), 0.01 + 4 * check.cov_error_sigma(i, j)) << i << "," << j;
+      EXPECT_LT(std::abs(check.cov_error(i, j)), 0.01 + 4 * check.cov_error_sigma(i, j))
+          << i << "," << j;
 }
 
 TEST(Marginals, FramesInDifferentComponentsAreAnError) {

@@ -12,7 +12,9 @@ namespace {
 
 // g2o's errors written out from its definition: e = Z⁻¹·Z' as (x, y, θ), or as [t; q_vec] with the
 // quaternion's w made non-negative.
-Eigen::Vector3d g2o_error(const Pose2& z, const Pose2& zp) { return compose(inverse(z), zp).vector(); }
+Eigen::Vector3d g2o_error(const Pose2& z, const Pose2& zp) {
+  return compose(inverse(z), zp).vector();
+}
 
 Pose3::Tangent g2o_error(const Pose3& z, const Pose3& zp) {
   const Pose3 d = compose(inverse(z), zp);
@@ -57,7 +59,8 @@ TEST(Noise, ToroRpyIsParameterNoise) {
   const Pose3 z(Eigen::Vector3d(1, 2, 3), quaternion_from_rpy(0.2, -0.3, 2.0));
   Rng rng(4);
   const Pose3::Covariance Cp = test::random_covariance<6>(rng);
-  const auto C = covariance_from_information(z, Pose3::Covariance(Cp.inverse()), NoiseModel::kToroRpy);
+  const auto C =
+      covariance_from_information(z, Pose3::Covariance(Cp.inverse()), NoiseModel::kToroRpy);
   const Eigen::MatrixXd J = test::numerical_jacobian(
       [&](const Pose3::Tangent& p) {
         return Pose3(p.head<3>(), quaternion_from_rpy(p(3), p(4), p(5)));
@@ -72,7 +75,8 @@ TEST(Noise, NotPositiveDefiniteNamesTheEigenvalue) {
   const auto C = covariance_from_information(Pose2(), I, NoiseModel::kG2oLocal);
   ASSERT_FALSE(C.ok());
   EXPECT_NE(C.error().message.find("-0.5"), std::string::npos) << C.error().message;
-  EXPECT_FALSE(information_from_covariance(Pose2(), Eigen::Matrix3d::Zero(), NoiseModel::kG2oLocal).ok());
+  EXPECT_FALSE(
+      information_from_covariance(Pose2(), Eigen::Matrix3d::Zero(), NoiseModel::kG2oLocal).ok());
 }
 
 }  // namespace

@@ -27,9 +27,10 @@ const AT2& at_named(const Network2& n, const std::string& name) {
 }
 
 void expect_same(const AT2& a, const AT2& b, double tol) {
-  EXPECT_LT(minus(a.mean, b.mean).norm(), tol) << a.mean.vector().transpose() << " vs "
-                                               << b.mean.vector().transpose();
-  EXPECT_LT((a.cov - b.cov).norm(), tol * std::max(1.0, b.cov.norm())) << a.cov << "\nvs\n" << b.cov;
+  EXPECT_LT(minus(a.mean, b.mean).norm(), tol)
+      << a.mean.vector().transpose() << " vs " << b.mean.vector().transpose();
+  EXPECT_LT((a.cov - b.cov).norm(), tol * std::max(1.0, b.cov.norm())) << a.cov << "\nvs\n"
+                                                                       << b.cov;
 }
 
 TEST(Reduce, Fig1ChainThenMergeWithTheSensing) {
@@ -212,7 +213,8 @@ TEST(Reduce, DanglingBranchesAndHangingLoopsArePruned) {
   EXPECT_EQ(r->expression, "(A \u2295 B \u2295 C \u2295 D) \u2297 S^R");
   EXPECT_EQ(r->pruned.size(), 6u);
   const Network2 plain = load2("fig1.atn");
-  expect_same(r->at, reduce(plain, *plain.find_frame("W"), *plain.find_frame("R4"))->at, 0.0 + 1e-15);
+  expect_same(r->at, reduce(plain, *plain.find_frame("W"), *plain.find_frame("R4"))->at,
+              0.0 + 1e-15);
 }
 
 TEST(Reduce, ClearErrors) {

@@ -18,8 +18,10 @@ void check(Gen gen) {
     typename Pose::Jacobian Ji, Jj;
     const auto e = measurement_error(z, xi, xj, &Ji, &Jj);
     using V = typename Pose::Tangent;
-    EXPECT_TRUE(test::jacobian_matches([&](const Pose& x) { return V(measurement_error(z, x, xj)); }, xi, Ji, 1e-6));
-    EXPECT_TRUE(test::jacobian_matches([&](const Pose& x) { return V(measurement_error(z, xi, x)); }, xj, Jj, 1e-6));
+    EXPECT_TRUE(test::jacobian_matches(
+        [&](const Pose& x) { return V(measurement_error(z, x, xj)); }, xi, Ji, 1e-6));
+    EXPECT_TRUE(test::jacobian_matches(
+        [&](const Pose& x) { return V(measurement_error(z, xi, x)); }, xj, Jj, 1e-6));
     if (t % 2 == 0) EXPECT_LT(e.norm(), 1e-12);  // at the measurement the error vanishes
   }
 }

@@ -75,9 +75,10 @@ template <class X, class F>
   const double scale = std::max(1.0, numeric.cwiseAbs().maxCoeff());
   const double err = (numeric - analytic).cwiseAbs().maxCoeff() / scale;
   if (err <= tol) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "Jacobian error " << err << " > " << tol
-                                       << "\nanalytic:\n" << analytic << "\nnumerical:\n"
-                                       << numeric;
+  return ::testing::AssertionFailure()
+         << "Jacobian error " << err << " > " << tol << "\nanalytic:\n"
+         << analytic << "\nnumerical:\n"
+         << numeric;
 }
 
 }  // namespace at::test

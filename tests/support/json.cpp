@@ -12,7 +12,9 @@ struct Parser {
   void ws() {
     while (i < s.size() && (s[i] == ' ' || s[i] == '\n' || s[i] == '\t' || s[i] == '\r')) ++i;
   }
-  [[noreturn]] void fail(const std::string& m) { throw std::runtime_error(m + " at offset " + std::to_string(i)); }
+  [[noreturn]] void fail(const std::string& m) {
+    throw std::runtime_error(m + " at offset " + std::to_string(i));
+  }
   void expect(char c) {
     if (i >= s.size() || s[i] != c) fail(std::string("expected '") + c + "'");
     ++i;
@@ -58,7 +60,10 @@ struct Parser {
         expect(':');
         v.object[k] = value();
         ws();
-        if (i < s.size() && s[i] == ',') { ++i; continue; }
+        if (i < s.size() && s[i] == ',') {
+          ++i;
+          continue;
+        }
         expect('}');
         return v;
       }
@@ -71,7 +76,10 @@ struct Parser {
       while (true) {
         v.array.push_back(value());
         ws();
-        if (i < s.size() && s[i] == ',') { ++i; continue; }
+        if (i < s.size() && s[i] == ',') {
+          ++i;
+          continue;
+        }
         expect(']');
         return v;
       }
@@ -81,7 +89,8 @@ struct Parser {
       v.string = str();
       return v;
     }
-    if (s.compare(i, 4, "true") == 0) return i += 4, v.kind = JsonValue::Kind::kBool, v.boolean = true, v;
+    if (s.compare(i, 4, "true") == 0)
+      return i += 4, v.kind = JsonValue::Kind::kBool, v.boolean = true, v;
     if (s.compare(i, 5, "false") == 0) return i += 5, v.kind = JsonValue::Kind::kBool, v;
     if (s.compare(i, 4, "null") == 0) return i += 4, v;
     char* end = nullptr;

@@ -11,8 +11,8 @@ namespace at::test {
 struct SyntheticOptions {
   int frames = 100;
   int loop_closures = 30;
-  double sigma = 0.05;          ///< covariance scale
-  bool angular_error = true;    ///< false: rotations exactly known (the paper's linear case)
+  double sigma = 0.05;        ///< covariance scale
+  bool angular_error = true;  ///< false: rotations exactly known (the paper's linear case)
   std::uint64_t seed = 1;
 };
 

@@ -35,8 +35,8 @@ std::vector<NamedPose3> test_poses3(std::uint64_t seed) {
   constexpr double kPi = std::numbers::pi;
   std::vector<NamedPose3> v = {
       {"identity", Pose3()},
-      {"near identity", Pose3(Eigen::Vector3d(1e-7, -2e-7, 3e-8),
-                              so3::exp(Eigen::Vector3d(2e-7, 1e-7, -3e-7)))},
+      {"near identity",
+       Pose3(Eigen::Vector3d(1e-7, -2e-7, 3e-8), so3::exp(Eigen::Vector3d(2e-7, 1e-7, -3e-7)))},
       {"negative w", Pose3(Eigen::Vector3d(1, 2, 3), Eigen::Quaterniond(-0.5, 0.5, -0.5, 0.5))},
       {"angle near pi", Pose3(Eigen::Vector3d(-1, 0.5, 2),
                               so3::exp((kPi - 1e-3) * Eigen::Vector3d(1, 2, -2).normalized()))},

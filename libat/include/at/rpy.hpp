@@ -21,7 +21,7 @@ Eigen::Quaterniond quaternion_from_rpy(double roll, double pitch, double yaw);
 inline constexpr double kDefaultGimbalMargin = deg_to_rad(5.0);
 
 struct RpyCovariance {
-  Pose3::Covariance cov;       ///< over the target's parameters
+  Pose3::Covariance cov;          ///< over the target's parameters
   bool near_gimbal_lock = false;  ///< |pitch| within the margin of 90°: the result is unreliable
 };
 

@@ -60,7 +60,8 @@ struct Error3 {
 
 template <class Pose>
 Expected<typename Pose::Covariance> information_of(const graph::Edge<Pose>& e) {
-  if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal) return e.file_noise->information;
+  if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal)
+    return e.file_noise->information;
   return graph::information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal);
 }
 
@@ -68,9 +69,12 @@ Expected<typename Pose::Covariance> information_of(const graph::Edge<Pose>& e) {
   // Ceres's losses take s = ‖r‖² and a scale in the same units as atnet's (δ², c²).
   const double a2 = o.loss_scale * o.loss_scale;
   switch (o.loss) {
-    case graph::RobustLoss::kNone: return nullptr;
-    case graph::RobustLoss::kHuber: return new ::ceres::HuberLoss(o.loss_scale);
-    case graph::RobustLoss::kCauchy: return new ::ceres::CauchyLoss(std::sqrt(a2));
+    case graph::RobustLoss::kNone:
+      return nullptr;
+    case graph::RobustLoss::kHuber:
+      return new ::ceres::HuberLoss(o.loss_scale);
+    case graph::RobustLoss::kCauchy:
+      return new ::ceres::CauchyLoss(std::sqrt(a2));
   }
   return nullptr;
 }
@@ -106,12 +110,14 @@ Expected<graph::Estimate<Pose>> estimate(const graph::Network<Pose>& net,
     auto info = information_of(e);
     if (!info) return Error{"AT '" + e.name + "': " + info.error().message};
     // Whitening: Ω = Lᵀ-free form S with SᵀS = Ω (S = Lᵀ for Ω = L Lᵀ).
-    const typename Pose::Covariance S = Eigen::LLT<typename Pose::Covariance>(info.value()).matrixU();
+    const typename Pose::Covariance S =
+        Eigen::LLT<typename Pose::Covariance>(info.value()).matrixU();
     if constexpr (Pose::kDof == 3) {
       auto* cost = new ::ceres::AutoDiffCostFunction<Error2, 3, 3, 3>(new Error2(e.at.mean, S));
       problem.AddResidualBlock(cost, loss_of(o), blocks[e.from].data(), blocks[e.to].data());
     } else {
-      auto* cost = new ::ceres::AutoDiffCostFunction<Error3, 6, 3, 4, 3, 4>(new Error3(e.at.mean, S));
+      auto* cost =
+          new ::ceres::AutoDiffCostFunction<Error3, 6, 3, 4, 3, 4>(new Error3(e.at.mean, S));
       problem.AddResidualBlock(cost, loss_of(o), blocks[e.from].data(), blocks[e.from].data() + 3,
                                blocks[e.to].data(), blocks[e.to].data() + 3);
     }
@@ -144,15 +150,17 @@ Expected<graph::Estimate<Pose>> estimate(const graph::Network<Pose>& net,
     if constexpr (Pose::kDof == 3) {
       est.poses[f] = Pose2(b[0], b[1], b[2]);
     } else {
-      est.poses[f] = Pose3(Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Quaterniond(b[6], b[3], b[4], b[5]));
+      est.poses[f] =
+          Pose3(Eigen::Vector3d(b[0], b[1], b[2]), Eigen::Quaterniond(b[6], b[3], b[4], b[5]));
     }
   }
   est.chi2_final = graph::chi2(net, est.poses);
   est.iterations = static_cast<int>(summary.iterations.size()) - 1;
   est.message = summary.message;
   est.reason = summary.termination_type == ::ceres::CONVERGENCE ? graph::StopReason::kConverged
-               : summary.termination_type == ::ceres::NO_CONVERGENCE ? graph::StopReason::kIterationLimit
-                                                                     : graph::StopReason::kNumericalFailure;
+               : summary.termination_type == ::ceres::NO_CONVERGENCE
+                   ? graph::StopReason::kIterationLimit
+                   : graph::StopReason::kNumericalFailure;
   return est;
 }
 

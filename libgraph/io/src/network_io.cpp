@@ -1,5 +1,8 @@
 #include "atnet/io/network_io.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -10,9 +13,7 @@
 #include <limits>
 #include <optional>
 #include <sstream>
-#include <sys/stat.h>
 #include <unordered_map>
-#include <unistd.h>
 
 #include "at/covariance.hpp"
 #include "at/rpy.hpp"
@@ -120,8 +121,21 @@ struct PendingAt {
 };
 
 enum class Tag {
-  kUnknown, kVertexSe2, kEdgeSe2, kVertexSe3, kEdgeSe3, kFix, kVertex2, kEdge2, kVertex3, kEdge3,
-  kDimension, kAngles, kFrame, kAt, kNativeFix
+  kUnknown,
+  kVertexSe2,
+  kEdgeSe2,
+  kVertexSe3,
+  kEdgeSe3,
+  kFix,
+  kVertex2,
+  kEdge2,
+  kVertex3,
+  kEdge3,
+  kDimension,
+  kAngles,
+  kFrame,
+  kAt,
+  kNativeFix
 };
 
 Tag tag_of(std::string_view t, bool native) {
@@ -146,9 +160,18 @@ Tag tag_of(std::string_view t, bool native) {
 
 int dimension_of(Tag t) {
   switch (t) {
-    case Tag::kVertexSe2: case Tag::kEdgeSe2: case Tag::kVertex2: case Tag::kEdge2: return 2;
-    case Tag::kVertexSe3: case Tag::kEdgeSe3: case Tag::kVertex3: case Tag::kEdge3: return 3;
-    default: return 0;
+    case Tag::kVertexSe2:
+    case Tag::kEdgeSe2:
+    case Tag::kVertex2:
+    case Tag::kEdge2:
+      return 2;
+    case Tag::kVertexSe3:
+    case Tag::kEdgeSe3:
+    case Tag::kVertex3:
+    case Tag::kEdge3:
+      return 3;
+    default:
+      return 0;
   }
 }
 
@@ -294,8 +317,8 @@ void Parser<Pose>::need(const std::vector<std::string_view>& t, std::size_t n, i
   }
   if (t.size() > n) {
     throw LineError{line, std::string(t[0]) + " has " + std::to_string(t.size()) +
-                              " fields, expected " + std::to_string(n) + " (extra " +
-                              quoted(t[n]) + ")"};
+                              " fields, expected " + std::to_string(n) + " (extra " + quoted(t[n]) +
+                              ")"};
   }
 }
 
@@ -381,8 +404,8 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
     if (!cov) throw LineError{line, cov.error().message};
     at.cov = cov.value();
     if constexpr (kDim == 3) {
-      if (rpy && std::abs(std::abs(rpy_from_quaternion(at.mean.q)(1)) - M_PI / 2) <
-                     kDefaultGimbalMargin) {
+      if (rpy &&
+          std::abs(std::abs(rpy_from_quaternion(at.mean.q)(1)) - M_PI / 2) < kDefaultGimbalMargin) {
         out_.report.warnings.push_back(where(line) +
                                        "pitch is near ±90°: the roll-pitch-yaw information is "
                                        "unreliable there");
@@ -426,7 +449,8 @@ void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line) {
                                 std::to_string(t.size() - 1) + " fields"};
     }
     const std::string name(t[1]), from(t[2]), to(t[3]);
-    if (from == to) throw LineError{line, "self-loop: AT '" + name + "' from '" + from + "' to itself"};
+    if (from == to)
+      throw LineError{line, "self-loop: AT '" + name + "' from '" + from + "' to itself"};
     ApproxTransform<Pose> at;
     at.mean = parse_pose(t, 4, line, false);
     const std::size_t k = 4 + kPose;
@@ -435,7 +459,8 @@ void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line) {
       const std::size_t want = k + 1 + kN * (kN + 1) / 2;
       if (t.size() != want) {
         throw LineError{line, "cov needs " + std::to_string(kN * (kN + 1) / 2) +
-                                  " upper-triangle entries, got " + std::to_string(t.size() - k - 1)};
+                                  " upper-triangle entries, got " +
+                                  std::to_string(t.size() - k - 1)};
       }
       at.cov = upper_triangle<kN>(t, k + 1, line, "covariance entry");
     } else if (kind == "sigma") {
@@ -446,14 +471,16 @@ void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line) {
       typename Pose::Tangent s;
       for (int i = 0; i < kN; ++i) {
         s(i) = parse_double(t[k + 1 + i], line, "standard deviation");
-        if (s(i) < 0.0) throw LineError{line, "standard deviation " + quoted(t[k + 1 + i]) + " is negative"};
+        if (s(i) < 0.0)
+          throw LineError{line, "standard deviation " + quoted(t[k + 1 + i]) + " is negative"};
         if (i >= kN - (kDim == 2 ? 1 : 3)) s(i) = angle(s(i));
       }
       at.cov = s.cwiseAbs2().asDiagonal();
     } else if (kind == "exact") {
       if (t.size() != k + 1) throw LineError{line, "nothing may follow 'exact'"};
     } else {
-      throw LineError{line, "expected 'cov', 'sigma' or 'exact' after the pose, got " + quoted(kind)};
+      throw LineError{line,
+                      "expected 'cov', 'sigma' or 'exact' after the pose, got " + quoted(kind)};
     }
     if (Status s = check_covariance(at.cov); !s) throw LineError{line, s.message()};
     edges_.push_back({name, -1, -1, from, to, at, std::nullopt, line});
@@ -471,10 +498,16 @@ void Parser<Pose>::record(const std::vector<std::string_view>& t, int line) {
                               std::to_string(kDim) + "-D network"};
   }
   switch (tag) {
-    case Tag::kVertexSe2: case Tag::kVertexSe3: case Tag::kVertex2: case Tag::kVertex3:
+    case Tag::kVertexSe2:
+    case Tag::kVertexSe3:
+    case Tag::kVertex2:
+    case Tag::kVertex3:
       vertex(t, line, tag);
       return;
-    case Tag::kEdgeSe2: case Tag::kEdgeSe3: case Tag::kEdge2: case Tag::kEdge3:
+    case Tag::kEdgeSe2:
+    case Tag::kEdgeSe3:
+    case Tag::kEdge2:
+    case Tag::kEdge3:
       edge(t, line, tag);
       return;
     case Tag::kFix:
@@ -560,7 +593,8 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
       } else {
         a = net.frame_id(e.from);
         b = net.frame_id(e.to);
-        while (by_vertex_.size() < static_cast<std::size_t>(net.frame_count())) by_vertex_.push_back(false);
+        while (by_vertex_.size() < static_cast<std::size_t>(net.frame_count()))
+          by_vertex_.push_back(false);
       }
       auto added = net.add_at(e.name, a, b, e.at, e.noise, e.line);
       if (!added) {
@@ -595,7 +629,8 @@ std::string num(double v) {
 
 bool is_integer_name(const std::string& s) {
   if (s.empty() || s.size() > 10) return false;
-  for (char c : s) if (c < '0' || c > '9') return false;
+  for (char c : s)
+    if (c < '0' || c > '9') return false;
   return std::stoll(s) <= std::numeric_limits<int>::max() && (s == "0" || s[0] != '0');
 }
 
@@ -625,9 +660,12 @@ void append_upper(std::string& o, const M& m) {
 
 std::string format_name(Format f) {
   switch (f) {
-    case Format::kNative: return "native";
-    case Format::kG2o: return "g2o";
-    case Format::kToro: return "toro";
+    case Format::kNative:
+      return "native";
+    case Format::kG2o:
+      return "g2o";
+    case Format::kToro:
+      return "toro";
   }
   return "?";
 }
@@ -637,7 +675,8 @@ Expected<AnyNetwork> parse_network(std::string_view text, const std::string& sou
   if (text.find('\0') != std::string_view::npos) {
     const auto nul = text.find('\0');
     const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + nul, '\n'));
-    return Error{source + ":" + std::to_string(line) + ": binary data (a NUL byte): not a network file"};
+    return Error{source + ":" + std::to_string(line) +
+                 ": binary data (a NUL byte): not a network file"};
   }
   const Sniff s = sniff(text);
   if (s.dimension == 3) {
@@ -651,7 +690,7 @@ Expected<AnyNetwork> parse_network(std::string_view text, const std::string& sou
 }
 
 Expected<std::string> read_file(const std::string& path) {
-  struct stat st{};
+  struct stat st {};
   if (::stat(path.c_str(), &st) != 0) return Error{path + ": " + std::strerror(errno)};
   if (S_ISDIR(st.st_mode)) return Error{path + ": is a directory"};
   std::ifstream in(path, std::ios::binary);
@@ -674,7 +713,8 @@ template <class Pose>
 Expected<std::string> write_network(const graph::Network<Pose>& net, Format format) {
   constexpr bool k2 = Pose::kDof == 3;
   std::string o;
-  o.reserve(static_cast<std::size_t>(net.at_count()) * 160 + static_cast<std::size_t>(net.frame_count()) * 60);
+  o.reserve(static_cast<std::size_t>(net.at_count()) * 160 +
+            static_cast<std::size_t>(net.frame_count()) * 60);
   if (format == Format::kNative) {
     o += "# atnet network\n";
     o += k2 ? "dimension 2\n" : "dimension 3\n";
@@ -705,7 +745,8 @@ Expected<std::string> write_network(const graph::Network<Pose>& net, Format form
   }
   const bool toro = format == Format::kToro;
   const NoiseModel model = (toro && !k2) ? NoiseModel::kToroRpy : NoiseModel::kG2oLocal;
-  const char* vtag = k2 ? (toro ? "VERTEX2 " : "VERTEX_SE2 ") : (toro ? "VERTEX3 " : "VERTEX_SE3:QUAT ");
+  const char* vtag =
+      k2 ? (toro ? "VERTEX2 " : "VERTEX_SE2 ") : (toro ? "VERTEX3 " : "VERTEX_SE3:QUAT ");
   const char* etag = k2 ? (toro ? "EDGE2 " : "EDGE_SE2 ") : (toro ? "EDGE3 " : "EDGE_SE3:QUAT ");
   for (const auto& f : net.frames()) {
     if (!f.initial) continue;
@@ -753,7 +794,7 @@ template Expected<std::string> write_network(const graph::Network<Pose2>&, Forma
 template Expected<std::string> write_network(const graph::Network<Pose3>&, Format);
 
 Status write_file_atomic(const std::string& path, std::string_view content, bool overwrite) {
-  struct stat st{};
+  struct stat st {};
   if (!overwrite && ::stat(path.c_str(), &st) == 0) {
     return Error{path + ": exists; refusing to overwrite it"};
   }

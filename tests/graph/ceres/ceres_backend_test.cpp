@@ -25,7 +25,8 @@ void same_optimum(const graph::Network<Pose>& n, const std::string& what, double
   ASSERT_TRUE(theirs.ok()) << theirs.error().message;
   EXPECT_NEAR(ours->chi2_final, theirs->chi2_final, 1e-6 * std::max(1.0, ours->chi2_final));
   double worst = 0.0;
-  for (int f = 0; f < n.frame_count(); ++f) worst = std::max(worst, minus(ours->poses[f], theirs->poses[f]).norm());
+  for (int f = 0; f < n.frame_count(); ++f)
+    worst = std::max(worst, minus(ours->poses[f], theirs->poses[f]).norm());
   EXPECT_LT(worst, pose_tol);
   std::printf("[ info ] %-24s χ² atnet %.9g, Ceres %.9g, worst pose gap %.2g\n", what.c_str(),
               ours->chi2_final, theirs->chi2_final, worst);
@@ -52,7 +53,8 @@ TEST(CeresBackendSharedData, SameOptimumOnIntelAndM3500) {
   std::string d;
   for (const char* c : {ATNET_SHARED_DATA_DIR, "../shared/data"})
     if (std::filesystem::exists(c)) d = c;
-  if (d.empty()) GTEST_SKIP() << "../shared/data not found: skipping the Ceres cross-check on real logs";
+  if (d.empty())
+    GTEST_SKIP() << "../shared/data not found: skipping the Ceres cross-check on real logs";
   for (const char* f : {"2d/intel.g2o", "2d/M3500.g2o"}) {
     auto r = io::read_network(d + "/" + f);
     ASSERT_TRUE(r.ok()) << r.error().message;

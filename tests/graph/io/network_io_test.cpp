@@ -57,8 +57,11 @@ TEST(ReadG2o, VerticesEdgesFixAndConvertedCovariance) {
 
 TEST(ReadToro, SameEdgeInToroOrderGivesTheSameCovariance) {
   // TORO information order: xx xy yy θθ xθ yθ.
-  auto t = parse_network("VERTEX2 0 0 0 0\nVERTEX2 1 1 0.1 0.2\nEDGE2 0 1 1.0 0.1 0.2 500 10 400 1000 5 3\n", "m.g2o");
-  auto g = parse_network("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0.1 0.2\nEDGE_SE2 0 1 1.0 0.1 0.2 500 10 5 400 3 1000\n", "m.g2o");
+  auto t = parse_network(
+      "VERTEX2 0 0 0 0\nVERTEX2 1 1 0.1 0.2\nEDGE2 0 1 1.0 0.1 0.2 500 10 400 1000 5 3\n", "m.g2o");
+  auto g = parse_network(
+      "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0.1 0.2\nEDGE_SE2 0 1 1.0 0.1 0.2 500 10 5 400 3 1000\n",
+      "m.g2o");
   ASSERT_TRUE(t.ok() && g.ok());
   EXPECT_EQ(as<Pose2>(t).report.format, Format::kToro);
   EXPECT_EQ(as<Pose2>(t).network.at(0).at.cov, as<Pose2>(g).network.at(0).at.cov);
@@ -121,7 +124,8 @@ TEST(Read, ErrorsNameFileLineAndProblem) {
   expect_error("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 5 1 0 0 1 0 0 1 0 1\n", "t.g2o:2:", "vertex 5");
   expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 0 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0 -2\n",
                "t.g2o:3:", "smallest eigenvalue is -2");
-  expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE3:QUAT 1 0 0 0 0 0 0 1\n", "t.g2o:2:", "3-D record in a 2-D");
+  expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE3:QUAT 1 0 0 0 0 0 0 1\n",
+               "t.g2o:2:", "3-D record in a 2-D");
   expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 0\n", "t.g2o:1:", "zero norm");
   expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 1.1\n", "t.g2o:1:", "norm 1.1");
   expect_error("", "t.g2o:0:", "empty network");
@@ -163,7 +167,8 @@ TEST(Read, CrlfSubnormalsUnknownTagsAndEdgeOnlyFiles) {
   const auto& l = as<Pose2>(r);
   EXPECT_EQ(l.network.frame(1).initial->x, 4.9e-324);
   EXPECT_EQ(l.report.skipped_tags.at("PARAMS_SE2OFFSET"), 2);
-  auto e = parse_network("EDGE_SE2 5 7 1 0 0 1 0 0 1 0 1\nEDGE_SE2 7 3 1 0 0 1 0 0 1 0 1\n", "e.g2o");
+  auto e =
+      parse_network("EDGE_SE2 5 7 1 0 0 1 0 0 1 0 1\nEDGE_SE2 7 3 1 0 0 1 0 0 1 0 1\n", "e.g2o");
   ASSERT_TRUE(e.ok()) << e.error().message;
   const auto& n = as<Pose2>(e).network;
   EXPECT_EQ(n.frame_count(), 3);
@@ -208,7 +213,8 @@ TEST(Write, RoundTripsToFullPrecision) {
   round_trip<Pose2>(kG2o2, Format::kToro);
   round_trip<Pose2>(kG2o2, Format::kNative);
   const std::string t3 =
-      "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1.1 0.2 -0.3 0.1 0.2 0.3 0.9273618495495703\n"
+      "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1.1 0.2 -0.3 0.1 0.2 0.3 "
+      "0.9273618495495703\n"
       "EDGE_SE3:QUAT 0 1 1.1 0.2 -0.3 0.1 0.2 0.3 0.9273618495495703 "
       "100 1 2 0 0 0 110 0 0 3 0 120 0 0 0 400 5 0 410 0 420\nFIX 0\n";
   round_trip<Pose3>(t3, Format::kG2o);
@@ -221,7 +227,8 @@ TEST(Write, RoundTripsToFullPrecision) {
 }
 
 TEST(Write, AtomicAndNeverOverwritesUnasked) {
-  const auto dir = std::filesystem::temp_directory_path() / ("atnet_io_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("atnet_io_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const std::string p = (dir / "out.g2o").string();
   ASSERT_TRUE(write_file_atomic(p, "one", false).ok());

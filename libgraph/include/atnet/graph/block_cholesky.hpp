@@ -30,8 +30,8 @@ class BlockCholesky {
 
   /// Where block (i, j) lives; computed once per AT, then used every iteration.
   struct Slot {
-    int column = 0;      // block column (the larger of i, j)
-    int offset = -1;     // index among the column's off-diagonal blocks, −1 for the diagonal
+    int column = 0;   // block column (the larger of i, j)
+    int offset = -1;  // index among the column's off-diagonal blocks, −1 for the diagonal
     bool transposed = false;
   };
   Slot slot(int i, int j) const;
@@ -53,10 +53,10 @@ class BlockCholesky {
   /// works again but converts back). Column-compressed, lower triangle, diagonal first.
   struct Factor {
     int n = 0;
-    const int* p = nullptr;      // column starts (n + 1)
-    const int* i = nullptr;      // row indices
-    const double* x = nullptr;   // values
-    const int* perm = nullptr;   // P: row k of the factor is row perm[k] of H
+    const int* p = nullptr;     // column starts (n + 1)
+    const int* i = nullptr;     // row indices
+    const double* x = nullptr;  // values
+    const int* perm = nullptr;  // P: row k of the factor is row perm[k] of H
   };
   Factor simplicial_factor();
 

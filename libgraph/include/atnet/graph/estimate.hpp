@@ -62,22 +62,25 @@ struct EstimateOptions {
 
 template <class Pose>
 struct Estimate {
-  std::vector<Pose> poses;           ///< per frame, in the reference's (the file's global) frame
-  std::vector<FrameId> reference;    ///< the gauge actually used
+  std::vector<Pose> poses;         ///< per frame, in the reference's (the file's global) frame
+  std::vector<FrameId> reference;  ///< the gauge actually used
   double chi2_initial = 0.0;
   double chi2_final = 0.0;
   int iterations = 0;
   StopReason reason = StopReason::kConverged;
   std::string message;
   std::vector<IterationReport> history;
-  bool converged() const { return reason == StopReason::kConverged || reason == StopReason::kLinear; }
+  bool converged() const {
+    return reason == StopReason::kConverged || reason == StopReason::kLinear;
+  }
 };
 
 /// Solves the network. Errors (with the frames or ATs named): frames not connected to the
 /// reference, an AT with a singular covariance outside the no-angular-error case, conflicting
 /// exact rotations, an empty network.
 template <class Pose>
-Expected<Estimate<Pose>> estimate(const Network<Pose>& network, const EstimateOptions& options = {});
+Expected<Estimate<Pose>> estimate(const Network<Pose>& network,
+                                  const EstimateOptions& options = {});
 
 /// The initial values alone (for tests and for tools that want to show them).
 template <class Pose>

@@ -48,10 +48,10 @@ struct ReduceOptions {
 
 template <class Pose>
 struct Reduction {
-  ApproxTransform<Pose> at;          ///< the pose of `to` relative to `from`
-  std::string expression;            ///< in the paper's notation, e.g. (A^R ⊕ B) ⊗ C ⊗ (D ⊕ E)
-  std::string expression_ascii;      ///< the same with + for ⊕ and * for ⊗
-  std::vector<std::string> used;     ///< the network's ATs the result depends on
+  ApproxTransform<Pose> at;       ///< the pose of `to` relative to `from`
+  std::string expression;         ///< in the paper's notation, e.g. (A^R ⊕ B) ⊗ C ⊗ (D ⊕ E)
+  std::string expression_ascii;   ///< the same with + for ⊕ and * for ⊗
+  std::vector<std::string> used;  ///< the network's ATs the result depends on
   std::vector<std::string> deleted;  ///< ATs deleted to break irreducible loops
   std::vector<std::string> pruned;   ///< ATs on no path between the frames
   ReductionKind kind = ReductionKind::kSeriesParallel;

@@ -5,7 +5,8 @@
 /// hold TORO records). Conventions converted on reading:
 /// - g2o EDGE_SE2 / EDGE_SE3:QUAT store an information matrix over the error Z⁻¹·(Xi⁻¹·Xj) in the
 ///   measurement's local frame ([x y θ]; [t; q_vec] with q_vec ≈ φ/2). The AT's covariance is that
-///   error's covariance rotated into the parent frame: diag(R_Z, 1) in 2-D, diag(R_Z, 2 R_Z) in 3-D.
+///   error's covariance rotated into the parent frame: diag(R_Z, 1) in 2-D, diag(R_Z, 2 R_Z) in
+///   3-D.
 /// - TORO EDGE2 uses g2o's 2-D convention with the information entries in the order
 ///   xx xy yy θθ xθ yθ; EDGE3's information is over (x y z roll pitch yaw) treated as additive
 ///   parameter noise, mapped to [δt; δφ] at the measurement (rpy.hpp).
