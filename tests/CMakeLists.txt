@@ -50,6 +50,7 @@ add_executable(cli_tests apps/atnet_cli_test.cpp)
 target_link_libraries(cli_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
 target_compile_definitions(cli_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
-  ATNET_BINARY="$<TARGET_FILE:atnet>")
+  ATNET_BINARY="$<TARGET_FILE:atnet>"
+  ATNET_CORPUS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/corpus/bad")
 add_dependencies(cli_tests atnet)
 gtest_discover_tests(cli_tests DISCOVERY_TIMEOUT 60)

@@ -96,6 +96,7 @@ Outcome solve_file(const std::string& file, const SolveOptions& so, bool skip_ba
   const auto t0 = std::chrono::steady_clock::now();
   std::visit(
       [&](const auto& l) {
+        report_read(l.report);
         const auto& net = l.network;
         o.frames = net.frame_count();
         o.ats = net.at_count();

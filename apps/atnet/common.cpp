@@ -17,6 +17,22 @@ int usage_error(const std::string& msg, const char* help) {
   return 2;
 }
 
+void report_read(const at::io::ReadReport& rep) {
+  for (const auto& w : rep.warnings) say("warning: " + w);
+  for (std::size_t k = 0; k < rep.skipped_ats.size() && k < 10; ++k) {
+    say("skipped: " + rep.skipped_ats[k]);
+  }
+  if (rep.skipped_ats.size() > 10) {
+    say("skipped " + std::to_string(rep.skipped_ats.size()) + " bad ATs in all (" +
+        std::to_string(rep.skipped_ats.size() - 10) + " more not listed)");
+  }
+  int unknown = 0;
+  for (const auto& [tag, n] : rep.skipped_tags) unknown += n;
+  if (unknown > 0) {
+    say(rep.source + ": skipped " + std::to_string(unknown) + " records with unknown tags");
+  }
+}
+
 std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
   at::io::ReadOptions ro;
   ro.skip_bad_ats = skip_bad;
@@ -25,14 +41,8 @@ std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
     say(r.error().message);
     return std::nullopt;
   }
-  const auto& rep =
-      std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; }, r.value());
-  for (const auto& w : rep.warnings) say("warning: " + w);
-  for (const auto& s : rep.skipped_ats) say("skipped: " + s);
-  int unknown = 0;
-  for (const auto& [tag, n] : rep.skipped_tags) unknown += n;
-  if (unknown > 0)
-    say(path + ": skipped " + std::to_string(unknown) + " records with unknown tags");
+  report_read(
+      std::visit([](const auto& l) -> const at::io::ReadReport& { return l.report; }, r.value()));
   return std::move(r).value();
 }
 

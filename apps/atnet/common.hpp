@@ -18,6 +18,9 @@ void say(const std::string& msg);
 /// Says the message, prints the help to stderr, returns the usage exit code.
 int usage_error(const std::string& msg, const char* help);
 
+/// Says the reader's warnings, skipped ATs (the first 10 and a count) and unknown records.
+void report_read(const at::io::ReadReport& report);
+
 /// Reads a network, reporting warnings and skipped ATs on stderr; nullopt (after saying why)
 /// when the file cannot be read or parsed.
 std::optional<at::io::AnyNetwork> load(const std::string& path, bool skip_bad);

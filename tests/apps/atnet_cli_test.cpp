@@ -195,3 +195,84 @@ TEST(Cli, CompareInfoAndPlot) {
 }
 
 }  // namespace
+
+namespace {
+
+// Every file of tests/corpus/bad with the exit code and message it must produce.
+TEST(CliCorpus, BadInputsGiveTheirErrors) {
+  const fs::path dir = fs::path(ATNET_CORPUS_DIR);
+  std::ifstream manifest(dir / "expected.tsv");
+  ASSERT_TRUE(manifest) << "no manifest in " << dir;
+  int cases = 0;
+  for (std::string line; std::getline(manifest, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<std::string> f;
+    std::size_t start = 0;
+    for (std::size_t tab; (tab = line.find('\t', start)) != std::string::npos; start = tab + 1)
+      f.push_back(line.substr(start, tab - start));
+    f.push_back(line.substr(start));
+    ASSERT_GE(f.size(), 3u) << line;
+    SCOPED_TRACE(f[0]);
+    const std::string path = (dir / f[0]).string();
+    const Outcome r = atnet("solve " + path);
+    EXPECT_EQ(r.code, std::stoi(f[1])) << r.err;
+    if (f.size() > 3 && !f[3].empty()) {
+      EXPECT_NE(r.err.find(path + ":" + f[2] + ": "), std::string::npos) << r.err;
+      EXPECT_NE(r.err.find(f[3]), std::string::npos) << r.err;
+    }
+    ++cases;
+  }
+  EXPECT_GE(cases, 25);
+}
+
+TEST(CliCorpus, ATenMegabyteLineIsAnErrorNotACrash) {
+  TempDir t;
+  const std::string p = (t.path / "long.g2o").string();
+  std::ofstream(p) << "VERTEX_SE2 0 0 0 " << std::string(10'000'000, '7') << "\n";
+  const Outcome r = atnet("solve " + p);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(p + ":1:"), std::string::npos);
+  EXPECT_LT(r.err.size(), 1000u);  // the message quotes a bounded excerpt
+}
+
+TEST(CliCorpus, DisconnectedNetworksAndUnrelatedFrames) {
+  TempDir t;
+  const std::string p = (t.path / "two.atn").string();
+  std::ofstream(p) << "at A a b 1 0 0 sigma 0.1 0.1 0.01\nat B c d 1 0 0 sigma 0.1 0.1 0.01\n";
+  // Solving: the second component is not anchored to the reference.
+  const Outcome s = atnet("solve " + p);
+  EXPECT_EQ(s.code, 1);
+  EXPECT_NE(s.err.find("not connected to the reference frame 'a'"), std::string::npos) << s.err;
+  EXPECT_NE(s.err.find(" c d"), std::string::npos) << s.err;
+  // Querying frames in different components: a clear error, either method.
+  const Outcome r = atnet("query " + p + " a c --method reduce");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("different components"), std::string::npos) << r.err;
+  // Both components anchored: solving works, the cross-component query still fails.
+  const std::string q = (t.path / "anchored.atn").string();
+  std::ofstream(q) << "fix a c\nat A a b 1 0 0 sigma 0.1 0.1 0.01\nat B c d 1 0 0 sigma 0.1 0.1 0.01\n";
+  EXPECT_EQ(atnet("solve " + q).code, 0);
+  const Outcome g = atnet("query " + q + " b d");
+  EXPECT_EQ(g.code, 1);
+  EXPECT_NE(g.err.find("different components"), std::string::npos) << g.err;
+  EXPECT_EQ(atnet("query " + q + " a b").code, 0);
+}
+
+TEST(CliCorpus, SkipBadSolvesTheRest) {
+  TempDir t;
+  const std::string p = (t.path / "mixed.g2o").string();
+  std::ofstream(p) << "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nVERTEX_SE2 2 2 0 0\n"
+                   << "EDGE_SE2 0 1 1 0 0 10 0 0 10 0 10\n"
+                   << "EDGE_SE2 1 2 1 0 0 10 3 0 -10 0 10\n"
+                   << "EDGE_SE2 1 2 1 0 0 10 0 0 10 0 10\n"
+                   << "EDGE_SE2 0 2 2 0 0 10 0 0 10 0 -1\n";
+  const Outcome fail = atnet("solve " + p);
+  EXPECT_EQ(fail.code, 2);
+  EXPECT_NE(fail.err.find("2 in all (lines 5 7)"), std::string::npos) << fail.err;
+  const Outcome ok = atnet("solve " + p + " --skip-bad --json");
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_NE(ok.err.find("skipped: " + p + ":5:"), std::string::npos) << ok.err;
+  EXPECT_EQ(json(ok)["ats"].number, 2);
+}
+
+}  // namespace

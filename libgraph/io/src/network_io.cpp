@@ -307,6 +307,7 @@ class Parser {
   bool degrees_ = false;
   bool saw_dimension_ = false;
   int edges_without_information_ = 0;
+  std::vector<LineError> bad_ats_;
 };
 
 template <class Pose>
@@ -344,8 +345,13 @@ Pose Parser<Pose>::parse_pose(const std::vector<std::string_view>& t, std::size_
 
 template <class Pose>
 void Parser<Pose>::fail_or_skip(const LineError& e) {
-  if (!options_.skip_bad_ats) throw e;
-  out_.report.skipped_ats.push_back(where(e.line) + e.message);
+  // Bad ATs are collected either way: skipped and reported, or (by default) the file fails at
+  // the end with all of them listed, so one run shows every bad line.
+  if (options_.skip_bad_ats) {
+    out_.report.skipped_ats.push_back(where(e.line) + e.message);
+  } else {
+    bad_ats_.push_back(e);
+  }
 }
 
 template <class Pose>
@@ -605,12 +611,30 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
         }
       }
     }
+    if (!bad_ats_.empty()) {
+      const LineError& first = bad_ats_.front();
+      if (bad_ats_.size() == 1) throw first;
+      std::string msg = first.message + "; and " + std::to_string(bad_ats_.size() - 1) +
+                        " more bad ATs, " + std::to_string(bad_ats_.size()) + " in all (lines";
+      for (std::size_t k = 0; k < bad_ats_.size() && k < 10; ++k) msg += " " + std::to_string(bad_ats_[k].line);
+      msg += bad_ats_.size() > 10 ? " ...)" : ")";
+      msg += "; skip them with --skip-bad";
+      throw LineError{first.line, msg};
+    }
     for (const auto& [name, l] : fixes_) {
       auto f = net.find_frame(name);
       if (!f) throw LineError{l, "fixed frame " + quoted(name) + " is not in the network"};
       net.frames()[*f].fixed = true;
     }
     if (net.frame_count() == 0) {
+      if (rep.lines == 0) throw LineError{1, "the file is empty"};
+      int unknown = 0;
+      for (const auto& [tag, count] : rep.skipped_tags) unknown += count;
+      if (unknown > 0) {
+        throw LineError{1, "no g2o, TORO or native records: " + std::to_string(unknown) +
+                               " lines with unknown tags (the first is " +
+                               quoted(rep.skipped_tags.begin()->first) + ")"};
+      }
       throw LineError{rep.lines, "the file holds no frames or ATs (an empty network)"};
     }
   } catch (const LineError& e) {
