@@ -50,10 +50,15 @@ Expected<Weights<Pose>> weights_of(const Network<Pose>& net) {
     if (!rot_exact) {
       w.rotations_exact = false;
       if (!info) {
-        return Error{"AT '" + e.name +
-                     "' has a singular covariance (an exactly known component); "
-                     "the global estimator needs positive-definite covariances, except in "
-                     "networks without angular error. The reducer handles exact components."};
+        const auto ev = e.at.cov.diagonal();
+        return Error{"AT '" + e.name + "' (" + net.frame(e.from).name + " -> " +
+                     net.frame(e.to).name +
+                     ") has a singular or near-singular covariance "
+                     "(variances from " +
+                     std::to_string(ev.minCoeff()) + " to " + std::to_string(ev.maxCoeff()) +
+                     "): the global estimator needs "
+                     "well-conditioned positive-definite covariances, except in networks without "
+                     "angular error. The reducer handles exact components."};
       }
     }
   }

@@ -250,7 +250,8 @@ TEST(CliCorpus, DisconnectedNetworksAndUnrelatedFrames) {
   EXPECT_NE(r.err.find("different components"), std::string::npos) << r.err;
   // Both components anchored: solving works, the cross-component query still fails.
   const std::string q = (t.path / "anchored.atn").string();
-  std::ofstream(q) << "fix a c\nat A a b 1 0 0 sigma 0.1 0.1 0.01\nat B c d 1 0 0 sigma 0.1 0.1 0.01\n";
+  std::ofstream(q)
+      << "fix a c\nat A a b 1 0 0 sigma 0.1 0.1 0.01\nat B c d 1 0 0 sigma 0.1 0.1 0.01\n";
   EXPECT_EQ(atnet("solve " + q).code, 0);
   const Outcome g = atnet("query " + q + " b d");
   EXPECT_EQ(g.code, 1);

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "at/covariance.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/io/network_io.hpp"
@@ -247,6 +248,92 @@ TEST(EstimateSharedData, ReachesG2oReferenceChi2) {
         },
         r.value());
   }
+}
+
+}  // namespace
+}  // namespace at::graph
+
+namespace at::graph {
+namespace {
+
+TEST(EstimateEdgeCases, AChainOfAHundredThousandAts) {
+  const int N = 100000;
+  Network2 n;
+  n.reserve(N + 1, N);
+  n.add_frame("0");
+  Eigen::Matrix3d C;
+  C << 1e-4, 2e-5, 0, 2e-5, 1e-4, 1e-6, 0, 1e-6, 1e-6;
+  std::vector<AT2> chain;
+  for (int i = 1; i <= N; ++i) {
+    n.add_frame(std::to_string(i));
+    const AT2 step{Pose2(0.1, 0.0, 1e-4 * ((i % 7) - 3)), C};
+    n.add_at("", i - 1, i, step).value();
+    if (i > N - 20) chain.push_back(step);
+  }
+  auto e = estimate(n);
+  ASSERT_TRUE(e.ok()) << e.error().message;
+  EXPECT_TRUE(e->converged());
+  EXPECT_LT(e->chi2_final, 1e-12);
+  // The last 20 links: the global relative AT equals their compounding (a chain is a tree).
+  // Far from the reference the global covariances are huge and the relative one is their small
+  // difference, so the pair is queried with the reference next to it (gauge invariance).
+  EstimateOptions near;
+  near.reference = {N - 20};
+  auto e2 = estimate(n, near);
+  auto m = Marginals<Pose2>::compute(n, e2.value());
+  ASSERT_TRUE(m.ok());
+  const AT2 g = m->relative(N - 20, N).value();
+  const AT2 c = compound_chain<Pose2>(chain);
+  EXPECT_LT(minus(g.mean, c.mean).norm(), 1e-9);
+  EXPECT_LT((g.cov - c.cov).norm(), 1e-9 * c.cov.norm());
+}
+
+TEST(EstimateEdgeCases, AnglesOfExactlyPi) {
+  Network2 n;
+  n.add_frame("a");
+  n.add_frame("b");
+  n.add_frame("c");
+  const Eigen::Matrix3d C = Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal();
+  n.add_at("P", 0, 1, AT2{Pose2(1, 0, M_PI), C}).value();
+  n.add_at("Q", 0, 1, AT2{Pose2(1, 0, -M_PI), C}).value();  // the same rotation
+  n.add_at("R", 1, 2, AT2{Pose2(1, 0, M_PI), C}).value();
+  auto e = estimate(n);
+  ASSERT_TRUE(e.ok());
+  EXPECT_LT(e->chi2_final, 1e-20);
+  EXPECT_NEAR(std::abs(e->poses[1].theta()), M_PI, 1e-12);
+  EXPECT_NEAR(e->poses[2].theta(), 0.0, 1e-12);
+  EXPECT_NEAR(e->poses[2].x, 0.0, 1e-12);
+}
+
+TEST(EstimateEdgeCases, NearSingularCovariances) {
+  // 1e-12 next to 1e4 in one AT of a loop: still solved, and the pair answer matches the
+  // reducer's (the loop is series-parallel).
+  Network2 n;
+  for (const char* f : {"a", "b", "c"}) n.add_frame(f);
+  const Eigen::Matrix3d tight = Eigen::Vector3d(1e-12, 1e4, 1e-6).asDiagonal();
+  const Eigen::Matrix3d loose = Eigen::Vector3d(0.01, 0.02, 0.001).asDiagonal();
+  n.add_at("A", 0, 1, AT2{Pose2(1, 0.1, 0.2), tight}).value();
+  n.add_at("B", 1, 2, AT2{Pose2(1, 0.2, 0.1), loose}).value();
+  n.add_at("C", 0, 2, AT2{Pose2(1.9, 0.6, 0.29), loose}).value();
+  // A condition number of 1e16 is beyond double-precision normal equations: a clear error that
+  // names the AT and its frames; the reducer, which needs no inversion of it, still answers.
+  auto e = estimate(n);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("'A' (a -> b)"), std::string::npos) << e.error().message;
+  const auto r = reduce(n, 0, 2);
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(check_covariance(r->at.cov).ok());
+  // 1e-8 next to 1e2 (condition 1e10) is still solved, and agrees with the reducer to first order.
+  n.ats()[0].at.cov = Eigen::Vector3d(1e-8, 1e2, 1e-6).asDiagonal();
+  auto e2 = estimate(n);
+  ASSERT_TRUE(e2.ok()) << e2.error().message;
+  EXPECT_TRUE(e2->converged());
+  auto m = Marginals<Pose2>::compute(n, e2.value());
+  const AT2 g = m->relative(0, 2).value();
+  const auto r2 = reduce(n, 0, 2);
+  EXPECT_TRUE(check_covariance(g.cov).ok());
+  EXPECT_LT(minus(g.mean, r2->at.mean).norm(), 1e-2);
+  EXPECT_LT((g.cov - r2->at.cov).norm(), 5e-2 * r2->at.cov.norm());
 }
 
 }  // namespace

@@ -616,7 +616,8 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
       if (bad_ats_.size() == 1) throw first;
       std::string msg = first.message + "; and " + std::to_string(bad_ats_.size() - 1) +
                         " more bad ATs, " + std::to_string(bad_ats_.size()) + " in all (lines";
-      for (std::size_t k = 0; k < bad_ats_.size() && k < 10; ++k) msg += " " + std::to_string(bad_ats_[k].line);
+      for (std::size_t k = 0; k < bad_ats_.size() && k < 10; ++k)
+        msg += " " + std::to_string(bad_ats_[k].line);
       msg += bad_ats_.size() > 10 ? " ...)" : ")";
       msg += "; skip them with --skip-bad";
       throw LineError{first.line, msg};
