@@ -128,7 +128,7 @@ TEST(Read, ErrorsNameFileLineAndProblem) {
                "t.g2o:2:", "3-D record in a 2-D");
   expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 0\n", "t.g2o:1:", "zero norm");
   expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 1.1\n", "t.g2o:1:", "norm 1.1");
-  expect_error("", "t.g2o:0:", "empty network");
+  expect_error("", "t.g2o:1:", "the file is empty");
   expect_error("# only a comment\n\n", "t.g2o:2:", "empty network");
   expect_error(std::string("VERTEX_SE2 0 0 0 0\n\x01\x02\0garbage", 30), "t.g2o:2:", "binary");
   expect_error("at A a b 1 0 0 cov 1 2 0 1 0 1\n", "t.g2o:1:", "negative eigenvalue");
