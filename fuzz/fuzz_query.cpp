@@ -1,0 +1,45 @@
+// libFuzzer target: a query on a parsed network — the reducer between the first and last frame,
+// and (for small networks) the global estimator with its marginals. Any outcome is fine except a
+// crash, a hang, or a covariance that is not finite.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string_view>
+#include <variant>
+
+#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/reduce.hpp"
+#include "atnet/io/network_io.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  at::io::ReadOptions o;
+  o.skip_bad_ats = true;
+  auto r = at::io::parse_network(text, "fuzz", o);
+  if (!r) return 0;
+  std::visit(
+      [](const auto& l) {
+        using Pose = typename std::decay_t<decltype(l.network)>::PoseType;
+        const auto& net = l.network;
+        if (net.frame_count() < 2 || net.at_count() > 200) return;
+        const at::graph::FrameId a = 0, b = net.frame_count() - 1;
+        auto red = at::graph::reduce(net, a, b);
+        // The reader rejects non-finite numbers; a reduction of finite ATs stays finite unless
+        // the numbers overflow (a covariance of 1e300 compounded), which is not a bug.
+        if (red && std::isnan(red->at.cov.sum())) {
+          double biggest = 0.0;
+          for (const auto& e : net.ats()) biggest = std::max(biggest, e.at.cov.cwiseAbs().maxCoeff());
+          if (biggest < 1e100) __builtin_trap();
+        }
+        at::graph::EstimateOptions eo;
+        eo.max_iterations = 5;
+        auto e = at::graph::estimate(net, eo);
+        if (!e) return;
+        auto m = at::graph::Marginals<Pose>::compute(net, e.value());
+        if (!m) return;
+        auto q = m->relative(a, b);
+        (void)q;
+      },
+      r.value());
+  return 0;
+}
