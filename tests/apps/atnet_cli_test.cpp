@@ -1,6 +1,8 @@
 // Drives the real atnet binary: exit codes, messages, JSON validity and values against the library.
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -274,6 +276,55 @@ TEST(CliCorpus, SkipBadSolvesTheRest) {
   EXPECT_EQ(ok.code, 0) << ok.err;
   EXPECT_NE(ok.err.find("skipped: " + p + ":5:"), std::string::npos) << ok.err;
   EXPECT_EQ(json(ok)["ats"].number, 2);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(CliSignals, InterruptedBatchLeavesNoPartialOutputAndSaysWhatFinished) {
+  TempDir t;
+  std::vector<std::string> logs;
+  for (int k = 0; k < 6; ++k) {
+    const std::string p = (t.path / ("log" + std::to_string(k) + ".g2o")).string();
+    ASSERT_EQ(atnet("simulate --poses 30000 --seed " + std::to_string(k + 1) + " --out " + p).code,
+              0);
+    logs.push_back(p);
+  }
+  fs::create_directories(t.path / "out");
+  const std::string err_file = (t.path / "stderr").string();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    std::vector<std::string> args = {ATNET_BINARY, "solve"};
+    for (const auto& l : logs) args.push_back(l);
+    args.push_back("--out");
+    args.push_back((t.path / "out").string());
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::FILE* e = std::freopen(err_file.c_str(), "w", stderr);
+    (void)e;
+    ::execv(ATNET_BINARY, argv.data());
+    ::_exit(127);
+  }
+  // Interrupt once the first result exists.
+  for (int i = 0; i < 600 && !fs::exists(t.path / "out" / "log0.g2o.json"); ++i) ::usleep(20000);
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  std::ifstream e(err_file);
+  const std::string err((std::istreambuf_iterator<char>(e)), {});
+  if (WEXITSTATUS(status) == 0) GTEST_SKIP() << "the batch finished before the signal arrived";
+  EXPECT_EQ(WEXITSTATUS(status), 130) << err;
+  EXPECT_NE(err.find("interrupted; finished: " + logs[0]), std::string::npos) << err;
+  // Every output present is complete (both files of a log, no temporary file left).
+  for (const auto& p : fs::directory_iterator(t.path / "out")) {
+    EXPECT_EQ(p.path().string().find(".tmp."), std::string::npos) << p.path();
+    if (p.path().extension() == ".g2o")
+      EXPECT_TRUE(fs::exists(p.path().string() + ".json")) << p.path();
+  }
+  EXPECT_FALSE(fs::exists(t.path / "out" / "log5.g2o"));
 }
 
 }  // namespace
