@@ -407,7 +407,10 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
     }
     const NoiseModel model = rpy ? NoiseModel::kToroRpy : NoiseModel::kG2oLocal;
     auto cov = graph::covariance_from_information(at.mean, info, model);
-    if (!cov) throw LineError{line, cov.error().message};
+    if (!cov) {
+      throw LineError{line, "edge " + std::to_string(from) + " -> " + std::to_string(to) + ": " +
+                                cov.error().message};
+    }
     at.cov = cov.value();
     if constexpr (kDim == 3) {
       if (rpy &&

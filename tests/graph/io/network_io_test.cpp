@@ -123,7 +123,7 @@ TEST(Read, ErrorsNameFileLineAndProblem) {
   expect_error("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 0 1 0 0 1 0 0 1 0 1\n", "t.g2o:2:", "self-loop");
   expect_error("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 5 1 0 0 1 0 0 1 0 1\n", "t.g2o:2:", "vertex 5");
   expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 0 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0 -2\n",
-               "t.g2o:3:", "smallest eigenvalue is -2");
+               "t.g2o:3: edge 0 -> 1:", "smallest eigenvalue is -2");
   expect_error("VERTEX_SE2 0 0 0 0\nVERTEX_SE3:QUAT 1 0 0 0 0 0 0 1\n",
                "t.g2o:2:", "3-D record in a 2-D");
   expect_error("VERTEX_SE3:QUAT 1 0 0 0 0 0 0 0\n", "t.g2o:1:", "zero norm");
@@ -278,6 +278,19 @@ TEST(ReadSharedData, RealLogs) {
           EXPECT_EQ(l.network.at_count(), e);
         },
         r.value());
+  }
+  // cubicle.g2o: 5,021 edges with indefinite information, all counted in one error by default;
+  // skipping them leaves the other 11,848.
+  if (std::filesystem::exists(d + "/3d/cubicle.g2o")) {
+    auto bad = read_network(d + "/3d/cubicle.g2o");
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.error().message.find("5021 in all"), std::string::npos) << bad.error().message;
+    ReadOptions o;
+    o.skip_bad_ats = true;
+    auto skipped = read_network(d + "/3d/cubicle.g2o", o);
+    ASSERT_TRUE(skipped.ok());
+    EXPECT_EQ(as<Pose3>(skipped).network.at_count(), 11848);
+    EXPECT_EQ(as<Pose3>(skipped).report.skipped_ats.size(), 5021u);
   }
   // M3500a.g2o holds TORO records despite its name.
   auto m = read_network(d + "/2d/M3500a.g2o");
