@@ -28,7 +28,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         // the numbers overflow (a covariance of 1e300 compounded), which is not a bug.
         if (red && std::isnan(red->at.cov.sum())) {
           double biggest = 0.0;
-          for (const auto& e : net.ats()) biggest = std::max(biggest, e.at.cov.cwiseAbs().maxCoeff());
+          for (const auto& e : net.ats())
+            biggest = std::max(biggest, e.at.cov.cwiseAbs().maxCoeff());
           if (biggest < 1e100) __builtin_trap();
         }
         at::graph::EstimateOptions eo;

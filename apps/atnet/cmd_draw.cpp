@@ -17,11 +17,6 @@ namespace {
 
 using at::graph::Network;
 
-std::set<std::string> with_solve_options(std::set<std::string> s) {
-  for (const auto& n : solve_option_names()) s.insert(n);
-  return s;
-}
-
 Eigen::Vector2d xy(const at::Pose2& p) { return {p.x, p.y}; }
 Eigen::Vector2d xy(const at::Pose3& p) { return p.t.head<2>(); }
 double heading(const at::Pose2& p) { return p.theta(); }

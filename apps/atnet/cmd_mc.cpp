@@ -152,11 +152,6 @@ const char* kCompareHelp =
     "  --seed S          random seed (default 1)\n"
     "  --degrees --json --skip-bad, and the estimator's options of 'atnet solve'\n";
 
-std::set<std::string> with_solve_options(std::set<std::string> s) {
-  for (const auto& n : solve_option_names()) s.insert(n);
-  return s;
-}
-
 bool read_samples(Args& a, std::size_t& samples, std::uint64_t& seed, std::string& err) {
   if (auto n = a.number("samples")) {
     if (!(*n >= 0 && *n <= 1e8) || *n != std::floor(*n))

@@ -19,11 +19,6 @@ namespace {
 using at::graph::Estimate;
 using at::graph::Network;
 
-std::set<std::string> with_solve_options(std::set<std::string> s) {
-  for (const auto& n : solve_option_names()) s.insert(n);
-  return s;
-}
-
 const char* kSolveHelp =
     "usage: atnet solve FILE... [options]\n"
     "\n"

@@ -61,8 +61,12 @@ bool read_common(Args& a, Common& c, std::string& error) {
   return true;
 }
 
-std::vector<std::string> solve_option_names() {
-  return {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations", "reference"};
+std::set<std::string> with_solve_options(std::set<std::string> s) {
+  for (const char* n :
+       {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations", "reference"}) {
+    s.insert(n);
+  }
+  return s;
 }
 
 bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -48,8 +49,8 @@ struct SolveOptions {
   std::string reference_name;
 };
 bool read_solve_options(Args& a, SolveOptions& s, std::string& error);
-/// The option names read_solve_options understands (for Args).
-std::vector<std::string> solve_option_names();
+/// `s` plus the option names read_solve_options understands (for Args).
+std::set<std::string> with_solve_options(std::set<std::string> s);
 
 /// Solves with the chosen backend.
 template <class Pose>

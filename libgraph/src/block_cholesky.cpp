@@ -120,11 +120,13 @@ Status BlockCholesky::factorize() {
     m.L = cholmod_analyze(m.A, &m.common);
     m.simplicial = false;
   }
+  failed_block_ = -1;
   const int ok = cholmod_factorize(m.A, m.L, &m.common);
   if (!ok || m.common.status == CHOLMOD_NOT_POSDEF) {
     const auto* perm = static_cast<const int*>(m.L->Perm);
     const int minor = static_cast<int>(m.L->minor);
     const int row = (minor >= 0 && minor < b_ * n_ && perm) ? perm[minor] : minor;
+    failed_block_ = row / b_;
     return Error{"the normal equations are not positive definite at block " +
                  std::to_string(row / b_)};
   }

@@ -297,11 +297,6 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     }
     return to;
   };
-  auto frame_of_block = [&](int b) {
-    for (FrameId f = 0; f < net.frame_count(); ++f)
-      if (ix.block[f] == b) return net.frame(f).name;
-    return std::string("?");
-  };
 
   double plain = 0.0;
   double cost = cost_at(est.poses, &plain);
@@ -340,10 +335,9 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
           nu *= 2.0;
           continue;
         }
-        const std::string& m = s.message();
-        const int block = std::stoi(m.substr(m.rfind(' ') + 1));
         est.reason = StopReason::kNumericalFailure;
-        est.message = "the normal equations are singular at frame '" + frame_of_block(block) +
+        est.message = "the normal equations are singular at frame '" +
+                      detail::frame_of_block(net, ix, chol.failed_block()) +
                       "' (its pose is not determined by the ATs)";
         est.iterations = it;
         return est;

@@ -229,13 +229,9 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
   impl->block = ix.block;
   impl->component = net.components().of_frame;
   for (const auto& f : net.frames()) impl->names.push_back(f.name);
-  auto singular_at = [&](const Status& s) {
-    const std::string& m = s.message();
-    const int b = std::stoi(m.substr(m.rfind(' ') + 1));
-    std::string name = "?";
-    for (FrameId f = 0; f < net.frame_count(); ++f)
-      if (ix.block[f] == b) name = net.frame(f).name;
-    return Error{"the information matrix is singular at frame '" + name +
+  auto singular_at = [&](const BlockCholesky& chol) {
+    return Error{"the information matrix is singular at frame '" +
+                 detail::frame_of_block(net, ix, chol.failed_block()) +
                  "': its pose is not determined by the ATs"};
   };
   constexpr int kT = B == 3 ? 2 : 3;
@@ -262,7 +258,7 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
       chol = &ne->chol;
     }
     impl->timings.linearise = lap();
-    if (Status s = chol->factorize(); !s) return singular_at(s);
+    if (Status s = chol->factorize(); !s) return singular_at(*chol);
     impl->timings.factorize = lap();
     impl->timings.factor_nonzeros = chol->factor_nonzeros();
     const auto F = chol->simplicial_factor();

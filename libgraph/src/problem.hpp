@@ -70,6 +70,14 @@ struct Index {
   int free = 0;
 };
 
+// The name of the frame whose block is `b` ("?" if none).
+template <class Pose>
+std::string frame_of_block(const Network<Pose>& net, const Index& ix, int b) {
+  for (FrameId f = 0; f < net.frame_count(); ++f)
+    if (ix.block[f] == b) return net.frame(f).name;
+  return "?";
+}
+
 inline Index index_frames(int frames, const std::vector<FrameId>& ref) {
   Index ix;
   std::vector<char> is_ref(frames, 0);

@@ -46,6 +46,8 @@ class BlockCholesky {
   /// Numeric factorisation (the symbolic one is done at construction). An Error names the first
   /// block (row / block_size) where positive definiteness failed.
   Status factorize();
+  /// The block where the last factorize() failed (−1 after a success).
+  int failed_block() const { return failed_block_; }
   /// Solves H x = rhs with the current factor.
   Eigen::VectorXd solve(const Eigen::VectorXd& rhs) const;
 
@@ -69,6 +71,7 @@ class BlockCholesky {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   int b_, n_;
+  int failed_block_ = -1;
 };
 
 }  // namespace at::graph
