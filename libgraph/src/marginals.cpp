@@ -44,36 +44,56 @@ struct Marginals<Pose>::Impl {
     return z[it - i.begin()];
   }
 
+  // The Takahashi recursion Z = (L Lᵀ)⁻¹ on L's pattern, one supernode at a time. For a
+  // supernode of columns J whose rows below are R (a clique of the filled graph, so Z_RR is on
+  // the pattern and already known): Y = L_RJ L_JJ⁻¹, Z_RJ = −Z_RR Y,
+  // Z_JJ = (L_JJ L_JJᵀ)⁻¹ − Z_RJᵀ Y — dense products instead of scalar walks.
   void takahashi() const {
     z.assign(x.size(), 0.0);
-    std::vector<double> acc(n, 0.0);
-    std::vector<int> in_col(n, -1);
-    for (int j = n - 1; j >= 0; --j) {
-      const int d = p[j];  // diagonal entry
-      const double ljj = x[d];
-      // S_j = rows below the diagonal in column j.
-      for (int q = d + 1; q < p[j + 1]; ++q) in_col[i[q]] = q;
-      for (int q = d + 1; q < p[j + 1]; ++q) {
-        const int k = i[q];
-        const double lkj = x[q];
-        // Walk column k of Z (rows ≥ k): for each row r in S_j, Z(r, k) contributes to
-        // Z_rj (with L_kj) and, for r > k, Z(k, r) = Z(r, k) contributes to Z_kj (with L_rj).
-        for (int t = p[k]; t < p[k + 1]; ++t) {
-          const int r = i[t];
-          if (in_col[r] < 0) continue;
-          acc[r] += z[t] * lkj;
-          if (r > k) acc[k] += z[t] * x[in_col[r]];
+    // Supernodes: j+1 joins j's when it is j's parent and their patterns nest exactly.
+    std::vector<int> start;
+    for (int j = 0; j < n; ++j) {
+      const bool joins = j > 0 && parent[j - 1] == j && p[j] - p[j - 1] == p[j + 1] - p[j] + 1 &&
+                         j - start.back() < 128;
+      if (!joins) start.push_back(j);
+    }
+    start.push_back(n);
+    std::vector<int> pos(n, -1);
+    for (int sn = static_cast<int>(start.size()) - 2; sn >= 0; --sn) {
+      const int f = start[sn], l = start[sn + 1], w = l - f;
+      const int last = l - 1;
+      // R: the rows of the last column below its diagonal.
+      const int r0 = p[last] + 1, r = p[last + 1] - r0;
+      for (int t = 0; t < r; ++t) pos[i[r0 + t]] = t;
+      Eigen::MatrixXd LJ = Eigen::MatrixXd::Zero(w, w), LR(r, w);
+      for (int c = 0; c < w; ++c) {
+        const int col = f + c;
+        for (int q = p[col]; q < p[col] + (w - c); ++q) LJ(i[q] - f, c) = x[q];
+        for (int t = 0; t < r; ++t) LR(t, c) = x[p[col] + (w - c) + t];
+      }
+      Eigen::MatrixXd ZRR(r, r);
+      for (int t = 0; t < r; ++t) {  // column R[t] of Z holds every later row of R
+        const int k = i[r0 + t];
+        for (int q = p[k]; q < p[k + 1]; ++q) {
+          const int u = pos[i[q]];
+          if (u >= 0 && i[q] >= k) ZRR(u, t) = ZRR(t, u) = z[q];
         }
       }
-      double s = 0.0;
-      for (int q = d + 1; q < p[j + 1]; ++q) {
-        const int r = i[q];
-        z[q] = -acc[r] / ljj;
-        s += x[q] * z[q];
-        acc[r] = 0.0;
-        in_col[r] = -1;
+      // Y = LR LJ⁻¹  ⇔  Yᵀ = LJ⁻ᵀ LRᵀ (an upper-triangular solve with LJᵀ).
+      const Eigen::MatrixXd LJT = LJ.transpose();
+      const Eigen::MatrixXd Y =
+          LJT.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd(LR.transpose())).transpose();
+      const Eigen::MatrixXd ZRJ = -ZRR * Y;
+      const Eigen::MatrixXd inv =
+          LJ.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(w, w));  // LJ⁻¹
+      Eigen::MatrixXd ZJJ = inv.transpose() * inv;
+      ZJJ.noalias() -= ZRJ.transpose() * Y;
+      for (int c = 0; c < w; ++c) {
+        const int col = f + c;
+        for (int q = p[col]; q < p[col] + (w - c); ++q) z[q] = ZJJ(i[q] - f, c);
+        for (int t = 0; t < r; ++t) z[p[col] + (w - c) + t] = ZRJ(t, c);
       }
-      z[d] = 1.0 / (ljj * ljj) - s / ljj;
+      for (int t = 0; t < r; ++t) pos[i[r0 + t]] = -1;
     }
     frame_cov.assign(block.size(), Covariance::Zero());
     for (std::size_t f = 0; f < block.size(); ++f) {
