@@ -79,15 +79,18 @@ struct Marginals<Pose>::Impl {
           if (u >= 0 && i[q] >= k) ZRR(u, t) = ZRR(t, u) = z[q];
         }
       }
-      // Y = LR LJ⁻¹  ⇔  Yᵀ = LJ⁻ᵀ LRᵀ (an upper-triangular solve with LJᵀ).
-      const Eigen::MatrixXd LJT = LJ.transpose();
-      const Eigen::MatrixXd Y =
-          LJT.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd(LR.transpose())).transpose();
-      const Eigen::MatrixXd ZRJ = -ZRR * Y;
       const Eigen::MatrixXd inv =
           LJ.triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(w, w));  // LJ⁻¹
       Eigen::MatrixXd ZJJ = inv.transpose() * inv;
-      ZJJ.noalias() -= ZRJ.transpose() * Y;
+      Eigen::MatrixXd ZRJ(r, w);
+      if (r > 0) {  // (the root supernodes have no rows below; Eigen is not given empty products)
+        // Y = LR LJ⁻¹  ⇔  Yᵀ = LJ⁻ᵀ LRᵀ (an upper-triangular solve with LJᵀ).
+        const Eigen::MatrixXd LJT = LJ.transpose();
+        const Eigen::MatrixXd Y =
+            LJT.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd(LR.transpose())).transpose();
+        ZRJ.noalias() = -ZRR * Y;
+        ZJJ.noalias() -= ZRJ.transpose() * Y;
+      }
       for (int c = 0; c < w; ++c) {
         const int col = f + c;
         for (int q = p[col]; q < p[col] + (w - c); ++q) z[q] = ZJJ(i[q] - f, c);
