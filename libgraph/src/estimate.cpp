@@ -51,16 +51,12 @@ Status check_connected(const Network<Pose>& net, const std::vector<FrameId>& ref
 // covariance trace first); poses by compounding. Frames already placed keep their pose.
 template <class Pose>
 void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
-               std::vector<std::optional<Pose>>& pose, const Weights<Pose>* w,
-               std::vector<std::pair<AtId, bool>>* tree_edges = nullptr) {
+               std::vector<std::optional<Pose>>& pose) {
   const auto inc = net.incidence();
   using Item = std::pair<double, std::pair<AtId, FrameId>>;  // (cost, (AT, frame it reaches))
   std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
   std::vector<char> done(net.frame_count(), 0);
-  auto cost = [&](AtId e) {
-    (void)w;
-    return net.at(e).at.cov.trace();
-  };
+  auto cost = [&](AtId e) { return net.at(e).at.cov.trace(); };
   auto visit = [&](FrameId f) {
     done[f] = 1;
     for (AtId e : inc[f]) {
@@ -83,7 +79,6 @@ void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
     if (!pose[f])
       pose[f] =
           forward ? compose(*pose[from], a.at.mean) : compose(*pose[from], inverse(a.at.mean));
-    if (tree_edges) tree_edges->push_back({e, forward});
     visit(f);
   }
 }
@@ -202,13 +197,11 @@ Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
   if (!w) return w.error();
   std::vector<std::optional<Pose>> pose(net.frame_count());
   for (FrameId f : ref) pose[f] = net.frame(f).initial.value_or(Pose());
-  bool all = true;
-  for (const auto& f : net.frames()) all = all && f.initial.has_value();
   if (how == Initialisation::kFile) {
     for (FrameId f = 0; f < net.frame_count(); ++f)
       if (net.frame(f).initial) pose[f] = net.frame(f).initial;
   }
-  grow_tree(net, ref, pose, &w.value());
+  grow_tree(net, ref, pose);
   std::vector<Pose> out(net.frame_count());
   for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
   if (how == Initialisation::kChordal) {
@@ -218,7 +211,6 @@ Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
       return Error{s.message()};
     }
   }
-  (void)all;
   return out;
 }
 
@@ -243,7 +235,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     // linear solve for the translations.
     std::vector<std::optional<Pose>> pose(net.frame_count());
     for (FrameId f : est.reference) pose[f] = net.frame(f).initial.value_or(Pose());
-    grow_tree(net, est.reference, pose, &w.value());
+    grow_tree(net, est.reference, pose);
     est.poses.resize(net.frame_count());
     for (FrameId f = 0; f < net.frame_count(); ++f) est.poses[f] = pose[f].value_or(Pose());
     for (const auto& e : net.ats()) {
