@@ -17,8 +17,6 @@ namespace {
 
 using at::graph::Network;
 
-Eigen::Vector2d xy(const at::Pose2& p) { return {p.x, p.y}; }
-Eigen::Vector2d xy(const at::Pose3& p) { return p.t.head<2>(); }
 double heading(const at::Pose2& p) { return p.theta(); }
 double heading(const at::Pose3& p) {
   const Eigen::Vector3d x = p.q * Eigen::Vector3d::UnitX();
@@ -50,26 +48,27 @@ int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& 
     if (!m) return say(file + ": " + m.error().message), kExitFailed;
     cov = m->all_covariances();
   }
-  Eigen::Vector2d lo = xy(e->poses[0]), hi = lo;
-  for (const auto& p : e->poses) lo = lo.cwiseMin(xy(p)), hi = hi.cwiseMax(xy(p));
+  Eigen::Vector2d lo = planar_position(e->poses[0]), hi = lo;
+  for (const auto& p : e->poses)
+    lo = lo.cwiseMin(planar_position(p)), hi = hi.cwiseMax(planar_position(p));
   const Eigen::Vector2d pad = 0.05 * (hi - lo) + Eigen::Vector2d::Constant(0.5);
   Svg pic(lo - pad, hi + pad, 1000);
   // Heading ticks at 40% of the median AT length; at most ~150 ellipses, so a long log stays
   // readable.
   std::vector<double> lengths;
   for (const auto& a : net.ats())
-    lengths.push_back((xy(e->poses[a.from]) - xy(e->poses[a.to])).norm());
+    lengths.push_back((planar_position(e->poses[a.from]) - planar_position(e->poses[a.to])).norm());
   std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
   const double tick = 0.4 * std::max(lengths[lengths.size() / 2], 1e-3);
   const int stride = std::max(1, net.frame_count() / 150);
   for (const auto& a : net.ats()) {
     const bool odometry = std::abs(a.to - a.from) == 1;
-    pic.line(xy(e->poses[a.from]), xy(e->poses[a.to]), odometry ? "#555" : "#e9b96e",
-             odometry ? 1.0 : 0.7, odometry ? 0.9 : 0.6);
+    pic.line(planar_position(e->poses[a.from]), planar_position(e->poses[a.to]),
+             odometry ? "#555" : "#e9b96e", odometry ? 1.0 : 0.7, odometry ? 0.9 : 0.6);
   }
   const bool labels = net.frame_count() <= 60;
   for (int f = 0; f < net.frame_count(); ++f) {
-    const Eigen::Vector2d p = xy(e->poses[f]);
+    const Eigen::Vector2d p = planar_position(e->poses[f]);
     const double h = heading(e->poses[f]);
     pic.line(p, p + tick * Eigen::Vector2d(std::cos(h), std::sin(h)), "#204a87", 1.2);
     pic.dot(p, net.frame_count() > 2000 ? 0.8 : 2.2, "#204a87");

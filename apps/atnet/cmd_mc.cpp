@@ -107,17 +107,14 @@ std::vector<Pose> resample(const Network<Pose>& net, FrameId a, FrameId b, Metho
   return s;
 }
 
-Eigen::Vector2d position(const at::Pose2& p) { return {p.x, p.y}; }
-Eigen::Vector2d position(const at::Pose3& p) { return p.t.head<2>(); }
-
 // Fraction of samples inside the ellipse of probability P of the samples' own 2-D covariance.
 template <class Pose>
 double fraction_inside(const std::vector<Pose>& s, const ApproxTransform<Pose>& sampled, double P) {
   const Eigen::Matrix2d C = sampled.cov.template topLeftCorner<2, 2>();
-  const Eigen::Vector2d mu = position(sampled.mean);
+  const Eigen::Vector2d mu = planar_position(sampled.mean);
   const double k2 = at::chi2_quantile(P, 2);
   std::size_t in = 0;
-  for (const auto& p : s) in += at::mahalanobis_squared(position(p) - mu, C) <= k2;
+  for (const auto& p : s) in += at::mahalanobis_squared(planar_position(p) - mu, C) <= k2;
   return static_cast<double>(in) / s.size();
 }
 
@@ -194,19 +191,20 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
       if (std::abs(check.cov_error(i, j)) > worst)
         worst = std::abs(check.cov_error(i, j)), wi = i, wj = j;
   if (svg) {
-    Eigen::Vector2d lo = position(s[0]), hi = lo;
-    for (const auto& p : s) lo = lo.cwiseMin(position(p)), hi = hi.cwiseMax(position(p));
+    Eigen::Vector2d lo = planar_position(s[0]), hi = lo;
+    for (const auto& p : s)
+      lo = lo.cwiseMin(planar_position(p)), hi = hi.cwiseMax(planar_position(p));
     const Eigen::Vector2d pad = 0.1 * (hi - lo) + Eigen::Vector2d::Constant(1e-6);
     Svg pic(lo - pad, hi + pad, 800);
     for (std::size_t k = 0; k < s.size() && k < 20000; ++k)
-      pic.dot(position(s[k]), 1.3, "#3465a4", 0.35);
+      pic.dot(planar_position(s[k]), 1.3, "#3465a4", 0.35);
     for (double P : {0.5, 0.9}) {
       const auto e = position_ellipse(fo.value(), P);
       pic.ellipse(e.center, e.half_major, e.half_minor, e.angle, "#cc0000", 2.0);
       const auto es = position_ellipse(check.sampled.at, P);
       pic.ellipse(es.center, es.half_major, es.half_minor, es.angle, "#4e9a06", 1.5, "6,4");
     }
-    pic.dot(position(fo->mean), 3.0, "#cc0000");
+    pic.dot(planar_position(fo->mean), 3.0, "#cc0000");
     pic.label(
         50, 24,
         to + " relative to " + from + ": " + std::to_string(s.size()) +

@@ -130,13 +130,8 @@ std::vector<double> mean_list(const Pose3& p, bool) {
 
 template <class Pose>
 at::Ellipse position_ellipse(const at::ApproxTransform<Pose>& a, double confidence) {
-  Eigen::Vector2d c;
-  if constexpr (Pose::kDof == 3) {
-    c = {a.mean.x, a.mean.y};
-  } else {
-    c = a.mean.t.template head<2>();
-  }
-  return at::error_ellipse(c, a.cov.template topLeftCorner<2, 2>(), confidence);
+  return at::error_ellipse(planar_position(a.mean), a.cov.template topLeftCorner<2, 2>(),
+                           confidence);
 }
 
 namespace {

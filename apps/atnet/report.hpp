@@ -52,6 +52,12 @@ std::string describe(const at::ApproxTransform<Pose>& a, const PrintOptions& o,
 template <class Pose>
 void json_at(Json& j, const at::ApproxTransform<Pose>& a, const PrintOptions& o);
 
+/// The pose's position in the x-y plane (3-D: the top view).
+template <class Pose>
+Eigen::Vector2d planar_position(const Pose& p) {
+  return p.translation().template head<2>();
+}
+
 /// The position ellipse (2-D: x, y; 3-D: the top view's x, y) at the confidence.
 template <class Pose>
 at::Ellipse position_ellipse(const at::ApproxTransform<Pose>& a, double confidence);

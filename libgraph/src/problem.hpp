@@ -227,18 +227,8 @@ void build_translation_system(const Network<Pose>& net, const Index& ix,
   constexpr int kT = Pose::kDof == 3 ? 2 : 3;
   using Mat = Eigen::Matrix<double, kT, kT>;
   using Vec = Eigen::Matrix<double, kT, 1>;
-  auto rot = [](const Pose& p) -> Mat {
-    if constexpr (kT == 2)
-      return p.rotation();
-    else
-      return p.rotation();
-  };
-  auto trans = [](const Pose& p) -> Vec {
-    if constexpr (kT == 2)
-      return p.translation();
-    else
-      return p.t;
-  };
+  auto rot = [](const Pose& p) -> Mat { return p.rotation(); };
+  auto trans = [](const Pose& p) -> Vec { return p.translation(); };
   for (AtId k = 0; k < net.at_count(); ++k) {
     const auto& e = net.at(k);
     const Mat A = rot(e.at.mean).transpose() * rot(poses[e.from]).transpose();
@@ -284,11 +274,7 @@ TranslationInformation<Pose> translation_information(const Network<Pose>& net,
     } else {
       // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
       const auto& a = net.at(k).at;
-      Eigen::Matrix<double, kT, kT> R;
-      if constexpr (kT == 2)
-        R = a.mean.rotation();
-      else
-        R = a.mean.rotation();
+      const Eigen::Matrix<double, kT, kT> R = a.mean.rotation();
       const Eigen::Matrix<double, kT, kT> local =
           R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
       out[k] = local.inverse();

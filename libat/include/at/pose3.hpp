@@ -31,6 +31,7 @@ struct Pose3 {
 
   static Pose3 identity() { return {}; }
   Eigen::Matrix3d rotation() const { return q.toRotationMatrix(); }
+  const Eigen::Vector3d& translation() const { return t; }
   Eigen::Vector3d transform(const Eigen::Vector3d& p) const { return t + q * p; }
 };
 
