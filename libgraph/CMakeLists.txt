@@ -7,6 +7,7 @@ add_library(graph
   src/block_cholesky.cpp
   src/estimate.cpp
   src/marginals.cpp
+  src/recursive.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

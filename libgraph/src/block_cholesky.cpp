@@ -3,6 +3,7 @@
 #include <cholmod.h>
 
 #include <algorithm>
+#include <numeric>
 #include <stdexcept>
 
 namespace at::graph {
@@ -13,19 +14,80 @@ struct BlockCholesky::Impl {
   cholmod_factor* L = nullptr;
   std::vector<std::vector<int>> column_blocks;  // per block column: sorted off-diagonal block rows
   std::vector<int> diag_index;                  // per scalar column: position of its diagonal
+  std::vector<int> perm;                        // a given scalar order (empty: AMD)
+  std::vector<int> pinv;                        // per scalar row: its position in the factor
   bool simplicial = false;
+
+  void analyze() {
+    if (perm.empty()) {
+      L = cholmod_analyze(A, &common);
+    } else {
+      L = cholmod_analyze_p(A, perm.data(), nullptr, 0, &common);
+    }
+    if (!L) throw std::runtime_error("cholmod_analyze failed");
+    const auto* P = static_cast<const int*>(L->Perm);
+    pinv.assign(L->n, 0);
+    for (std::size_t k = 0; k < L->n; ++k) pinv[P[k]] = static_cast<int>(k);
+  }
 };
 
+namespace {
+void start_common(cholmod_common& c) {
+  cholmod_start(&c);
+  c.print = 0;
+  c.error_handler = nullptr;
+  c.supernodal = CHOLMOD_SUPERNODAL;
+  c.nmethods = 1;
+  c.method[0].ordering = CHOLMOD_AMD;  // METIS and NESDIS measured no faster here
+}
+}  // namespace
+
+std::vector<int> BlockCholesky::amd_order(int blocks,
+                                          const std::vector<std::pair<int, int>>& pairs) {
+  std::vector<int> order(blocks);
+  if (blocks == 0) return order;
+  cholmod_common c;
+  start_common(c);
+  std::vector<std::vector<int>> cols(blocks);
+  std::size_t nnz = blocks;
+  for (auto [i, j] : pairs)
+    if (i != j) cols[std::max(i, j)].push_back(std::min(i, j));
+  for (auto& col : cols) {
+    std::sort(col.begin(), col.end());
+    col.erase(std::unique(col.begin(), col.end()), col.end());
+    nnz += col.size();
+  }
+  cholmod_sparse* A = cholmod_allocate_sparse(blocks, blocks, nnz, 1, 1, 1, CHOLMOD_PATTERN, &c);
+  auto* p = static_cast<int*>(A->p);
+  auto* ri = static_cast<int*>(A->i);
+  int k = 0;
+  for (int j = 0; j < blocks; ++j) {
+    p[j] = k;
+    for (int i : cols[j]) ri[k++] = i;
+    ri[k++] = j;
+  }
+  p[blocks] = k;
+  const int ok = cholmod_amd(A, nullptr, 0, order.data(), &c);
+  cholmod_free_sparse(&A, &c);
+  cholmod_finish(&c);
+  if (!ok) std::iota(order.begin(), order.end(), 0);
+  return order;
+}
+
 BlockCholesky::BlockCholesky(int block_size, int blocks,
-                             const std::vector<std::pair<int, int>>& pairs)
+                             const std::vector<std::pair<int, int>>& pairs,
+                             const std::vector<int>& order)
     : impl_(std::make_unique<Impl>()), b_(block_size), n_(blocks) {
   Impl& m = *impl_;
-  cholmod_start(&m.common);
-  m.common.print = 0;
-  m.common.error_handler = nullptr;
-  m.common.supernodal = CHOLMOD_SUPERNODAL;
-  m.common.nmethods = 1;
-  m.common.method[0].ordering = CHOLMOD_AMD;  // METIS and NESDIS measured no faster here
+  start_common(m.common);
+  if (!order.empty()) {
+    if (static_cast<int>(order.size()) != blocks) throw std::logic_error("order: wrong size");
+    m.common.method[0].ordering = CHOLMOD_GIVEN;
+    m.common.postorder = 0;  // keep the order exactly (new frames go last)
+    m.perm.reserve(static_cast<std::size_t>(blocks) * block_size);
+    for (int b : order)
+      for (int r = 0; r < block_size; ++r) m.perm.push_back(b * block_size + r);
+  }
   m.column_blocks.assign(n_, {});
   for (auto [i, j] : pairs) {
     if (i == j) continue;
@@ -58,8 +120,7 @@ BlockCholesky::BlockCholesky(int block_size, int blocks,
   }
   p[dim] = k;
   set_zero();
-  m.L = cholmod_analyze(m.A, &m.common);
-  if (!m.L) throw std::runtime_error("cholmod_analyze failed");
+  m.analyze();
 }
 
 BlockCholesky::~BlockCholesky() {
@@ -117,7 +178,7 @@ Status BlockCholesky::factorize() {
   if (m.simplicial) {
     // Back to a supernodal symbolic factor (the ordering is kept in L->Perm by re-analysis).
     cholmod_free_factor(&m.L, &m.common);
-    m.L = cholmod_analyze(m.A, &m.common);
+    m.analyze();
     m.simplicial = false;
   }
   failed_block_ = -1;
@@ -163,6 +224,72 @@ BlockCholesky::Factor BlockCholesky::simplicial_factor() {
 }
 
 double BlockCholesky::factor_nonzeros() const { return impl_->common.lnz; }
+
+Status BlockCholesky::to_ldl() {
+  Impl& m = *impl_;
+  if (!cholmod_change_factor(CHOLMOD_REAL, /*to_ll=*/0, /*to_super=*/0, /*to_packed=*/0,
+                             /*to_monotonic=*/1, m.L, &m.common)) {
+    return Error{"CHOLMOD could not convert the factor (status " + std::to_string(m.common.status) +
+                 ")"};
+  }
+  m.simplicial = true;
+  return {};
+}
+
+int BlockCholesky::position(int row) const { return impl_->pinv[row]; }
+
+Status BlockCholesky::add_row(int k, const std::vector<int>& rows,
+                              const std::vector<double>& values) {
+  Impl& m = *impl_;
+  const int n = b_ * n_;
+  cholmod_sparse* R = cholmod_allocate_sparse(n, 1, rows.size(), 0, 1, 0, CHOLMOD_REAL, &m.common);
+  if (!R) return Error{"out of memory"};
+  static_cast<int*>(R->p)[0] = 0;
+  static_cast<int*>(R->p)[1] = static_cast<int>(rows.size());
+  std::copy(rows.begin(), rows.end(), static_cast<int*>(R->i));
+  std::copy(values.begin(), values.end(), static_cast<double*>(R->x));
+  const int ok = cholmod_rowadd(k, R, m.L, &m.common);
+  cholmod_free_sparse(&R, &m.common);
+  if (!ok || m.common.status != CHOLMOD_OK)
+    return Error{"row addition failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
+  return {};
+}
+
+Status BlockCholesky::update(const std::vector<int>& rows, const Eigen::MatrixXd& C,
+                             bool downdate) {
+  Impl& m = *impl_;
+  const int n = b_ * n_, r = static_cast<int>(rows.size()), c = static_cast<int>(C.cols());
+  cholmod_sparse* S = cholmod_allocate_sparse(n, c, static_cast<std::size_t>(r) * c, 1, 1, 0,
+                                              CHOLMOD_REAL, &m.common);
+  if (!S) return Error{"out of memory"};
+  auto* p = static_cast<int*>(S->p);
+  auto* si = static_cast<int*>(S->i);
+  auto* sx = static_cast<double*>(S->x);
+  for (int j = 0; j < c; ++j) {
+    p[j] = j * r;
+    for (int t = 0; t < r; ++t) {
+      si[j * r + t] = rows[t];
+      sx[j * r + t] = C(t, j);
+    }
+  }
+  p[c] = r * c;
+  const int ok = cholmod_updown(downdate ? 0 : 1, S, m.L, &m.common);
+  cholmod_free_sparse(&S, &m.common);
+  if (!ok || m.common.status != CHOLMOD_OK)
+    return Error{"factor update failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
+  return {};
+}
+
+BlockCholesky::LdlView BlockCholesky::ldl() const {
+  const cholmod_factor* L = impl_->L;
+  LdlView v;
+  v.n = static_cast<int>(L->n);
+  v.p = static_cast<const int*>(L->p);
+  v.nz = static_cast<const int*>(L->nz);
+  v.i = static_cast<const int*>(L->i);
+  v.x = static_cast<const double*>(L->x);
+  return v;
+}
 
 Eigen::MatrixXd BlockCholesky::dense() const {
   const int dim = b_ * n_;

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "at/expected.hpp"
@@ -26,40 +27,57 @@ struct Weights {
   bool rotations_exact = true;                         // every AT has an exactly known rotation
 };
 
+// The weight of one AT: the information over g2o's local error (the file's own, or converted
+// from the covariance), whether it exists, and whether the AT's rotation is exactly known.
+template <class Pose>
+struct EdgeWeight {
+  typename Pose::Covariance information = Pose::Covariance::Zero();
+  bool regular = false;
+  bool rotation_exact = false;
+};
+
+template <class Pose>
+EdgeWeight<Pose> edge_weight(const Edge<Pose>& e) {
+  constexpr int kT = is2d(Pose::kDof) ? 2 : 3, kR = Pose::kDof - kT;
+  EdgeWeight<Pose> w;
+  if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal) {
+    w.information = e.file_noise->information;
+    w.regular = true;
+    return w;
+  }
+  auto info = information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal);
+  if (info) {
+    w.information = info.value();
+    w.regular = true;
+  }
+  w.rotation_exact = e.at.cov.template bottomRightCorner<kR, kR>().isZero(0.0) &&
+                     e.at.cov.template topRightCorner<kT, kR>().isZero(0.0);
+  return w;
+}
+
+template <class Pose>
+std::string singular_covariance_message(const Network<Pose>& net, const Edge<Pose>& e) {
+  const auto ev = e.at.cov.diagonal();
+  return "AT '" + e.name + "' (" + net.frame(e.from).name + " -> " + net.frame(e.to).name +
+         ") has a singular or near-singular covariance (variances from " +
+         std::to_string(ev.minCoeff()) + " to " + std::to_string(ev.maxCoeff()) +
+         "): the global estimator needs well-conditioned positive-definite covariances, except "
+         "in networks without angular error. The reducer handles exact components.";
+}
+
 template <class Pose>
 Expected<Weights<Pose>> weights_of(const Network<Pose>& net) {
-  constexpr int kT = is2d(Pose::kDof) ? 2 : 3, kR = Pose::kDof - kT;
   Weights<Pose> w;
   w.information.resize(net.at_count());
   w.regular.assign(net.at_count(), 0);
   for (AtId k = 0; k < net.at_count(); ++k) {
     const auto& e = net.at(k);
-    if (e.file_noise && e.file_noise->model == NoiseModel::kG2oLocal) {
-      w.information[k] = e.file_noise->information;
-      w.regular[k] = 1;
+    const EdgeWeight<Pose> ew = edge_weight(e);
+    w.information[k] = ew.information;
+    w.regular[k] = ew.regular;
+    if (!ew.rotation_exact) {
       w.rotations_exact = false;
-      continue;
-    }
-    auto info = information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal);
-    if (info) {
-      w.information[k] = info.value();
-      w.regular[k] = 1;
-    }
-    const bool rot_exact = e.at.cov.template bottomRightCorner<kR, kR>().isZero(0.0) &&
-                           e.at.cov.template topRightCorner<kT, kR>().isZero(0.0);
-    if (!rot_exact) {
-      w.rotations_exact = false;
-      if (!info) {
-        const auto ev = e.at.cov.diagonal();
-        return Error{"AT '" + e.name + "' (" + net.frame(e.from).name + " -> " +
-                     net.frame(e.to).name +
-                     ") has a singular or near-singular covariance "
-                     "(variances from " +
-                     std::to_string(ev.minCoeff()) + " to " + std::to_string(ev.maxCoeff()) +
-                     "): the global estimator needs "
-                     "well-conditioned positive-definite covariances, except in networks without "
-                     "angular error. The reducer handles exact components."};
-      }
+      if (!ew.regular) return Error{singular_covariance_message(net, e)};
     }
   }
   return w;
@@ -263,22 +281,28 @@ Status solve_translations(const Network<Pose>& net, const Index& ix,
   return {};
 }
 
+// The information of an AT's translation given its (exact) rotation, over the local error.
+template <class Pose>
+Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3> translation_information_of(
+    const Edge<Pose>& e, const EdgeWeight<Pose>& w) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  if (w.regular) return w.information.template topLeftCorner<kT, kT>();  // given the rotations
+  // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
+  const Eigen::Matrix<double, kT, kT> R = e.at.mean.rotation();
+  const Eigen::Matrix<double, kT, kT> local =
+      R.transpose() * e.at.cov.template topLeftCorner<kT, kT>() * R;
+  return local.inverse();
+}
+
 template <class Pose>
 TranslationInformation<Pose> translation_information(const Network<Pose>& net,
                                                      const Weights<Pose>& w) {
-  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
-  std::vector<Eigen::Matrix<double, kT, kT>> out(net.at_count());
+  TranslationInformation<Pose> out(net.at_count());
   for (AtId k = 0; k < net.at_count(); ++k) {
-    if (w.regular[k]) {
-      out[k] = w.information[k].template topLeftCorner<kT, kT>();  // given the rotations
-    } else {
-      // Exact rotation: the local translation covariance R_zᵀ C_tt R_z, inverted.
-      const auto& a = net.at(k).at;
-      const Eigen::Matrix<double, kT, kT> R = a.mean.rotation();
-      const Eigen::Matrix<double, kT, kT> local =
-          R.transpose() * a.cov.template topLeftCorner<kT, kT>() * R;
-      out[k] = local.inverse();
-    }
+    EdgeWeight<Pose> ew;
+    ew.information = w.information[k];
+    ew.regular = w.regular[k];
+    out[k] = translation_information_of(net.at(k), ew);
   }
   return out;
 }

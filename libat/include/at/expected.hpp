@@ -47,6 +47,8 @@ class Expected {
   }
   const T& operator*() const& { return value(); }
   const T* operator->() const { return &value(); }
+  T& operator*() & { return value(); }
+  T* operator->() { return &value(); }
 
  private:
   std::variant<T, Error> v_;

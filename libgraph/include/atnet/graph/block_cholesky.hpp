@@ -18,8 +18,14 @@ namespace at::graph {
 class BlockCholesky {
  public:
   /// `pairs` lists the off-diagonal blocks (i ≠ j, either order, duplicates allowed) of a matrix
-  /// of `blocks` × `blocks` blocks of size `block_size`; diagonal blocks always exist.
-  BlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs);
+  /// of `blocks` × `blocks` blocks of size `block_size`; diagonal blocks always exist. `order`,
+  /// if not empty, is the elimination order of the blocks (order[k] is the k-th block eliminated;
+  /// a permutation of 0..blocks−1), used as given; otherwise AMD chooses one.
+  BlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs,
+                const std::vector<int>& order = {});
+
+  /// A fill-reducing (AMD) elimination order of the blocks of this pattern, as for `order`.
+  static std::vector<int> amd_order(int blocks, const std::vector<std::pair<int, int>>& pairs);
   ~BlockCholesky();
   BlockCholesky(const BlockCholesky&) = delete;
   BlockCholesky& operator=(const BlockCholesky&) = delete;
@@ -64,6 +70,31 @@ class BlockCholesky {
 
   /// Number of nonzeros of the factor (supernodal or simplicial).
   double factor_nonzeros() const;
+
+  // ---- modifying the factor (the recursive estimator) -------------------------------------
+  // After factorize(), the factor can be converted to a simplicial L D Lᵀ and modified in place;
+  // from then on it is the factor of a matrix that differs from the stored one (the stored
+  // values are not updated). Positions are the factor's (permuted) scalar rows: position(r) is
+  // where row r of H sits.
+
+  /// Converts the numeric factor to simplicial L D Lᵀ (unit L, D on L's diagonal).
+  Status to_ldl();
+  int position(int row) const;
+  /// Adds row and column `k` (a position whose row and column of L are still the identity's)
+  /// with the entries `rows` (positions ≤ k) and `values` of the new matrix's column k.
+  Status add_row(int k, const std::vector<int>& rows, const std::vector<double>& values);
+  /// L D Lᵀ + C Cᵀ (update) or − C Cᵀ (downdate); C is dense with its rows at `rows`
+  /// (positions, increasing).
+  Status update(const std::vector<int>& rows, const Eigen::MatrixXd& C, bool downdate = false);
+  /// The simplicial L D Lᵀ factor: column j holds D_j first, then the rows below, increasing.
+  struct LdlView {
+    int n = 0;
+    const int* p = nullptr;
+    const int* nz = nullptr;
+    const int* i = nullptr;
+    const double* x = nullptr;
+  };
+  LdlView ldl() const;
   /// The upper triangle as a dense matrix (tests only).
   Eigen::MatrixXd dense() const;
 

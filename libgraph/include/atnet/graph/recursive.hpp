@@ -1,0 +1,178 @@
+/// @file
+/// @brief The recursive form of the stacked-state estimator and the paper's sensing procedure
+/// (Section 6.2).
+///
+/// ATs are processed one at a time, in log order. An AT that reaches a new frame (a motion)
+/// extends the state; an AT between known frames (a sensing, a loop closure) is a measurement
+/// update. The estimator keeps the information form: the sparse information matrix of the
+/// stacked state, linearised at a point x₀, is held as a CHOLMOD factor that each AT modifies in
+/// place — a new frame is a row addition, a measurement a rank-d update — and the estimate is
+/// x₀ ⊞ δ with H δ = −g. When some frame's δ exceeds a threshold the estimator re-linearises at
+/// the estimate and refactors with a fresh fill-reducing order (and reorders when fill has grown).
+/// No dense covariance of the map is ever formed; `relative(a, b)` recovers the joint marginal of
+/// the two frames from the factor, as the batch marginals do.
+///
+/// A map without angular error (every AT's rotation exactly known, the paper's linear case) keeps
+/// only the translations in the state: the rotations follow exactly by compounding and the
+/// problem is linear, so after every step the estimate equals the batch estimator's on the ATs
+/// seen so far.
+///
+/// The sensing procedure: `feasibility` (is the object inside a sensor's field of view at a
+/// confidence, and with what probability: at/sensing.hpp), `sense` (merge several sensings of one
+/// relation, gate the result against the prediction with a χ² test, update the map only if it
+/// passes), `sense_polar` (a range-bearing sensing through the nonlinear measurement model), and
+/// `plan` (the covariance a relation would have after a proposed sensing, from the joint marginal
+/// of the frames involved, without changing the map).
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "at/approx_transform.hpp"
+#include "at/expected.hpp"
+#include "at/gaussian.hpp"
+#include "atnet/graph/estimate.hpp"
+#include "atnet/graph/network.hpp"
+
+namespace at::graph {
+
+struct RecursiveOptions {
+  /// Re-linearise when any frame's step from the linearisation point has a component larger than
+  /// this (metres or radians). 0 re-linearises after every AT (the iterated filter).
+  double relinearise_threshold = 0.1;
+  /// At most this many re-linearisations (Gauss-Newton steps) after one AT.
+  int max_relinearisations = 10;
+  /// Reorder (refactor with a fresh AMD order) when the factor has grown to this multiple of
+  /// its size after the last ordering.
+  double reorder_fill_ratio = 2.5;
+};
+
+enum class StepKind {
+  kMotion,       ///< a new frame entered the state
+  kMeasurement,  ///< an update between known frames
+  kRejected,     ///< a sensing failed its gate; the map is unchanged
+};
+
+struct StepReport {
+  StepKind kind = StepKind::kMotion;
+  FrameId frame = -1;        ///< the new frame (motions)
+  int relinearisations = 0;  ///< how many times this step re-linearised
+  bool reordered = false;
+};
+
+/// Counters over the estimator's life (for benchmarks and reports).
+struct RecursiveStatistics {
+  int motions = 0;
+  int measurements = 0;
+  int rejected = 0;
+  int relinearisations = 0;
+  int reorders = 0;  ///< refactorisations with a fresh order (incl. re-linearisations)
+  double factor_nonzeros = 0.0;
+};
+
+/// A range-bearing sensing of frame `to`'s origin from frame `from`: 2-D (range, bearing), 3-D
+/// (range, azimuth, elevation) as in at/polar.hpp, with its covariance in that order.
+struct PolarSensing {
+  Eigen::VectorXd z;
+  Eigen::MatrixXd cov;
+};
+
+/// The outcome of a sensing (Section 6.2 steps 2 and 3).
+template <class Pose>
+struct SensingReport {
+  int merged = 0;               ///< how many sensings were merged into one
+  Eigen::VectorXd observation;  ///< merged: (x y θ), (x y z qx qy qz qw), or polar
+  Eigen::MatrixXd observation_cov;
+  Eigen::VectorXd predicted;       ///< the prediction from the map, in the same coordinates
+  Eigen::MatrixXd innovation_cov;  ///< prediction covariance + observation covariance
+  GateResult gate;                 ///< χ² test of the innovation
+  bool applied = false;            ///< false: rejected as a glitch, map unchanged
+  StepReport step;
+};
+
+/// A proposed sensing's effect on a relation, without changing the map.
+template <class Pose>
+struct Plan {
+  ApproxTransform<Pose> before;  ///< relative(a, b) now
+  ApproxTransform<Pose> after;   ///< its covariance after the proposed sensing (same mean)
+};
+
+template <class Pose>
+class RecursiveEstimator {
+ public:
+  using Covariance = typename Pose::Covariance;
+
+  explicit RecursiveEstimator(RecursiveOptions options = {});
+  RecursiveEstimator(RecursiveEstimator&&) noexcept;
+  RecursiveEstimator& operator=(RecursiveEstimator&&) noexcept;
+  ~RecursiveEstimator();
+
+  /// Starts the map with its reference frame at `pose` (the gauge; its pose is fixed). Once.
+  Expected<FrameId> start(const std::string& reference, const Pose& pose = Pose());
+
+  /// One AT in log order: `from` or `to` may be a new frame (a motion), or both known (a
+  /// measurement). Errors: both frames unknown, a self-loop, a bad covariance, an AT with angular
+  /// error in a map without (or the reverse), a rotation that contradicts exactly known ones.
+  /// An error leaves the map unchanged.
+  Expected<StepReport> add(const std::string& name, const std::string& from, const std::string& to,
+                           const ApproxTransform<Pose>& at,
+                           const std::optional<FileNoise<Pose>>& noise = {});
+
+  /// Section 6.2, steps 2–3: merges the sensings of the relation from → to (Eqs. 8–10), gates
+  /// the merged one against the prediction relative(from, to) at `gate_probability` (χ² with as
+  /// many degrees of freedom as the observation has), and updates the map only if it passes.
+  Expected<SensingReport<Pose>> sense(FrameId from, FrameId to,
+                                      std::span<const ApproxTransform<Pose>> sensings,
+                                      double gate_probability = 0.99);
+  /// The same for range-bearing sensings, used directly through the nonlinear measurement model
+  /// (several sensings are merged in polar coordinates first).
+  Expected<SensingReport<Pose>> sense_polar(FrameId from, FrameId to,
+                                            std::span<const PolarSensing> sensings,
+                                            double gate_probability = 0.99);
+
+  /// The AT relative(a, b) before and after a proposed sensing of the relation i → j with
+  /// covariance `sensing_cov` (parent-frame convention, as an AT's), from the joint marginal of
+  /// frames {a, b, i, j}. The map is not changed.
+  Expected<Plan<Pose>> plan(FrameId i, FrameId j, const Covariance& sensing_cov, FrameId a,
+                            FrameId b) const;
+
+  /// The ATs and frames seen so far (the sensings that passed their gate included, as ATs named
+  /// "sensing<k>"; polar sensings are not ATs and are not in it).
+  const Network<Pose>& network() const;
+  bool started() const;
+  bool linear() const;  ///< the map has no angular error
+  FrameId reference() const;
+  /// The current estimate of a frame's pose (relative to the reference's frame) and of all.
+  Pose pose(FrameId f) const;
+  std::vector<Pose> poses() const;
+  /// The AT of b relative to a with its covariance (cross-covariance included).
+  Expected<ApproxTransform<Pose>> relative(FrameId a, FrameId b) const;
+  /// χ² of all updates at the current estimate (g2o's error definition, as the batch's).
+  double chi2() const;
+  /// Re-linearises and solves until χ² stops decreasing (relative change below `tolerance`) —
+  /// the final step of a log, after which the estimate is the batch estimator's optimum.
+  /// Returns the number of re-linearisations.
+  Expected<int> relinearise(int max_iterations = 50, double tolerance = 1e-12);
+  /// The current estimate in the batch estimator's form (for the marginals, writers, reports).
+  Estimate<Pose> estimate() const;
+  RecursiveStatistics statistics() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Replays a network's ATs in their order through a new recursive estimator, starting from the
+/// network's reference (its FIX frame, or its first frame, at its file pose). `after_each` (may
+/// be empty) is called after every AT with its index and report. Errors name the AT and line.
+template <class Pose>
+Expected<RecursiveEstimator<Pose>> replay(
+    const Network<Pose>& network, const RecursiveOptions& options = {},
+    const std::function<void(AtId, const StepReport&, const RecursiveEstimator<Pose>&)>&
+        after_each = {});
+
+}  // namespace at::graph

@@ -1,0 +1,409 @@
+#include "atnet/graph/recursive.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <filesystem>
+#include <numeric>
+
+#include "at/gaussian.hpp"
+#include "at/monte_carlo.hpp"
+#include "at/polar.hpp"
+#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/noise.hpp"
+#include "atnet/graph/residual.hpp"
+#include "atnet/io/network_io.hpp"
+#include "support/networks.hpp"
+
+namespace at::graph {
+namespace {
+
+// The synthetic network's ATs in the order a robot would log them: each loop closure right
+// after the motion that reaches its later frame.
+template <class Pose>
+Network<Pose> in_log_order(const Network<Pose>& in) {
+  std::vector<AtId> order(in.at_count());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](AtId a, AtId b) {
+    return std::max(in.at(a).from, in.at(a).to) < std::max(in.at(b).from, in.at(b).to);
+  });
+  Network<Pose> out;
+  for (const auto& f : in.frames()) out.add_frame(f.name, f.initial).value();
+  for (AtId k : order) {
+    const auto& e = in.at(k);
+    out.add_at(e.name, e.from, e.to, e.at, e.file_noise).value();
+  }
+  return out;
+}
+
+template <class Pose>
+test::Synthetic<Pose> synthetic(int frames, int closures, bool angular_error,
+                                std::uint64_t seed = 3) {
+  test::SyntheticOptions o;
+  o.frames = frames;
+  o.loop_closures = closures;
+  o.angular_error = angular_error;
+  o.seed = seed;
+  auto s = test::synthetic_network<Pose>(o);
+  s.network = in_log_order(s.network);
+  return s;
+}
+
+template <class Pose>
+double pose_gap(const Pose& a, const Pose& b) {
+  return minus(a, b).cwiseAbs().maxCoeff();
+}
+
+// Without angular error the problem is linear: after every AT the recursive estimate and the
+// newest-to-first relation equal the batch estimator's on the ATs seen so far.
+template <class Pose>
+void equals_batch_after_every_step() {
+  const auto s = synthetic<Pose>(60, 25, /*angular_error=*/false);
+  int steps = 0;
+  double worst_pose = 0.0, worst_cov = 0.0;
+  auto rec = replay<Pose>(
+      s.network, {}, [&](AtId, const StepReport& rep, const RecursiveEstimator<Pose>& r) {
+        ++steps;
+        const auto& net = r.network();
+        auto batch = estimate(net);
+        ASSERT_TRUE(batch.ok()) << batch.error().message;
+        ASSERT_EQ(batch->reason, StopReason::kLinear);
+        for (FrameId f = 0; f < net.frame_count(); ++f)
+          worst_pose = std::max(worst_pose, pose_gap(r.pose(f), batch->poses[f]));
+        auto m = Marginals<Pose>::compute(net, batch.value());
+        ASSERT_TRUE(m.ok()) << m.error().message;
+        const FrameId newest = rep.kind == StepKind::kMotion ? rep.frame : net.frame_count() - 1;
+        for (FrameId a : {FrameId(0), FrameId(net.frame_count() / 2)}) {
+          if (a == newest) continue;
+          const auto want = m->relative(a, newest).value();
+          const auto got = r.relative(a, newest).value();
+          EXPECT_LT(pose_gap(got.mean, want.mean), 1e-9);
+          worst_cov = std::max(worst_cov, (got.cov - want.cov).norm() / want.cov.norm());
+        }
+      });
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  EXPECT_TRUE(rec->linear());
+  EXPECT_EQ(steps, s.network.at_count());
+  EXPECT_LT(worst_pose, 1e-9);
+  EXPECT_LT(worst_cov, 1e-9);
+  const auto st = rec->statistics();
+  EXPECT_EQ(st.motions, s.network.frame_count() - 1);
+  EXPECT_EQ(st.measurements, s.network.at_count() - st.motions);
+  EXPECT_EQ(st.relinearisations, 0);  // linear: never needed
+}
+
+TEST(Recursive, LinearEqualsBatchAfterEveryStep2d) { equals_batch_after_every_step<Pose2>(); }
+TEST(Recursive, LinearEqualsBatchAfterEveryStep3d) { equals_batch_after_every_step<Pose3>(); }
+
+// With angular error: after the final re-linearisation the recursive estimator sits at the batch
+// optimum (χ², poses and the relations' covariances).
+template <class Pose>
+void reaches_batch_optimum(double threshold) {
+  const auto s = synthetic<Pose>(150, 50, /*angular_error=*/true, 7);
+  RecursiveOptions o;
+  o.relinearise_threshold = threshold;
+  auto rec = replay(s.network, o);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  EXPECT_FALSE(rec->linear());
+  auto it = rec->relinearise();
+  ASSERT_TRUE(it.ok()) << it.error().message;
+  auto batch = estimate(rec->network());
+  ASSERT_TRUE(batch.ok());
+  const double c_rec = rec->chi2(), c_batch = batch->chi2_final;
+  EXPECT_NEAR(c_rec, c_batch, 1e-6 * c_batch);
+  EXPECT_NEAR(c_batch, chi2(rec->network(), rec->poses()), 1e-6 * c_batch);
+  for (FrameId f = 0; f < rec->network().frame_count(); ++f)
+    EXPECT_LT(pose_gap(rec->pose(f), batch->poses[f]), 1e-6) << f;
+  auto m = Marginals<Pose>::compute(rec->network(), batch.value());
+  ASSERT_TRUE(m.ok());
+  for (FrameId b : {FrameId(40), FrameId(149)}) {
+    const auto want = m->relative(3, b).value();
+    const auto got = rec->relative(3, b).value();
+    EXPECT_LT((got.cov - want.cov).norm(), 1e-6 * want.cov.norm()) << b;
+  }
+  std::cout << "recursive (threshold " << threshold << "): " << rec->statistics().relinearisations
+            << " re-linearisations on the way, " << it.value() << " at the end; χ² " << c_rec
+            << " (batch " << c_batch << ")\n";
+}
+
+TEST(Recursive, ReachesBatchOptimum2d) { reaches_batch_optimum<Pose2>(0.1); }
+TEST(Recursive, ReachesBatchOptimum3d) { reaches_batch_optimum<Pose3>(0.1); }
+TEST(Recursive, IteratedFilterReachesBatchOptimum) { reaches_batch_optimum<Pose2>(0.0); }
+
+TEST(Recursive, RealLogReachesBatchChi2) {
+  const std::filesystem::path dir = ATNET_SHARED_DATA_DIR;
+  const auto file = dir / "2d" / "intel.g2o";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file << " (shared data absent)";
+  auto any = io::read_network(file.string());
+  ASSERT_TRUE(any.ok());
+  const auto& net = std::get<io::Loaded<Pose2>>(any.value()).network;
+  auto rec = replay(net);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  ASSERT_TRUE(rec->relinearise().ok());
+  auto batch = estimate(net);
+  ASSERT_TRUE(batch.ok());
+  EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-6 * batch->chi2_final);
+}
+
+TEST(Recursive, BadInputIsAnErrorAndLeavesTheMapUnchanged) {
+  RecursiveEstimator<Pose2> r;
+  const AT2 odo{Pose2(1, 0, 0.1), Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal()};
+  EXPECT_FALSE(r.add("a", "0", "1", odo).ok());  // not started
+  ASSERT_TRUE(r.start("0").ok());
+  EXPECT_FALSE(r.start("again").ok());
+  ASSERT_TRUE(r.add("a", "0", "1", odo).ok());
+  const auto before = r.poses();
+  auto unknown = r.add("b", "7", "8", odo);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.error().message.find("not in the map"), std::string::npos);
+  AT2 bad = odo;
+  bad.cov(0, 1) = 0.5;  // not symmetric
+  EXPECT_FALSE(r.add("c", "1", "2", bad).ok());
+  bad = odo;
+  bad.cov(0, 0) = std::nan("");
+  EXPECT_FALSE(r.add("c", "1", "2", bad).ok());
+  AT2 exact = odo;
+  exact.cov.row(2).setZero();
+  exact.cov.col(2).setZero();
+  auto mixed = r.add("d", "1", "2", exact);
+  ASSERT_FALSE(mixed.ok());
+  EXPECT_NE(mixed.error().message.find("exactly known rotation"), std::string::npos);
+  EXPECT_FALSE(r.add("e", "1", "1", odo).ok());
+  EXPECT_EQ(r.network().at_count(), 1);
+  EXPECT_EQ(r.network().frame_count(), 2);
+  const auto after = r.poses();
+  for (std::size_t f = 0; f < before.size(); ++f) EXPECT_EQ(before[f].vector(), after[f].vector());
+  EXPECT_FALSE(r.relative(0, 5).ok());
+}
+
+TEST(Recursive, ReplayNamesTheLineOfABadOrder) {
+  Network2 n;
+  const FrameId a = n.add_frame("a").value(), b = n.add_frame("b").value(),
+                c = n.add_frame("c").value(), d = n.add_frame("d").value();
+  const AT2 odo{Pose2(1, 0, 0), Eigen::Matrix3d::Identity() * 0.01};
+  n.add_at("ab", a, b, odo, {}, 3).value();
+  n.add_at("cd", c, d, odo, {}, 4).value();
+  auto r = replay(n);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("line 4"), std::string::npos) << r.error().message;
+}
+
+// ---- the sensing procedure -----------------------------------------------------------------
+
+// A linear map (no angular error) after a synthetic log.
+RecursiveEstimator<Pose2> linear_map() {
+  const auto s = synthetic<Pose2>(30, 8, /*angular_error=*/false, 11);
+  return std::move(replay(s.network)).value();
+}
+
+AT2 exact_rotation(const AT2& a) {
+  AT2 out = a;
+  out.cov.row(2).setZero();
+  out.cov.col(2).setZero();
+  return out;
+}
+
+TEST(Sensing, GateAcceptsAndRejectsAtTheChi2Quantile) {
+  for (double P : {0.9, 0.99}) {
+    int rejected = 0;
+    for (double f : {0.999, 1.001}) {
+      auto map = linear_map();
+      const FrameId i = 4, j = 21;
+      const AT2 pred = map.relative(i, j).value();
+      const Eigen::Matrix2d R = Eigen::Vector2d(0.02, 0.03).asDiagonal();
+      const Eigen::Matrix2d S = pred.cov.topLeftCorner<2, 2>() + R;
+      const double k2 = chi2_quantile(P, 2);
+      // An innovation along a direction, scaled to a Mahalanobis distance just inside / outside.
+      const Eigen::Vector2d dir = Eigen::Vector2d(0.6, -0.8);
+      const double unit = dir.dot(S.inverse() * dir);
+      const Eigen::Vector2d nu = dir * std::sqrt(f * k2 / unit);
+      AT2 z;
+      z.mean = Pose2(pred.mean.x + nu.x(), pred.mean.y + nu.y(), pred.mean.theta());
+      z.cov = Eigen::Matrix3d::Zero();
+      z.cov.topLeftCorner<2, 2>() = R;
+      const auto poses = map.poses();
+      const int ats = map.network().at_count();
+      auto rep = map.sense(i, j, std::span<const AT2>(&z, 1), P);
+      ASSERT_TRUE(rep.ok()) << rep.error().message;
+      EXPECT_NEAR(rep->gate.threshold, k2, 1e-12);
+      EXPECT_NEAR(rep->gate.distance_squared, f * k2, 1e-9 * k2);
+      EXPECT_EQ(rep->applied, f < 1.0) << P << " " << f;
+      if (!rep->applied) {  // a glitch: reported, the map untouched
+        EXPECT_EQ(rep->step.kind, StepKind::kRejected);
+        EXPECT_EQ(map.network().at_count(), ats);
+        for (FrameId g = 0; g < map.network().frame_count(); ++g)
+          EXPECT_EQ(map.pose(g).vector(), poses[g].vector());
+      } else {
+        EXPECT_EQ(map.network().at_count(), ats + 1);
+      }
+      rejected += map.statistics().rejected;
+    }
+    EXPECT_EQ(rejected, 1);
+  }
+}
+
+TEST(Sensing, RotationContradictingAnExactMapIsRejected) {
+  auto map = linear_map();
+  AT2 z = exact_rotation(map.relative(2, 9).value());
+  z.mean = Pose2(z.mean.x, z.mean.y, z.mean.theta() + 0.01);
+  z.cov.topLeftCorner<2, 2>() += Eigen::Matrix2d::Identity();
+  auto rep = map.sense(2, 9, std::span<const AT2>(&z, 1), 0.99);
+  ASSERT_TRUE(rep.ok());
+  EXPECT_FALSE(rep->applied);
+  EXPECT_TRUE(std::isinf(rep->gate.distance_squared));
+}
+
+// The planned covariance is the covariance actually obtained after making the sensing.
+TEST(Sensing, PlannedCovarianceEqualsTheActualOne) {
+  auto map = linear_map();
+  const FrameId i = 3, j = 25, a = 0, b = 28;
+  AT2 z = exact_rotation(map.relative(i, j).value());
+  z.cov.topLeftCorner<2, 2>() << 0.004, 0.001, 0.001, 0.002;
+  auto plan = map.plan(i, j, z.cov, a, b);
+  ASSERT_TRUE(plan.ok()) << plan.error().message;
+  const AT2 before = map.relative(a, b).value();
+  EXPECT_LT((plan->before.cov - before.cov).norm(), 1e-15 * before.cov.norm());
+  EXPECT_LT(plan->after.cov.trace(), before.cov.trace());  // it helps
+  auto rep = map.sense(i, j, std::span<const AT2>(&z, 1), 0.999);
+  ASSERT_TRUE(rep.ok());
+  ASSERT_TRUE(rep->applied);
+  const AT2 actual = map.relative(a, b).value();
+  EXPECT_LT((plan->after.cov - actual.cov).norm(), 1e-9 * actual.cov.norm());
+  // Independent check: the batch estimator on the map with the sensing.
+  auto batch = estimate(map.network());
+  auto m = Marginals<Pose2>::compute(map.network(), batch.value());
+  EXPECT_LT((m->relative(a, b).value().cov - plan->after.cov).norm(), 1e-9 * actual.cov.norm());
+
+  // The doorway question: the probability that frame b lies in a region, before and after.
+  const Eigen::Vector2d c(actual.mean.x, actual.mean.y);
+  const Polygon door = {c + Eigen::Vector2d(-0.08, -0.3), c + Eigen::Vector2d(0.08, -0.3),
+                        c + Eigen::Vector2d(0.08, 0.3), c + Eigen::Vector2d(-0.08, 0.3)};
+  const double p0 = probability_in_polygon(c, plan->before.cov.topLeftCorner<2, 2>(), door).value();
+  const double p1 = probability_in_polygon(c, plan->after.cov.topLeftCorner<2, 2>(), door).value();
+  EXPECT_GT(p1, p0);
+}
+
+TEST(Sensing, PlanWithAngularErrorMatchesToFirstOrder) {
+  const auto s = synthetic<Pose2>(40, 10, /*angular_error=*/true, 5);
+  auto map = std::move(replay(s.network)).value();
+  ASSERT_TRUE(map.relinearise().ok());
+  const FrameId i = 5, j = 33, a = 0, b = 39;
+  AT2 z = map.relative(i, j).value();  // a sensing that agrees with the map: no mean shift
+  z.cov = Eigen::Vector3d(1e-3, 2e-3, 1e-4).asDiagonal();
+  auto plan = map.plan(i, j, z.cov, a, b);
+  ASSERT_TRUE(plan.ok());
+  auto rep = map.sense(i, j, std::span<const AT2>(&z, 1), 0.99);
+  ASSERT_TRUE(rep.ok() && rep->applied);
+  const AT2 actual = map.relative(a, b).value();
+  EXPECT_LT((plan->after.cov - actual.cov).norm(), 1e-6 * actual.cov.norm());
+}
+
+TEST(Sensing, SeveralSensingsAreMergedBeforeTheUpdate) {
+  auto one = linear_map(), many = linear_map();
+  const FrameId i = 6, j = 17;
+  const AT2 pred = exact_rotation(one.relative(i, j).value());
+  std::vector<AT2> zs;
+  Rng rng(3);
+  for (int k = 0; k < 3; ++k) {
+    AT2 z = pred;
+    z.cov.topLeftCorner<2, 2>() << 0.01 * (k + 1), 0.002, 0.002, 0.02;
+    z.mean = Pose2(pred.mean.x + 0.05 * rng.normal(), pred.mean.y + 0.05 * rng.normal(),
+                   pred.mean.theta());
+    zs.push_back(z);
+  }
+  auto merged = merge_all(std::span<const AT2>(zs)).value();
+  auto a = many.sense(i, j, std::span<const AT2>(zs), 0.999);
+  auto b = one.sense(i, j, std::span<const AT2>(&merged, 1), 0.999);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->merged, 3);
+  ASSERT_TRUE(a->applied && b->applied);
+  EXPECT_EQ(many.network().at_count(), one.network().at_count());
+  for (FrameId f = 0; f < one.network().frame_count(); ++f)
+    EXPECT_LT(pose_gap(many.pose(f), one.pose(f)), 1e-12);
+}
+
+// A range-bearing sensing through the nonlinear model, checked against an independent dense
+// Gauss-Newton with numerical Jacobians written here.
+TEST(Sensing, PolarSensingThroughTheNonlinearModel) {
+  const auto s = synthetic<Pose2>(8, 0, /*angular_error=*/true, 9);
+  auto map = std::move(replay(s.network)).value();
+  const FrameId i = 1, j = 6;
+  const AT2 pred = map.relative(i, j).value();
+  PolarSensing z;
+  const double r = std::hypot(pred.mean.x, pred.mean.y), phi = std::atan2(pred.mean.y, pred.mean.x);
+  z.z = Eigen::Vector2d(r + 0.05, phi - 0.01);
+  z.cov = Eigen::Vector2d(0.01 * 0.01, 0.005 * 0.005).asDiagonal();
+  auto rep = map.sense_polar(i, j, std::span<const PolarSensing>(&z, 1), 0.999);
+  ASSERT_TRUE(rep.ok()) << rep.error().message;
+  ASSERT_TRUE(rep->applied);
+  ASSERT_TRUE(map.relinearise().ok());
+
+  // Dense GN over frames 1..7 (0 fixed) with finite-difference Jacobians.
+  const auto& net = map.network();
+  const int n = net.frame_count() - 1;
+  auto residuals = [&](const Eigen::VectorXd& x) {
+    auto pose = [&](FrameId f) {
+      return f == 0 ? map.pose(0) : Pose2(Eigen::Vector3d(x.segment<3>(3 * (f - 1))));
+    };
+    Eigen::VectorXd res(3 * net.at_count() + 2);
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const auto& e = net.at(k);
+      const auto W =
+          information_from_covariance(e.at.mean, e.at.cov, NoiseModel::kG2oLocal).value();
+      const Eigen::Matrix3d U = W.llt().matrixU();
+      res.segment<3>(3 * k) = U * measurement_error(e.at.mean, pose(e.from), pose(e.to));
+    }
+    const Pose2 d = between(pose(i), pose(j));
+    Eigen::Vector2d e(std::hypot(d.x, d.y) - z.z(0), wrap_angle(std::atan2(d.y, d.x) - z.z(1)));
+    res.tail<2>() = Eigen::Vector2d(e(0) / 0.01, e(1) / 0.005);
+    return res;
+  };
+  Eigen::VectorXd x(3 * n);
+  for (FrameId f = 1; f <= n; ++f) x.segment<3>(3 * (f - 1)) = map.pose(f).vector();
+  x.array() += 0.01;  // start off the optimum
+  Eigen::MatrixXd J(3 * net.at_count() + 2, 3 * n);
+  for (int it = 0; it < 20; ++it) {
+    const Eigen::VectorXd r0 = residuals(x);
+    for (int c = 0; c < 3 * n; ++c) {
+      Eigen::VectorXd xp = x, xm = x;
+      xp(c) += 1e-6;
+      xm(c) -= 1e-6;
+      J.col(c) = (residuals(xp) - residuals(xm)) / 2e-6;
+    }
+    x -= (J.transpose() * J).ldlt().solve(J.transpose() * r0);
+  }
+  for (FrameId f = 1; f <= n; ++f)
+    EXPECT_LT((map.pose(f).vector() - x.segment<3>(3 * (f - 1))).cwiseAbs().maxCoeff(), 1e-7) << f;
+  const Eigen::MatrixXd Sigma = (J.transpose() * J).inverse();
+  // Frame j's global covariance (relative to the fixed frame 0) in x, y, θ coordinates equals
+  // the parent-frame convention for a pose relative to the origin.
+  const Eigen::Matrix3d got = map.relative(0, j).value().cov;
+  const Eigen::Matrix3d want = Sigma.block<3, 3>(3 * (j - 1), 3 * (j - 1));
+  EXPECT_LT((got - want).norm(), 1e-5 * want.norm());
+}
+
+TEST(Sensing, PolarViaAppendixBAgreesWithTheNonlinearModel) {
+  const auto s = synthetic<Pose2>(10, 2, /*angular_error=*/true, 4);
+  auto a = std::move(replay(s.network)).value();
+  auto b = std::move(replay(s.network)).value();
+  const FrameId i = 2, j = 8;
+  const AT2 pred = a.relative(i, j).value();
+  PolarReading reading;
+  reading.range = std::hypot(pred.mean.x, pred.mean.y) + 0.002;
+  reading.bearing = std::atan2(pred.mean.y, pred.mean.x) + 0.001;
+  reading.heading = pred.mean.theta();
+  reading.cov = Eigen::Vector3d(1e-6, 1e-6, 1e2).asDiagonal();  // heading: no information
+  const AT2 cart = polar_to_cartesian(reading);
+  PolarSensing z;
+  z.z = Eigen::Vector2d(reading.range, reading.bearing);
+  z.cov = reading.cov.topLeftCorner<2, 2>();
+  ASSERT_TRUE(a.sense(i, j, std::span<const AT2>(&cart, 1), 0.999)->applied);
+  ASSERT_TRUE(b.sense_polar(i, j, std::span<const PolarSensing>(&z, 1), 0.999)->applied);
+  ASSERT_TRUE(a.relinearise().ok() && b.relinearise().ok());
+  for (FrameId f = 0; f < a.network().frame_count(); ++f)
+    EXPECT_LT(pose_gap(a.pose(f), b.pose(f)), 1e-4) << f;
+}
+
+}  // namespace
+}  // namespace at::graph
