@@ -8,3 +8,7 @@ target_compile_definitions(graph_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_
 add_executable(estimate_bench estimate_bench.cpp)
 target_link_libraries(estimate_bench PRIVATE atnet::graph_ceres atnet::graph_io)
 target_compile_definitions(estimate_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+add_executable(recursive_bench recursive_bench.cpp)
+target_link_libraries(recursive_bench PRIVATE atnet::graph_io)
+target_compile_definitions(recursive_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -17,6 +17,8 @@ struct BlockCholesky::Impl {
   std::vector<int> perm;                        // a given scalar order (empty: AMD)
   std::vector<int> pinv;                        // per scalar row: its position in the factor
   bool simplicial = false;
+  cholmod_dense* X = nullptr;   // the forward solution, by position
+  cholmod_dense* DB = nullptr;  // changes of b for the modifications (zero between uses)
 
   void analyze() {
     if (perm.empty()) {
@@ -42,8 +44,8 @@ void start_common(cholmod_common& c) {
 }
 }  // namespace
 
-std::vector<int> BlockCholesky::amd_order(int blocks,
-                                          const std::vector<std::pair<int, int>>& pairs) {
+std::vector<int> BlockCholesky::amd_order(int blocks, const std::vector<std::pair<int, int>>& pairs,
+                                          const std::vector<int>& last) {
   std::vector<int> order(blocks);
   if (blocks == 0) return order;
   cholmod_common c;
@@ -67,7 +69,14 @@ std::vector<int> BlockCholesky::amd_order(int blocks,
     ri[k++] = j;
   }
   p[blocks] = k;
-  const int ok = cholmod_amd(A, nullptr, 0, order.data(), &c);
+  int ok = 0;
+  if (last.empty()) {
+    ok = cholmod_amd(A, nullptr, 0, order.data(), &c);
+  } else {
+    std::vector<int> member(blocks, 0);
+    for (int b : last) member[b] = 1;
+    ok = cholmod_camd(A, nullptr, 0, member.data(), order.data(), &c);
+  }
   cholmod_free_sparse(&A, &c);
   cholmod_finish(&c);
   if (!ok) std::iota(order.begin(), order.end(), 0);
@@ -76,10 +85,14 @@ std::vector<int> BlockCholesky::amd_order(int blocks,
 
 BlockCholesky::BlockCholesky(int block_size, int blocks,
                              const std::vector<std::pair<int, int>>& pairs,
-                             const std::vector<int>& order)
+                             const std::vector<int>& order, FactorKind kind)
     : impl_(std::make_unique<Impl>()), b_(block_size), n_(blocks) {
   Impl& m = *impl_;
   start_common(m.common);
+  if (kind == FactorKind::kSimplicialLdl) {
+    m.common.supernodal = CHOLMOD_SIMPLICIAL;
+    m.common.final_ll = 0;
+  }
   if (!order.empty()) {
     if (static_cast<int>(order.size()) != blocks) throw std::logic_error("order: wrong size");
     m.common.method[0].ordering = CHOLMOD_GIVEN;
@@ -124,6 +137,8 @@ BlockCholesky::BlockCholesky(int block_size, int blocks,
 }
 
 BlockCholesky::~BlockCholesky() {
+  if (impl_->X) cholmod_free_dense(&impl_->X, &impl_->common);
+  if (impl_->DB) cholmod_free_dense(&impl_->DB, &impl_->common);
   if (impl_->L) cholmod_free_factor(&impl_->L, &impl_->common);
   if (impl_->A) cholmod_free_sparse(&impl_->A, &impl_->common);
   cholmod_finish(&impl_->common);
@@ -238,8 +253,35 @@ Status BlockCholesky::to_ldl() {
 
 int BlockCholesky::position(int row) const { return impl_->pinv[row]; }
 
+void BlockCholesky::start_forward(const Eigen::VectorXd& b) {
+  Impl& m = *impl_;
+  const int n = b_ * n_;
+  if (m.X) cholmod_free_dense(&m.X, &m.common);
+  if (!m.DB) m.DB = cholmod_zeros(n, 1, CHOLMOD_REAL, &m.common);
+  cholmod_dense* B = cholmod_allocate_dense(n, 1, n, CHOLMOD_REAL, &m.common);
+  std::copy(b.data(), b.data() + n, static_cast<double*>(B->x));
+  cholmod_dense* PB = cholmod_solve(CHOLMOD_P, m.L, B, &m.common);
+  m.X = cholmod_solve(CHOLMOD_L, m.L, PB, &m.common);
+  cholmod_free_dense(&B, &m.common);
+  cholmod_free_dense(&PB, &m.common);
+}
+
+const double* BlockCholesky::forward() const {
+  return impl_->X ? static_cast<const double*>(impl_->X->x) : nullptr;
+}
+
+Eigen::VectorXd BlockCholesky::back_solve() const {
+  Impl& m = *impl_;
+  cholmod_dense* Z = cholmod_solve(CHOLMOD_DLt, m.L, m.X, &m.common);
+  cholmod_dense* x = cholmod_solve(CHOLMOD_Pt, m.L, Z, &m.common);
+  Eigen::VectorXd out = Eigen::Map<Eigen::VectorXd>(static_cast<double*>(x->x), b_ * n_);
+  cholmod_free_dense(&Z, &m.common);
+  cholmod_free_dense(&x, &m.common);
+  return out;
+}
+
 Status BlockCholesky::add_row(int k, const std::vector<int>& rows,
-                              const std::vector<double>& values) {
+                              const std::vector<double>& values, double bk) {
   Impl& m = *impl_;
   const int n = b_ * n_;
   cholmod_sparse* R = cholmod_allocate_sparse(n, 1, rows.size(), 0, 1, 0, CHOLMOD_REAL, &m.common);
@@ -248,32 +290,45 @@ Status BlockCholesky::add_row(int k, const std::vector<int>& rows,
   static_cast<int*>(R->p)[1] = static_cast<int>(rows.size());
   std::copy(rows.begin(), rows.end(), static_cast<int*>(R->i));
   std::copy(values.begin(), values.end(), static_cast<double*>(R->x));
-  const int ok = cholmod_rowadd(k, R, m.L, &m.common);
+  double b2[2] = {bk, 0.0};
+  const int ok = m.X ? cholmod_rowadd_solve(k, R, b2, m.L, m.X, m.DB, &m.common)
+                     : cholmod_rowadd(k, R, m.L, &m.common);
   cholmod_free_sparse(&R, &m.common);
   if (!ok || m.common.status != CHOLMOD_OK)
     return Error{"row addition failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
   return {};
 }
 
-Status BlockCholesky::update(const std::vector<int>& rows, const Eigen::MatrixXd& C,
-                             bool downdate) {
+Status BlockCholesky::update(const std::vector<SparseColumn>& C, bool downdate,
+                             const SparseColumn& db) {
   Impl& m = *impl_;
-  const int n = b_ * n_, r = static_cast<int>(rows.size()), c = static_cast<int>(C.cols());
-  cholmod_sparse* S = cholmod_allocate_sparse(n, c, static_cast<std::size_t>(r) * c, 1, 1, 0,
-                                              CHOLMOD_REAL, &m.common);
+  if (C.empty()) return {};
+  const int n = b_ * n_, c = static_cast<int>(C.size());
+  std::size_t nnz = 0;
+  for (const auto& col : C) nnz += col.size();
+  cholmod_sparse* S = cholmod_allocate_sparse(n, c, nnz, 1, 1, 0, CHOLMOD_REAL, &m.common);
   if (!S) return Error{"out of memory"};
   auto* p = static_cast<int*>(S->p);
   auto* si = static_cast<int*>(S->i);
   auto* sx = static_cast<double*>(S->x);
+  int k = 0;
   for (int j = 0; j < c; ++j) {
-    p[j] = j * r;
-    for (int t = 0; t < r; ++t) {
-      si[j * r + t] = rows[t];
-      sx[j * r + t] = C(t, j);
+    p[j] = k;
+    for (auto [row, v] : C[j]) {
+      si[k] = row;
+      sx[k++] = v;
     }
   }
-  p[c] = r * c;
-  const int ok = cholmod_updown(downdate ? 0 : 1, S, m.L, &m.common);
+  p[c] = k;
+  int ok = 0;
+  if (m.X) {
+    auto* d = static_cast<double*>(m.DB->x);
+    for (auto [row, v] : db) d[row] += v;
+    ok = cholmod_updown_solve(downdate ? 0 : 1, S, m.L, m.X, m.DB, &m.common);
+    for (auto [row, v] : db) d[row] = 0.0;  // (CHOLMOD clears what it used)
+  } else {
+    ok = cholmod_updown(downdate ? 0 : 1, S, m.L, &m.common);
+  }
   cholmod_free_sparse(&S, &m.common);
   if (!ok || m.common.status != CHOLMOD_OK)
     return Error{"factor update failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};

@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -65,6 +66,21 @@ VectorXd pose_vector(const Pose3& p) {
   return v;
 }
 
+// Adds the seconds since construction to a counter when it goes out of scope.
+class Timer {
+ public:
+  explicit Timer(double& sink) : sink_(sink), t0_(std::chrono::steady_clock::now()) {}
+  ~Timer() {
+    sink_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  }
+  Timer(const Timer&) = delete;
+  Timer& operator=(const Timer&) = delete;
+
+ private:
+  double& sink_;
+  std::chrono::steady_clock::time_point t0_;
+};
+
 MatrixXd lower_cholesky(const MatrixXd& W) { return MatrixXd(W.llt().matrixL()); }
 
 }  // namespace
@@ -84,30 +100,84 @@ struct RecursiveEstimator<Pose>::Impl {
   int blocks = 0;
   std::vector<Pose> x0;  // the linearisation point, per frame
   std::vector<Factor<Pose>> factors;
+  std::vector<std::vector<int>> factors_of;  // per frame: the factors touching it
   std::unique_ptr<BlockCholesky> chol;
   int capacity = 0;
-  VectorXd g, delta;  // over capacity·bs rows (H's order)
+  VectorXd g;              // over capacity·bs rows (H's order)
+  mutable VectorXd delta;  // the solution of H δ = −g, when delta_valid
+  mutable bool delta_valid = false;
+  mutable std::vector<double> work;
   double fill_after_order = 0.0;
-  RecursiveStatistics stats;
+  mutable RecursiveStatistics stats;
   int sensings = 0;
+  int steps_since_relinearisation = 0;
   mutable std::vector<double> wide;
   mutable std::vector<char> mark;
 
   bool linear() const { return mode == 1; }
 
+  void push_factor(const Factor<Pose>& f) {
+    const int k = static_cast<int>(factors.size());
+    factors.push_back(f);
+    if (static_cast<int>(factors_of.size()) < net.frame_count())
+      factors_of.resize(net.frame_count());
+    factors_of[f.i].push_back(k);
+    factors_of[f.j].push_back(k);
+  }
+
+  // The step δ of frame f from x0: from the full solution when it is current, else by a
+  // back-substitution along f's elimination-tree path only (the forward solution is kept up to
+  // date by the factor's modifications): δ_j = y_j / D_j − Σ_i L_ij δ_i over j's ancestors i.
+  VectorXd step_of(FrameId f) const {
+    const int b = block[f];
+    if (delta_valid) return delta.segment(bs * b, bs);
+    const auto L = chol->ldl();
+    const double* y = chol->forward();
+    const std::vector<int> starts = positions(f);
+    if (mark.size() < static_cast<std::size_t>(L.n)) mark.assign(L.n, 0);
+    if (work.size() < static_cast<std::size_t>(L.n)) work.assign(L.n, 0.0);
+    std::vector<int> path;
+    for (int k : starts)
+      for (int j = k; j != -1 && !mark[j]; j = L.nz[j] > 1 ? L.i[L.p[j] + 1] : -1) {
+        mark[j] = 1;
+        path.push_back(j);
+      }
+    std::sort(path.begin(), path.end());
+    for (auto it = path.rbegin(); it != path.rend(); ++it) {
+      const int j = *it;
+      double v = y[j] / L.x[L.p[j]];
+      for (int q = L.p[j] + 1; q < L.p[j] + L.nz[j]; ++q) v -= L.x[q] * work[L.i[q]];
+      work[j] = v;
+    }
+    VectorXd out(bs);
+    for (int r = 0; r < bs; ++r) out(r) = work[starts[r]];
+    for (int j : path) {
+      mark[j] = 0;
+      work[j] = 0.0;
+    }
+    return out;
+  }
+
+  void ensure_delta() const {
+    if (delta_valid) return;
+    Timer t(stats.seconds_solve);
+    delta = chol->back_solve();
+    delta_valid = true;
+  }
+
   Pose current(FrameId f) const {
     const int b = block[f];
     if (b < 0) return x0[f];
+    const VectorXd d = step_of(f);
     if (linear()) {
-      const Eigen::Matrix<double, kT, 1> t =
-          x0[f].translation() + delta.template segment<kT>(kT * b);
+      const Eigen::Matrix<double, kT, 1> t = x0[f].translation() + d;
       if constexpr (B == 3) {
         return Pose2(t.x(), t.y(), x0[f].theta());
       } else {
         return Pose3(t, x0[f].q);
       }
     }
-    return plus(x0[f], typename Pose::Tangent(delta.template segment<B>(B * b)));
+    return plus(x0[f], typename Pose::Tangent(d));
   }
 
   // e, ∂e/∂δi, ∂e/∂δj of a factor at poses xs (per frame).
@@ -141,6 +211,7 @@ struct RecursiveEstimator<Pose>::Impl {
   }
 
   double chi2() const {
+    ensure_delta();
     std::vector<Pose> xs(net.frame_count());
     for (FrameId f = 0; f < net.frame_count(); ++f) xs[f] = current(f);
     double s = 0.0;
@@ -169,6 +240,14 @@ struct RecursiveEstimator<Pose>::Impl {
   // Builds H and g at x0 over all factors, orders (AMD over the blocks present, then the free
   // capacity in order, so new frames are eliminated last), factors and converts to L D Lᵀ.
   Status refactor(int new_capacity) {
+    Timer t(stats.seconds_refactor);
+    if (Status s = build_factor(new_capacity); !s) return s;
+    chol->start_forward(-g);
+    delta_valid = false;
+    return {};
+  }
+
+  Status build_factor(int new_capacity) {
     capacity = new_capacity;
     std::vector<std::pair<int, int>> pairs;
     pairs.reserve(factors.size());
@@ -176,9 +255,14 @@ struct RecursiveEstimator<Pose>::Impl {
       const int a = block[f.i], b = block[f.j];
       if (a >= 0 && b >= 0 && a != b) pairs.push_back({a, b});
     }
-    std::vector<int> order = BlockCholesky::amd_order(blocks, pairs);
+    // The newest frame is eliminated last: the robot's queries and the next motion and loop
+    // closures touch it, and its path to the root of the elimination tree is then short.
+    std::vector<int> last;
+    if (blocks > 1) last.push_back(blocks - 1);
+    std::vector<int> order = BlockCholesky::amd_order(blocks, pairs, last);
     for (int b = blocks; b < capacity; ++b) order.push_back(b);
-    chol = std::make_unique<BlockCholesky>(bs, capacity, pairs, order);
+    chol = std::make_unique<BlockCholesky>(bs, capacity, pairs, order,
+                                           BlockCholesky::FactorKind::kSimplicialLdl);
     g = VectorXd::Zero(static_cast<Eigen::Index>(bs) * capacity);
     VectorXd e;
     MatrixXd Ji, Jj;
@@ -205,7 +289,7 @@ struct RecursiveEstimator<Pose>::Impl {
     if (Status s = chol->to_ldl(); !s) return s;
     fill_after_order = factor_nonzeros();
     ++stats.reorders;
-    return solve();
+    return {};
   }
 
   double factor_nonzeros() const {
@@ -215,18 +299,20 @@ struct RecursiveEstimator<Pose>::Impl {
     return s;
   }
 
-  Status solve() {
-    delta = chol->solve(-g);
+  double largest_step() const {
+    ensure_delta();
+    return blocks ? delta.head(static_cast<Eigen::Index>(bs) * blocks).cwiseAbs().maxCoeff() : 0.0;
+  }
+
+  Status check_finite() const {
+    ensure_delta();
     if (!delta.allFinite()) return Error{"the recursive estimate is not finite"};
     return {};
   }
 
-  double largest_step() const {
-    return blocks ? delta.head(static_cast<Eigen::Index>(bs) * blocks).cwiseAbs().maxCoeff() : 0.0;
-  }
-
   // Moves the linearisation point to the estimate and refactors.
   Status relinearise_once() {
+    ensure_delta();
     for (FrameId f = 0; f < net.frame_count(); ++f) x0[f] = current(f);
     ++stats.relinearisations;
     return refactor(capacity);
@@ -234,13 +320,16 @@ struct RecursiveEstimator<Pose>::Impl {
 
   // After a step: re-linearise while the step is large, reorder when fill has grown.
   Status settle(StepReport& rep) {
-    if (!linear()) {
+    ++steps_since_relinearisation;
+    if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
       while (rep.relinearisations < o.max_relinearisations &&
              largest_step() > o.relinearise_threshold) {
         if (Status s = relinearise_once(); !s) return s;
         ++rep.relinearisations;
         rep.reordered = true;
+        steps_since_relinearisation = 0;
       }
+      if (Status s = check_finite(); !s) return s;
     }
     if (!rep.reordered && factor_nonzeros() > o.reorder_fill_ratio * fill_after_order + 1000.0) {
       if (Status s = refactor(capacity); !s) return s;
@@ -254,6 +343,7 @@ struct RecursiveEstimator<Pose>::Impl {
     if (blocks == capacity) {
       if (Status s = refactor(std::max(64, 2 * capacity)); !s) return s;
     }
+    Timer t(stats.seconds_modify);
     block[n] = blocks++;
     VectorXd e;
     MatrixXd Ji, Jj;
@@ -265,7 +355,19 @@ struct RecursiveEstimator<Pose>::Impl {
     const MatrixXd Hnn = Jn.transpose() * f.W * Jn;
     const std::vector<int> pn = positions(n), po = positions(known);
     MatrixXd Hon;
-    if (!po.empty()) Hon = Jo.transpose() * f.W * Jn;
+    if (!po.empty()) {
+      // The known frame's information first: before it, the new frame's Schur complement
+      // would be singular (H_nn − H_no H_oo⁻¹ H_on = 0 for a frame seen by one AT).
+      Hon = Jo.transpose() * f.W * Jn;
+      Factor<Pose> only = f;  // the known frame's share alone
+      only.i = known;
+      std::vector<BlockCholesky::SparseColumn> C;
+      columns_of(only, Jo, Jo, C, /*only_i=*/true);
+      BlockCholesky::SparseColumn db;
+      add_gradient(known, Jo.transpose() * f.W * e, db);
+      if (Status s = chol->update(C, false, db); !s) return s;
+    }
+    g.segment(bs * block[n], bs) = Jn.transpose() * f.W * e;
     for (int r = 0; r < bs; ++r) {
       std::vector<int> rows;
       std::vector<double> values;
@@ -277,45 +379,54 @@ struct RecursiveEstimator<Pose>::Impl {
         rows.push_back(pn[q]);
         values.push_back(Hnn(q, r));
       }
-      if (Status s = chol->add_row(pn[r], rows, values); !s) return s;
+      if (Status s = chol->add_row(pn[r], rows, values, -g(bs * block[n] + r)); !s) return s;
     }
-    g.segment(bs * block[n], bs) = Jn.transpose() * f.W * e;
-    if (!po.empty()) {
-      g.segment(bs * block[known], bs) += Jo.transpose() * f.W * e;
-      if (Status s = update_rows({known}, {&Jo}, f.U); !s) return s;
-    }
+    delta_valid = false;
     return {};
   }
 
-  // L D Lᵀ += C Cᵀ with C = [J_fᵀ U] over the given frames' rows.
-  Status update_rows(const std::vector<FrameId>& frames, const std::vector<const MatrixXd*>& Js,
-                     const MatrixXd& U) {
-    std::vector<std::pair<int, VectorXd>> rows;
-    for (std::size_t k = 0; k < frames.size(); ++k) {
-      const std::vector<int> p = positions(frames[k]);
-      if (p.empty()) continue;
-      const MatrixXd C = Js[k]->transpose() * U;
-      for (int r = 0; r < bs; ++r) rows.push_back({p[r], C.row(r).transpose()});
+  // g += dg on frame f's rows, recording the change of the right-hand side −g by position.
+  void add_gradient(FrameId f, const VectorXd& dg, BlockCholesky::SparseColumn& db) {
+    const int b = block[f];
+    if (b < 0) return;
+    g.segment(bs * b, bs) += dg;
+    const std::vector<int> p = positions(f);
+    for (int r = 0; r < bs; ++r) db.push_back({p[r], -dg(r)});
+  }
+
+  // The columns of C = [J_iᵀ U; J_jᵀ U] over the factor's frames' rows (C Cᵀ = Jᵀ W J), in
+  // factor positions, appended to `out`.
+  void columns_of(const Factor<Pose>& f, const MatrixXd& Ji, const MatrixXd& Jj,
+                  std::vector<BlockCholesky::SparseColumn>& out, bool only_i = false) const {
+    std::vector<std::pair<int, int>> rows;  // (position, row in [Ci; Cj])
+    const std::vector<int> pi = positions(f.i), pj = only_i ? std::vector<int>{} : positions(f.j);
+    for (int r = 0; r < static_cast<int>(pi.size()); ++r) rows.push_back({pi[r], r});
+    for (int r = 0; r < static_cast<int>(pj.size()); ++r) rows.push_back({pj[r], bs + r});
+    if (rows.empty()) return;
+    std::sort(rows.begin(), rows.end());
+    MatrixXd C(2 * bs, f.U.cols());
+    C.topRows(bs) = Ji.transpose() * f.U;
+    C.bottomRows(bs) = Jj.transpose() * f.U;
+    for (int c = 0; c < C.cols(); ++c) {
+      BlockCholesky::SparseColumn col;
+      // (zeros kept: the rows whose right-hand side changes must be in C's pattern)
+      for (auto [pos, r] : rows) col.push_back({pos, C(r, c)});
+      out.push_back(std::move(col));
     }
-    if (rows.empty()) return {};
-    std::sort(rows.begin(), rows.end(),
-              [](const auto& a, const auto& b) { return a.first < b.first; });
-    std::vector<int> idx;
-    MatrixXd C(rows.size(), U.cols());
-    for (std::size_t t = 0; t < rows.size(); ++t) {
-      idx.push_back(rows[t].first);
-      C.row(t) = rows[t].second.transpose();
-    }
-    return chol->update(idx, C);
   }
 
   Status measurement(const Factor<Pose>& f) {
+    Timer t(stats.seconds_modify);
     VectorXd e;
     MatrixXd Ji, Jj;
     linearise(f, x0, e, Ji, Jj);
-    if (block[f.i] >= 0) g.segment(bs * block[f.i], bs) += Ji.transpose() * f.W * e;
-    if (block[f.j] >= 0) g.segment(bs * block[f.j], bs) += Jj.transpose() * f.W * e;
-    return update_rows({f.i, f.j}, {&Ji, &Jj}, f.U);
+    BlockCholesky::SparseColumn db;
+    add_gradient(f.i, Ji.transpose() * f.W * e, db);
+    add_gradient(f.j, Jj.transpose() * f.W * e, db);
+    std::vector<BlockCholesky::SparseColumn> C;
+    columns_of(f, Ji, Jj, C);
+    delta_valid = false;
+    return chol->update(C, false, db);
   }
 
   // The joint covariance of the frames' global poses (B per frame, zero for the reference and,
@@ -471,7 +582,7 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
                      std::to_string(gap) + " rad"};
       }
     }
-    m.factors.push_back(f);
+    m.push_factor(f);
     if (Status s = m.measurement(m.factors.back()); !s) return Error{s.message()};
     rep.kind = StepKind::kMeasurement;
     ++m.stats.measurements;
@@ -491,7 +602,7 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
     // (the factor joins the list once the new frame has its block: a refactor for capacity
     // inside add_frame_through must not see it)
     if (Status s = m.add_frame_through(f, n); !s) return Error{s.message()};
-    m.factors.push_back(f);
+    m.push_factor(f);
     rep.kind = StepKind::kMotion;
     rep.frame = n;
     ++m.stats.motions;
@@ -501,7 +612,6 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
     (void)m.net.add_at(name + "#" + std::to_string(m.net.at_count()), m.factors.back().i,
                        m.factors.back().j, at, noise);
   }
-  if (Status s = m.solve(); !s) return Error{s.message()};
   if (Status s = m.settle(rep); !s) return Error{s.message()};
   return rep;
 }
@@ -609,9 +719,8 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense_polar(
   f.p = z;
   f.W = C.inverse();
   f.U = lower_cholesky(f.W);
-  m.factors.push_back(f);
+  m.push_factor(f);
   if (Status s = m.measurement(m.factors.back()); !s) return Error{s.message()};
-  if (Status s = m.solve(); !s) return Error{s.message()};
   if (Status s = m.settle(rep.step); !s) return Error{s.message()};
   rep.step.kind = StepKind::kMeasurement;
   ++m.stats.measurements;
@@ -687,6 +796,7 @@ Pose RecursiveEstimator<Pose>::pose(FrameId f) const {
 }
 template <class Pose>
 std::vector<Pose> RecursiveEstimator<Pose>::poses() const {
+  impl_->ensure_delta();
   std::vector<Pose> out(impl_->net.frame_count());
   for (FrameId f = 0; f < impl_->net.frame_count(); ++f) out[f] = impl_->current(f);
   return out;

@@ -20,12 +20,17 @@ class BlockCholesky {
   /// `pairs` lists the off-diagonal blocks (i ≠ j, either order, duplicates allowed) of a matrix
   /// of `blocks` × `blocks` blocks of size `block_size`; diagonal blocks always exist. `order`,
   /// if not empty, is the elimination order of the blocks (order[k] is the k-th block eliminated;
-  /// a permutation of 0..blocks−1), used as given; otherwise AMD chooses one.
+  /// a permutation of 0..blocks−1), used as given; otherwise AMD chooses one. A supernodal
+  /// factor is fastest to compute; a simplicial L D Lᵀ one is smaller (no amalgamated zeros) and
+  /// is what the modifications below work on.
+  enum class FactorKind { kSupernodal, kSimplicialLdl };
   BlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs,
-                const std::vector<int>& order = {});
+                const std::vector<int>& order = {}, FactorKind kind = FactorKind::kSupernodal);
 
-  /// A fill-reducing (AMD) elimination order of the blocks of this pattern, as for `order`.
-  static std::vector<int> amd_order(int blocks, const std::vector<std::pair<int, int>>& pairs);
+  /// A fill-reducing (AMD) elimination order of the blocks of this pattern, as for `order`;
+  /// the blocks in `last` are constrained to come after all others (CAMD).
+  static std::vector<int> amd_order(int blocks, const std::vector<std::pair<int, int>>& pairs,
+                                    const std::vector<int>& last = {});
   ~BlockCholesky();
   BlockCholesky(const BlockCholesky&) = delete;
   BlockCholesky& operator=(const BlockCholesky&) = delete;
@@ -77,15 +82,27 @@ class BlockCholesky {
   // values are not updated). Positions are the factor's (permuted) scalar rows: position(r) is
   // where row r of H sits.
 
-  /// Converts the numeric factor to simplicial L D Lᵀ (unit L, D on L's diagonal).
+  /// Converts the numeric factor to simplicial L D Lᵀ (unit L, D on L's diagonal), unpacked so
+  /// columns can grow.
   Status to_ldl();
   int position(int row) const;
+  /// Starts keeping the forward solution y = L⁻¹ P b (unit L) of a right-hand side b (H's row
+  /// order) up to date through the modifications below, which then take b's changes.
+  void start_forward(const Eigen::VectorXd& b);
+  /// y, by position (valid after start_forward).
+  const double* forward() const;
+  /// The solution of H x = b from the kept forward solution: x = Pᵀ L⁻ᵀ D⁻¹ y (H's row order).
+  Eigen::VectorXd back_solve() const;
   /// Adds row and column `k` (a position whose row and column of L are still the identity's)
-  /// with the entries `rows` (positions ≤ k) and `values` of the new matrix's column k.
-  Status add_row(int k, const std::vector<int>& rows, const std::vector<double>& values);
-  /// L D Lᵀ + C Cᵀ (update) or − C Cᵀ (downdate); C is dense with its rows at `rows`
-  /// (positions, increasing).
-  Status update(const std::vector<int>& rows, const Eigen::MatrixXd& C, bool downdate = false);
+  /// with the entries `rows` (positions ≤ k) and `values` of the new matrix's column k; `bk` is
+  /// the new entry k of b (positions).
+  Status add_row(int k, const std::vector<int>& rows, const std::vector<double>& values,
+                 double bk = 0.0);
+  /// L D Lᵀ + C Cᵀ (update) or − C Cᵀ (downdate); C's columns are lists of (position, value),
+  /// each in increasing position. `db` lists changes of b (positions) on the rows C touches.
+  using SparseColumn = std::vector<std::pair<int, double>>;
+  Status update(const std::vector<SparseColumn>& C, bool downdate = false,
+                const SparseColumn& db = {});
   /// The simplicial L D Lᵀ factor: column j holds D_j first, then the rows below, increasing.
   struct LdlView {
     int n = 0;

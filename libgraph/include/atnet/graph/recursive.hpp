@@ -46,6 +46,9 @@ struct RecursiveOptions {
   double relinearise_threshold = 0.1;
   /// At most this many re-linearisations (Gauss-Newton steps) after one AT.
   int max_relinearisations = 10;
+  /// ... and not before this many ATs since the last one (each is a refactorisation of the whole
+  /// map; in between, the estimate is the Gauss-Newton step from the linearisation point).
+  int relinearise_interval = 50;
   /// Reorder (refactor with a fresh AMD order) when the factor has grown to this multiple of
   /// its size after the last ordering.
   double reorder_fill_ratio = 2.5;
@@ -72,6 +75,11 @@ struct RecursiveStatistics {
   int relinearisations = 0;
   int reorders = 0;  ///< refactorisations with a fresh order (incl. re-linearisations)
   double factor_nonzeros = 0.0;
+  // Where the time went (seconds): refactorisations (assembly, ordering, factorisation),
+  // row additions and updates of the factor, and the solves for the estimate.
+  double seconds_refactor = 0.0;
+  double seconds_modify = 0.0;
+  double seconds_solve = 0.0;
 };
 
 /// A range-bearing sensing of frame `to`'s origin from frame `from`: 2-D (range, bearing), 3-D
