@@ -8,6 +8,7 @@ add_library(at
   src/polar.cpp
   src/rpy.cpp
   src/monte_carlo.cpp
+  src/sensing.cpp
 )
 add_library(atnet::at ALIAS at)
 target_include_directories(at PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

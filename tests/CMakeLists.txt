@@ -20,6 +20,7 @@ add_executable(at_tests
   at/polar_test.cpp
   at/rpy_test.cpp
   at/monte_carlo_test.cpp
+  at/sensing_test.cpp
 )
 target_link_libraries(at_tests PRIVATE atnet_test_support GTest::gtest_main)
 gtest_discover_tests(at_tests DISCOVERY_TIMEOUT 60)

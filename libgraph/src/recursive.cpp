@@ -617,6 +617,20 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
 }
 
 template <class Pose>
+Expected<FeasibilityReport<Pose>> RecursiveEstimator<Pose>::feasibility(FrameId sensor,
+                                                                        FrameId object,
+                                                                        const FieldOfView& fov,
+                                                                        double confidence) const {
+  auto rel = relative(sensor, object);
+  if (!rel) return rel.error();
+  const Eigen::Vector2d m = rel->mean.translation().template head<2>();
+  const Eigen::Matrix2d C = rel->cov.template topLeftCorner<2, 2>();
+  auto f = at::feasibility(m, C, fov, confidence);
+  if (!f) return f.error();
+  return FeasibilityReport<Pose>{rel.value(), f.value()};
+}
+
+template <class Pose>
 Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense(
     FrameId from, FrameId to, std::span<const ApproxTransform<Pose>> sensings,
     double gate_probability) {

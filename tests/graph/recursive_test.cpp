@@ -99,10 +99,11 @@ TEST(Recursive, LinearEqualsBatchAfterEveryStep3d) { equals_batch_after_every_st
 // With angular error: after the final re-linearisation the recursive estimator sits at the batch
 // optimum (χ², poses and the relations' covariances).
 template <class Pose>
-void reaches_batch_optimum(double threshold) {
+void reaches_batch_optimum(double threshold, int interval = 50) {
   const auto s = synthetic<Pose>(150, 50, /*angular_error=*/true, 7);
   RecursiveOptions o;
   o.relinearise_threshold = threshold;
+  o.relinearise_interval = interval;
   auto rec = replay(s.network, o);
   ASSERT_TRUE(rec.ok()) << rec.error().message;
   EXPECT_FALSE(rec->linear());
@@ -129,7 +130,7 @@ void reaches_batch_optimum(double threshold) {
 
 TEST(Recursive, ReachesBatchOptimum2d) { reaches_batch_optimum<Pose2>(0.1); }
 TEST(Recursive, ReachesBatchOptimum3d) { reaches_batch_optimum<Pose3>(0.1); }
-TEST(Recursive, IteratedFilterReachesBatchOptimum) { reaches_batch_optimum<Pose2>(0.0); }
+TEST(Recursive, IteratedFilterReachesBatchOptimum) { reaches_batch_optimum<Pose2>(0.0, 1); }
 
 TEST(Recursive, RealLogReachesBatchChi2) {
   const std::filesystem::path dir = ATNET_SHARED_DATA_DIR;
@@ -187,6 +188,22 @@ TEST(Recursive, ReplayNamesTheLineOfABadOrder) {
   auto r = replay(n);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().message.find("line 4"), std::string::npos) << r.error().message;
+}
+
+TEST(Sensing, FeasibilityOfTheMapsPrediction) {
+  const auto s = synthetic<Pose2>(30, 8, /*angular_error=*/true, 11);
+  auto map = std::move(replay(s.network)).value();
+  const FieldOfView fov{6.0, 1.2, 0.2};
+  auto f = map.feasibility(20, 23, fov, 0.9);
+  ASSERT_TRUE(f.ok()) << f.error().message;
+  const AT2 rel = map.relative(20, 23).value();
+  EXPECT_LT(pose_gap(f->predicted.mean, rel.mean), 1e-15);
+  const auto want =
+      feasibility(Eigen::Vector2d(rel.mean.x, rel.mean.y), rel.cov.topLeftCorner<2, 2>(), fov, 0.9)
+          .value();
+  EXPECT_EQ(f->feasibility.probability, want.probability);
+  EXPECT_EQ(f->feasibility.inside, want.inside);
+  EXPECT_FALSE(map.feasibility(20, 99, fov, 0.9).ok());
 }
 
 // ---- the sensing procedure -----------------------------------------------------------------

@@ -35,6 +35,7 @@
 #include "at/approx_transform.hpp"
 #include "at/expected.hpp"
 #include "at/gaussian.hpp"
+#include "at/sensing.hpp"
 #include "atnet/graph/estimate.hpp"
 #include "atnet/graph/network.hpp"
 
@@ -102,6 +103,14 @@ struct SensingReport {
   StepReport step;
 };
 
+/// Step 1 of Section 6.2: the predicted AT of the object in the sensor's frame and whether
+/// sensing it is feasible.
+template <class Pose>
+struct FeasibilityReport {
+  ApproxTransform<Pose> predicted;
+  Feasibility feasibility;
+};
+
 /// A proposed sensing's effect on a relation, without changing the map.
 template <class Pose>
 struct Plan {
@@ -129,6 +138,11 @@ class RecursiveEstimator {
   Expected<StepReport> add(const std::string& name, const std::string& from, const std::string& to,
                            const ApproxTransform<Pose>& at,
                            const std::optional<FileNoise<Pose>>& noise = {});
+
+  /// Section 6.2, step 1: the AT of `object` relative to `sensor` and the feasibility of sensing
+  /// it with the field of view at `confidence` (at/sensing.hpp; in 3-D, the x-y top view).
+  Expected<FeasibilityReport<Pose>> feasibility(FrameId sensor, FrameId object,
+                                                const FieldOfView& fov, double confidence) const;
 
   /// Section 6.2, steps 2–3: merges the sensings of the relation from → to (Eqs. 8–10), gates
   /// the merged one against the prediction relative(from, to) at `gate_probability` (χ² with as
