@@ -139,7 +139,8 @@ const char* kMcHelp =
 const char* kCompareHelp =
     "usage: atnet compare FILE FROM TO [options]\n"
     "\n"
-    "The AT of TO relative to FROM by the reducer, the global estimator and Monte Carlo, side by\n"
+    "The AT of TO relative to FROM by the reducer, the global estimator, the recursive estimator\n"
+    "(the file's ATs one by one in order, then a final re-linearisation) and Monte Carlo, side by\n"
     "side: means, standard deviations, and each one's difference from the global estimate\n"
     "(Mahalanobis distance of the means in the global covariance, relative covariance "
     "difference).\n"
@@ -304,6 +305,10 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
         {"reduce", r->at, r->expression + " [" + at::graph::reduction_kind_name(r->kind) + "]"});
   else
     rows.push_back({"reduce", std::nullopt, r.error().message});
+  if (auto rec = recursive_relative(net, from, to, so))
+    rows.push_back({"recursive", rec.value(), "ATs in file order"});
+  else
+    rows.push_back({"recursive", std::nullopt, rec.error().message});
   if (samples > 0) {
     int failures = 0;
     const auto s = resample(net, *a, *b, Method::kGlobal, so, warm, samples, seed, failures);

@@ -145,10 +145,15 @@ const char* kQueryHelp =
     "The AT of TO relative to FROM: mean, covariance, standard deviations and the P-confidence\n"
     "ellipse (2-D) or position ellipsoid (3-D). --method global (default) solves the whole\n"
     "network with the global-frame estimator and takes the joint marginal of the two frames\n"
-    "(cross-covariance included); --method reduce uses the series-parallel reducer.\n"
+    "(cross-covariance included); --method reduce uses the series-parallel reducer;\n"
+    "--method recursive processes the ATs one by one in the file's order with the recursive\n"
+    "(information-form Kalman) estimator, as a robot would, then re-linearises once more.\n"
     "\n"
     "options:\n"
-    "  --method M            global (default) or reduce\n"
+    "  --method M            global (default), reduce or recursive\n"
+    "  --relinearise-threshold T  recursive: re-linearise when a frame's step exceeds T\n"
+    "                        (metres or radians; default 0.1)\n"
+    "  --relinearise-interval N   recursive: ... at most every N ATs (default 50)\n"
     "  --confidence P        probability of the ellipse (default 0.9)\n"
     "  --degrees             print angles in degrees\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
@@ -168,6 +173,10 @@ int query(const Network<Pose>& net, const std::string& file, const std::string& 
     if (!r) return say(r.error().message), kExitFailed;
     result = r->at;
     extra = r->expression;
+  } else if (method == "recursive") {
+    auto r = recursive_relative(net, from, to, so);
+    if (!r) return say(file + ": " + r.error().message), kExitFailed;
+    result = r.value();
   } else {
     auto e = solve(net, so);
     if (!e) return say(file + ": " + e.error().message), kExitFailed;
@@ -313,8 +322,8 @@ int run_query(const std::vector<std::string>& argv) {
     return usage_error(a.ok() ? err : a.error(), kQueryHelp);
   }
   const std::string method = a.option("method").value_or("global");
-  if (method != "global" && method != "reduce")
-    return usage_error("--method must be global or reduce", kQueryHelp);
+  if (method != "global" && method != "reduce" && method != "recursive")
+    return usage_error("--method must be global, reduce or recursive", kQueryHelp);
   const auto& p = a.positional();
   if (p.size() != 3) return usage_error("query needs FILE FROM TO", kQueryHelp);
   auto net = load(p[0], a.flag("skip-bad"));

@@ -62,8 +62,8 @@ bool read_common(Args& a, Common& c, std::string& error) {
 }
 
 std::set<std::string> with_solve_options(std::set<std::string> s) {
-  for (const char* n :
-       {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations", "reference"}) {
+  for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
+                        "reference", "relinearise-threshold", "relinearise-interval"}) {
     s.insert(n);
   }
   return s;
@@ -117,6 +117,15 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
     e.max_iterations = static_cast<int>(*v);
   }
   if (auto r = a.option("reference")) s.reference_name = *r;
+  if (auto v = a.number("relinearise-threshold")) {
+    if (!(*v >= 0)) return error = "--relinearise-threshold must be >= 0", false;
+    s.recursive.relinearise_threshold = *v;
+  }
+  if (auto v = a.number("relinearise-interval")) {
+    if (!(*v >= 1 && *v <= 1e9) || *v != static_cast<int>(*v))
+      return error = "--relinearise-interval must be a whole number >= 1", false;
+    s.recursive.relinearise_interval = static_cast<int>(*v);
+  }
   if (!a.ok()) return error = a.error(), false;
   return true;
 }
@@ -138,6 +147,41 @@ at::Expected<at::graph::Estimate<Pose>> solve(const at::graph::Network<Pose>& ne
   }
   return s.ceres ? at::ceres_backend::estimate(net, o) : at::graph::estimate(net, o);
 }
+
+template <class Pose>
+at::Expected<at::ApproxTransform<Pose>> recursive_relative(const at::graph::Network<Pose>& net,
+                                                           const std::string& from,
+                                                           const std::string& to,
+                                                           const SolveOptions& s) {
+  const bool bar = stderr_is_terminal() && net.at_count() >= 2000;
+  int shown = -1;
+  auto rec = at::graph::replay<Pose>(
+      net, s.recursive,
+      [&](at::graph::AtId k, const at::graph::StepReport&,
+          const at::graph::RecursiveEstimator<Pose>&) {
+        if (!bar) return;
+        const int pct = static_cast<int>(100.0 * (k + 1) / net.at_count());
+        if (pct != shown) {
+          shown = pct;
+          std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)", pct, k + 1, net.at_count());
+        }
+      });
+  if (bar) std::fprintf(stderr, "\n");
+  if (!rec) return rec.error();
+  if (auto r = rec->relinearise(s.estimate.max_iterations); !r) return r.error();
+  const auto a = rec->network().find_frame(from), b = rec->network().find_frame(to);
+  for (const auto& [name, id] : {std::pair{from, a}, std::pair{to, b}}) {
+    if (!id) return at::Error{"frame '" + name + "' is not reached by any AT in log order"};
+  }
+  return rec->relative(*a, *b);
+}
+
+template at::Expected<at::ApproxTransform<at::Pose2>> recursive_relative(
+    const at::graph::Network<at::Pose2>&, const std::string&, const std::string&,
+    const SolveOptions&);
+template at::Expected<at::ApproxTransform<at::Pose3>> recursive_relative(
+    const at::graph::Network<at::Pose3>&, const std::string&, const std::string&,
+    const SolveOptions&);
 
 template at::Expected<at::graph::Estimate<at::Pose2>> solve(const at::graph::Network<at::Pose2>&,
                                                             const SolveOptions&);

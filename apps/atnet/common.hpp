@@ -9,6 +9,7 @@
 #include "args.hpp"
 #include "at/expected.hpp"
 #include "atnet/graph/estimate.hpp"
+#include "atnet/graph/recursive.hpp"
 #include "atnet/io/network_io.hpp"
 #include "report.hpp"
 
@@ -45,6 +46,7 @@ bool read_common(Args& a, Common& c, std::string& error);
 /// --backend, --init, --algorithm, --robust, --robust-scale, --max-iterations, --reference.
 struct SolveOptions {
   at::graph::EstimateOptions estimate;
+  at::graph::RecursiveOptions recursive;  ///< --relinearise-threshold, --relinearise-interval
   bool ceres = false;
   std::string reference_name;
 };
@@ -56,6 +58,15 @@ std::set<std::string> with_solve_options(std::set<std::string> s);
 template <class Pose>
 at::Expected<at::graph::Estimate<Pose>> solve(const at::graph::Network<Pose>& net,
                                               const SolveOptions& s);
+
+/// The recursive estimator over the network's ATs in log order, then its final
+/// re-linearisation (progress on stderr when it is a terminal), and the AT of `to` relative to
+/// `from` from it (frames by name).
+template <class Pose>
+at::Expected<at::ApproxTransform<Pose>> recursive_relative(const at::graph::Network<Pose>& net,
+                                                           const std::string& from,
+                                                           const std::string& to,
+                                                           const SolveOptions& s);
 
 /// Whether stderr is a terminal (progress bars).
 bool stderr_is_terminal();

@@ -880,14 +880,56 @@ Expected<RecursiveEstimator<Pose>> replay(
   RecursiveEstimator<Pose> est(options);
   if (auto s = est.start(net.frame(ref).name, net.frame(ref).initial.value_or(Pose())); !s)
     return s.error();
+  // ATs in file order; one between two frames not yet in the map waits until one of them is.
+  std::vector<std::vector<AtId>> waiting(net.frame_count());  // at both of its frames
+  std::vector<char> known(net.frame_count(), 0), done(net.at_count(), 0), queued(net.at_count(), 0);
+  known[ref] = 1;
+  int pending = 0;
   for (AtId k = 0; k < net.at_count(); ++k) {
-    const auto& e = net.at(k);
-    auto rep = est.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
-    if (!rep) {
-      return Error{(e.line > 0 ? "line " + std::to_string(e.line) + ": " : std::string()) +
-                   rep.error().message};
+    std::vector<AtId> ready = {k};
+    while (!ready.empty()) {
+      const AtId j = ready.back();
+      ready.pop_back();
+      if (done[j]) continue;
+      const auto& e = net.at(j);
+      if (!known[e.from] && !known[e.to]) {
+        if (!queued[j]) {
+          waiting[e.from].push_back(j);
+          waiting[e.to].push_back(j);
+          queued[j] = 1;
+          ++pending;
+        }
+        continue;
+      }
+      auto rep = est.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
+      if (!rep) {
+        return Error{(e.line > 0 ? "line " + std::to_string(e.line) + ": " : std::string()) +
+                     rep.error().message};
+      }
+      done[j] = 1;
+      if (queued[j]) --pending;
+      if (after_each) after_each(j, rep.value(), est);
+      for (FrameId f : {e.from, e.to}) {
+        if (known[f]) continue;
+        known[f] = 1;
+        // Released in their file order (the stack pops the last pushed first).
+        for (auto it = waiting[f].rbegin(); it != waiting[f].rend(); ++it) ready.push_back(*it);
+        waiting[f].clear();
+      }
     }
-    if (after_each) after_each(k, rep.value(), est);
+  }
+  if (pending > 0) {
+    std::string where;
+    int listed = 0;
+    for (AtId w = 0; w < net.at_count() && listed < 5; ++w)
+      if (!done[w] && listed++ < 5) {
+        const auto& e = net.at(w);
+        where += (listed > 1 ? ", " : " ") + std::string("'") + e.name + "'" +
+                 (e.line > 0 ? " (line " + std::to_string(e.line) + ")" : "");
+      }
+    return Error{std::to_string(pending) + " AT(s) are not connected to the reference frame '" +
+                 net.frame(ref).name + "' by any chain of ATs:" + where +
+                 (pending > 5 ? " ..." : "")};
   }
   return est;
 }

@@ -118,6 +118,30 @@ TEST(Cli, QueryJsonMatchesTheLibrary) {
   EXPECT_NEAR(j["ellipse"]["confidence"].number, 0.9, 0);
 }
 
+// The recursive estimator (ATs in file order, then a final re-linearisation) answers a query
+// with the batch optimum's AT; it is checked against the library's global estimate.
+TEST(Cli, QueryRecursiveMatchesTheGlobalEstimate) {
+  const std::string file = kData + "/manhattan400.g2o";
+  const Outcome r = atnet("query " + file + " 0 399 --method recursive --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const JsonValue j = json(r);
+  EXPECT_EQ(j["method"].string, "recursive");
+  auto loaded = at::io::read_network(file);
+  const auto& net = std::get<at::io::Loaded<at::Pose2>>(loaded.value()).network;
+  auto e = at::graph::estimate(net);
+  auto m = at::graph::Marginals<at::Pose2>::compute(net, e.value());
+  const auto rel = m->relative(*net.find_frame("0"), *net.find_frame("399")).value();
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(j["mean"][i].number, rel.mean.vector()(i), 1e-6);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), 1e-6 * rel.cov.norm());
+  }
+  const Outcome bad = atnet("query " + file + " 0 399 --method kalman");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("global, reduce or recursive"), std::string::npos);
+  EXPECT_EQ(atnet("query " + file + " 0 399 --method recursive --relinearise-interval 0").code, 2);
+}
+
 TEST(Cli, ReduceJsonGivesThePapersExpression) {
   const Outcome r = atnet("reduce " + kData + "/fig3.atn t v --json");
   ASSERT_EQ(r.code, 0) << r.err;
@@ -185,9 +209,11 @@ TEST(Cli, MonteCarloIsReproducibleAndDrawsASvg) {
 
 TEST(Cli, CompareInfoAndPlot) {
   const JsonValue c = json(atnet("compare " + kData + "/fig3.atn w u --samples 200 --json"));
-  ASSERT_EQ(c["methods"].array.size(), 3u);
+  ASSERT_EQ(c["methods"].array.size(), 4u);
   EXPECT_EQ(c["methods"][1]["method"].string, "reduce");
   EXPECT_GT(c["methods"][1]["mahalanobis_to_global"].number, 0.0);
+  EXPECT_EQ(c["methods"][2]["method"].string, "recursive");
+  EXPECT_LT(c["methods"][2]["mahalanobis_to_global"].number, 1e-6);  // the same optimum
   const JsonValue i = json(atnet("info " + kData + "/fig3.atn w u --json"));
   EXPECT_EQ(i["frames"].number, 4);
   EXPECT_FALSE(i["series_parallel"].boolean);
@@ -250,6 +276,9 @@ TEST(CliCorpus, DisconnectedNetworksAndUnrelatedFrames) {
   const Outcome r = atnet("query " + p + " a c --method reduce");
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("different components"), std::string::npos) << r.err;
+  const Outcome k = atnet("query " + p + " a b --method recursive");
+  EXPECT_EQ(k.code, 1);
+  EXPECT_NE(k.err.find("not connected to the reference frame 'a'"), std::string::npos) << k.err;
   // Both components anchored: solving works, the cross-component query still fails.
   const std::string q = (t.path / "anchored.atn").string();
   std::ofstream(q)

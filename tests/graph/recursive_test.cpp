@@ -188,6 +188,31 @@ TEST(Recursive, ReplayNamesTheLineOfABadOrder) {
   auto r = replay(n);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.error().message.find("line 4"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("not connected"), std::string::npos) << r.error().message;
+}
+
+// ATs logged out of reach wait until one of their frames is in the map; the result is the same.
+TEST(Recursive, ReplayDefersATsUntilReached) {
+  const auto s = synthetic<Pose2>(40, 10, /*angular_error=*/false, 2);
+  Network2 reversed;
+  for (const auto& f : s.network.frames()) reversed.add_frame(f.name, f.initial).value();
+  for (AtId k = s.network.at_count() - 1; k >= 0; --k) {
+    const auto& e = s.network.at(k);
+    reversed.add_at(e.name, e.from, e.to, e.at).value();
+  }
+  std::vector<AtId> seen;
+  auto r = replay<Pose2>(reversed, {},
+                         [&](AtId k, const StepReport&, const auto&) { seen.push_back(k); });
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(static_cast<int>(seen.size()), reversed.at_count());
+  std::sort(seen.begin(), seen.end());
+  EXPECT_EQ(std::unique(seen.begin(), seen.end()), seen.end());
+  auto batch = estimate(s.network).value();
+  for (FrameId f = 0; f < s.network.frame_count(); ++f) {
+    const auto mine = r->network().find_frame(s.network.frame(f).name);
+    ASSERT_TRUE(mine.has_value());
+    EXPECT_LT(pose_gap(r->pose(*mine), batch.poses[f]), 1e-9) << f;
+  }
 }
 
 TEST(Sensing, FeasibilityOfTheMapsPrediction) {

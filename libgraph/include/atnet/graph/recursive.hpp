@@ -189,8 +189,10 @@ class RecursiveEstimator {
 };
 
 /// Replays a network's ATs in their order through a new recursive estimator, starting from the
-/// network's reference (its FIX frame, or its first frame, at its file pose). `after_each` (may
-/// be empty) is called after every AT with its index and report. Errors name the AT and line.
+/// network's reference (its FIX frame, or its first frame, at its file pose). An AT between two
+/// frames not yet in the map waits until one of them is. `after_each` (may be empty) is called
+/// after every AT with its index and report. Errors name the AT and its line; ATs never reached
+/// from the reference are an error listing them.
 template <class Pose>
 Expected<RecursiveEstimator<Pose>> replay(
     const Network<Pose>& network, const RecursiveOptions& options = {},
