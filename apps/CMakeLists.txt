@@ -6,6 +6,7 @@ add_executable(atnet
   atnet/cmd_solve.cpp
   atnet/cmd_mc.cpp
   atnet/cmd_draw.cpp
+  atnet/cmd_plan.cpp
   atnet/svg.cpp
   atnet/report.cpp
 )

@@ -149,32 +149,59 @@ at::Expected<at::graph::Estimate<Pose>> solve(const at::graph::Network<Pose>& ne
 }
 
 template <class Pose>
-at::Expected<at::ApproxTransform<Pose>> recursive_relative(const at::graph::Network<Pose>& net,
-                                                           const std::string& from,
-                                                           const std::string& to,
-                                                           const SolveOptions& s) {
+at::Expected<at::graph::RecursiveEstimator<Pose>> recursive_map(const at::graph::Network<Pose>& net,
+                                                                const SolveOptions& s) {
   const bool bar = stderr_is_terminal() && net.at_count() >= 2000;
   int shown = -1;
   auto rec = at::graph::replay<Pose>(
       net, s.recursive,
-      [&](at::graph::AtId k, const at::graph::StepReport&,
-          const at::graph::RecursiveEstimator<Pose>&) {
+      [&](at::graph::AtId, const at::graph::StepReport&,
+          const at::graph::RecursiveEstimator<Pose>& r) {
         if (!bar) return;
-        const int pct = static_cast<int>(100.0 * (k + 1) / net.at_count());
+        const int done = r.network().at_count();
+        const int pct = static_cast<int>(100.0 * done / net.at_count());
         if (pct != shown) {
           shown = pct;
-          std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)", pct, k + 1, net.at_count());
+          std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)", pct, done, net.at_count());
         }
       });
   if (bar) std::fprintf(stderr, "\n");
   if (!rec) return rec.error();
   if (auto r = rec->relinearise(s.estimate.max_iterations); !r) return r.error();
-  const auto a = rec->network().find_frame(from), b = rec->network().find_frame(to);
-  for (const auto& [name, id] : {std::pair{from, a}, std::pair{to, b}}) {
-    if (!id) return at::Error{"frame '" + name + "' is not reached by any AT in log order"};
-  }
-  return rec->relative(*a, *b);
+  return rec;
 }
+
+template <class Pose>
+at::Expected<at::graph::FrameId> map_frame(const at::graph::RecursiveEstimator<Pose>& map,
+                                           const std::string& name) {
+  auto f = map.network().find_frame(name);
+  if (!f) return at::Error{"frame '" + name + "' is not reached by any AT in log order"};
+  return *f;
+}
+
+template <class Pose>
+at::Expected<at::ApproxTransform<Pose>> recursive_relative(const at::graph::Network<Pose>& net,
+                                                           const std::string& from,
+                                                           const std::string& to,
+                                                           const SolveOptions& s) {
+  auto map = recursive_map(net, s);
+  if (!map) return map.error();
+  auto a = map_frame(map.value(), from);
+  if (!a) return a.error();
+  auto b = map_frame(map.value(), to);
+  if (!b) return b.error();
+  return map->relative(*a, *b);
+}
+
+#define ATNET_INSTANTIATE(Pose)                                                                   \
+  template at::Expected<at::graph::RecursiveEstimator<Pose>> recursive_map(                       \
+      const at::graph::Network<Pose>&, const SolveOptions&);                                      \
+  template at::Expected<at::graph::FrameId> map_frame(const at::graph::RecursiveEstimator<Pose>&, \
+                                                      const std::string&);
+
+ATNET_INSTANTIATE(at::Pose2)
+ATNET_INSTANTIATE(at::Pose3)
+#undef ATNET_INSTANTIATE
 
 template at::Expected<at::ApproxTransform<at::Pose2>> recursive_relative(
     const at::graph::Network<at::Pose2>&, const std::string&, const std::string&,

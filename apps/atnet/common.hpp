@@ -60,8 +60,17 @@ at::Expected<at::graph::Estimate<Pose>> solve(const at::graph::Network<Pose>& ne
                                               const SolveOptions& s);
 
 /// The recursive estimator over the network's ATs in log order, then its final
-/// re-linearisation (progress on stderr when it is a terminal), and the AT of `to` relative to
-/// `from` from it (frames by name).
+/// re-linearisation (progress on stderr when it is a terminal).
+template <class Pose>
+at::Expected<at::graph::RecursiveEstimator<Pose>> recursive_map(const at::graph::Network<Pose>& net,
+                                                                const SolveOptions& s);
+
+/// A frame of the recursive map by name (an Error if no AT reaches it).
+template <class Pose>
+at::Expected<at::graph::FrameId> map_frame(const at::graph::RecursiveEstimator<Pose>& map,
+                                           const std::string& name);
+
+/// The AT of `to` relative to `from` (frames by name) from recursive_map.
 template <class Pose>
 at::Expected<at::ApproxTransform<Pose>> recursive_relative(const at::graph::Network<Pose>& net,
                                                            const std::string& from,

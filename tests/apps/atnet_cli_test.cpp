@@ -8,9 +8,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "at/gaussian.hpp"
 #include "atnet/graph/marginals.hpp"
+#include "atnet/graph/recursive.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 #include "support/json.hpp"
@@ -66,7 +68,7 @@ TEST(Cli, HelpAndUsage) {
   EXPECT_EQ(u.code, 2);
   EXPECT_NE(u.err.find("unknown command 'frobnicate'"), std::string::npos);
   for (const char* c :
-       {"solve", "query", "reduce", "compare", "mc", "plot", "simulate", "info", "chain"}) {
+       {"solve", "query", "reduce", "compare", "mc", "plot", "simulate", "info", "chain", "plan"}) {
     SCOPED_TRACE(c);
     const Outcome h = atnet(std::string(c) + " --help");
     EXPECT_EQ(h.code, 0);
@@ -140,6 +142,44 @@ TEST(Cli, QueryRecursiveMatchesTheGlobalEstimate) {
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("global, reduce or recursive"), std::string::npos);
   EXPECT_EQ(atnet("query " + file + " 0 399 --method recursive --relinearise-interval 0").code, 2);
+}
+
+TEST(Cli, PlanJsonMatchesTheLibraryAndDrawsASvg) {
+  TempDir t;
+  const std::string file = kData + "/manhattan400.g2o";
+  const std::string svg = (t.path / "plan.svg").string();
+  const Outcome r = atnet("plan " + file + " 399 0 --sigma 0.1,0.1,0.02 --from 0 --to 399 " +
+                          "--region -16,-26,-12,-26,-12,-20,-16,-20 --json --svg " + svg);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const JsonValue j = json(r);
+  auto loaded = at::io::read_network(file);
+  const auto& net = std::get<at::io::Loaded<at::Pose2>>(loaded.value()).network;
+  auto map = at::graph::replay(net);
+  ASSERT_TRUE(map.ok() && map->relinearise().ok());
+  auto id = [&](const char* n) { return *map->network().find_frame(n); };
+  const auto plan = map->plan(id("399"), id("0"),
+                              Eigen::Matrix3d(Eigen::Vector3d(0.01, 0.01, 0.0004).asDiagonal()),
+                              id("0"), id("399"))
+                        .value();
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(j["before"]["covariance"][i][k].number, plan.before.cov(i, k),
+                  1e-9 * plan.before.cov.norm());
+      EXPECT_NEAR(j["after"]["covariance"][i][k].number, plan.after.cov(i, k),
+                  1e-9 * plan.after.cov.norm());
+    }
+  EXPECT_GT(j["region"]["probability_after"].number, j["region"]["probability_before"].number);
+  std::ifstream in(svg);
+  const std::string pic((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(pic.find("</svg>"), std::string::npos);
+  // Bad usage: no --sigma, a wrong count, a negative one, a non-convex region, unknown frame.
+  EXPECT_EQ(atnet("plan " + file + " 399 0").code, 2);
+  EXPECT_EQ(atnet("plan " + file + " 399 0 --sigma 0.1,0.1").code, 2);
+  EXPECT_EQ(atnet("plan " + file + " 399 0 --sigma 0.1,-0.1,0.1").code, 2);
+  EXPECT_EQ(atnet("plan " + file + " 399 0 --sigma 0.1,0.1,0.1 --region 0,0,1,1,1,0,0,1").code, 2);
+  EXPECT_EQ(atnet("plan " + file + " 399 nowhere --sigma 0.1,0.1,0.1").code, 2);
+  // The existing picture is not replaced unless asked.
+  EXPECT_EQ(atnet("plan " + file + " 399 0 --sigma 0.1,0.1,0.02 --svg " + svg).code, 2);
 }
 
 TEST(Cli, ReduceJsonGivesThePapersExpression) {

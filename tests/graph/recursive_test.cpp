@@ -447,5 +447,53 @@ TEST(Sensing, PolarViaAppendixBAgreesWithTheNonlinearModel) {
     EXPECT_LT(pose_gap(a.pose(f), b.pose(f)), 1e-4) << f;
 }
 
+// In 3-D: a range-azimuth-elevation sensing through the nonlinear model agrees with the same
+// sensing mapped to Cartesian coordinates (Appendix B) and given as an AT whose rotation carries
+// no information.
+TEST(Sensing, SphericalSensingAgreesWithItsCartesianMapping) {
+  const auto s = synthetic<Pose3>(10, 2, /*angular_error=*/true, 6);
+  auto a = std::move(replay(s.network)).value();
+  auto b = std::move(replay(s.network)).value();
+  const FrameId i = 1, j = 8;
+  const AT3 pred = a.relative(i, j).value();
+  const Eigen::Vector3d t = pred.mean.t;
+  SphericalReading reading;
+  reading.range = t.norm() + 0.002;
+  reading.azimuth = std::atan2(t.y(), t.x()) - 0.001;
+  reading.elevation = std::atan2(t.z(), std::hypot(t.x(), t.y())) + 0.001;
+  reading.cov = Eigen::Vector3d(1e-6, 1e-6, 1e-6).asDiagonal();
+  const UncertainPoint3 point = spherical_to_cartesian(reading);
+  AT3 cart;
+  cart.mean = Pose3(point.mean, pred.mean.q);
+  cart.cov = Eigen::Matrix<double, 6, 6>::Zero();
+  cart.cov.topLeftCorner<3, 3>() = point.cov;
+  cart.cov.bottomRightCorner<3, 3>() = 1e2 * Eigen::Matrix3d::Identity();
+  PolarSensing z;
+  z.z = Eigen::Vector3d(reading.range, reading.azimuth, reading.elevation);
+  z.cov = reading.cov;
+  auto ra = a.sense(i, j, std::span<const AT3>(&cart, 1), 0.999);
+  auto rb = b.sense_polar(i, j, std::span<const PolarSensing>(&z, 1), 0.999);
+  ASSERT_TRUE(ra.ok() && rb.ok()) << (ra.ok() ? rb.error().message : ra.error().message);
+  ASSERT_TRUE(ra->applied && rb->applied);
+  EXPECT_EQ(rb->gate.threshold, chi2_quantile(0.999, 3));
+  ASSERT_TRUE(a.relinearise().ok() && b.relinearise().ok());
+  double moved = 0.0;
+  for (FrameId f = 0; f < a.network().frame_count(); ++f) {
+    EXPECT_LT(pose_gap(a.pose(f), b.pose(f)), 2e-4) << f;
+    moved = std::max(moved, pose_gap(a.pose(f), std::move(replay(s.network)).value().pose(f)));
+  }
+  EXPECT_GT(moved, 1e-3);  // the sensing did move the map
+  const Eigen::Matrix3d ca = a.relative(i, j)->cov.topLeftCorner<3, 3>();
+  const Eigen::Matrix3d cb = b.relative(i, j)->cov.topLeftCorner<3, 3>();
+  EXPECT_LT((ca - cb).norm(), 0.02 * cb.norm());
+  // A bad polar sensing is an error, not an update.
+  PolarSensing bad = z;
+  bad.z(0) = -1.0;
+  EXPECT_FALSE(b.sense_polar(i, j, std::span<const PolarSensing>(&bad, 1), 0.99).ok());
+  bad = z;
+  bad.cov(0, 0) = -1.0;
+  EXPECT_FALSE(b.sense_polar(i, j, std::span<const PolarSensing>(&bad, 1), 0.99).ok());
+}
+
 }  // namespace
 }  // namespace at::graph
