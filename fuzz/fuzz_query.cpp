@@ -1,5 +1,5 @@
 // libFuzzer target: a query on a parsed network — the reducer between the first and last frame,
-// and (for small networks) the global estimator with its marginals. Any outcome is fine except a
+// and (for small networks) the global estimator with its marginals and the recursive estimator. Any outcome is fine except a
 // crash, a hang, or a covariance that is not finite.
 #include <algorithm>
 #include <cmath>
@@ -8,6 +8,7 @@
 #include <variant>
 
 #include "atnet/graph/marginals.hpp"
+#include "atnet/graph/recursive.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 
@@ -31,6 +32,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           for (const auto& e : net.ats())
             biggest = std::max(biggest, e.at.cov.cwiseAbs().maxCoeff());
           if (biggest < 1e100) __builtin_trap();
+        }
+        at::graph::RecursiveOptions ro;
+        ro.max_relinearisations = 3;
+        if (auto rec = at::graph::replay(net, ro)) {
+          (void)rec->relinearise(5);
+          const auto& rn = rec->network();
+          (void)rec->relative(0, rn.frame_count() - 1);
         }
         at::graph::EstimateOptions eo;
         eo.max_iterations = 5;
