@@ -97,24 +97,34 @@ TEST(Cli, BadInputNamesTheFileAndLine) {
   EXPECT_NE(f.err.find("no frame named 'nowhere'"), std::string::npos);
 }
 
+// The library's global estimate of b relative to a in a 2-D file.
+at::AT2 library_relative(const std::string& file, const char* a, const char* b) {
+  auto loaded = at::io::read_network(file);
+  const auto& net = std::get<at::io::Loaded<at::Pose2>>(loaded.value()).network;
+  auto e = at::graph::estimate(net);
+  auto m = at::graph::Marginals<at::Pose2>::compute(net, e.value());
+  return m->relative(*net.find_frame(a), *net.find_frame(b)).value();
+}
+
+// A query's JSON mean (absolute tolerance) and covariance (relative) against an AT.
+void expect_json_at(const JsonValue& j, const at::AT2& rel, double mean_tol, double cov_tol) {
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(j["mean"][i].number, rel.mean.vector()(i), mean_tol);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), cov_tol * rel.cov.norm());
+  }
+}
+
 TEST(Cli, QueryJsonMatchesTheLibrary) {
   const Outcome r = atnet("query " + kData + "/fig3.atn t v --json");
   ASSERT_EQ(r.code, 0) << r.err;
   const JsonValue j = json(r);
   EXPECT_EQ(j["from"].string, "t");
   EXPECT_EQ(j["method"].string, "global");
-  auto loaded = at::io::read_network(kData + "/fig3.atn");
-  const auto& net = std::get<at::io::Loaded<at::Pose2>>(loaded.value()).network;
-  auto e = at::graph::estimate(net);
-  auto m = at::graph::Marginals<at::Pose2>::compute(net, e.value());
-  const auto rel = m->relative(*net.find_frame("t"), *net.find_frame("v")).value();
   // The command line starts a file without initial estimates from the chordal relaxation, the
   // library from the tree: both converge to the optimum within the estimator's tolerance.
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(j["mean"][i].number, rel.mean.vector()(i), 1e-8);
-    for (int k = 0; k < 3; ++k)
-      EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), 1e-10 * rel.cov.norm());
-  }
+  const auto rel = library_relative(kData + "/fig3.atn", "t", "v");
+  expect_json_at(j, rel, 1e-8, 1e-10);
   const auto el = at::error_ellipse({rel.mean.x, rel.mean.y}, rel.cov.topLeftCorner<2, 2>(), 0.9);
   EXPECT_NEAR(j["ellipse"]["half_major"].number, el.half_major, 1e-8);
   EXPECT_NEAR(j["ellipse"]["confidence"].number, 0.9, 0);
@@ -128,16 +138,7 @@ TEST(Cli, QueryRecursiveMatchesTheGlobalEstimate) {
   ASSERT_EQ(r.code, 0) << r.err;
   const JsonValue j = json(r);
   EXPECT_EQ(j["method"].string, "recursive");
-  auto loaded = at::io::read_network(file);
-  const auto& net = std::get<at::io::Loaded<at::Pose2>>(loaded.value()).network;
-  auto e = at::graph::estimate(net);
-  auto m = at::graph::Marginals<at::Pose2>::compute(net, e.value());
-  const auto rel = m->relative(*net.find_frame("0"), *net.find_frame("399")).value();
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(j["mean"][i].number, rel.mean.vector()(i), 1e-6);
-    for (int k = 0; k < 3; ++k)
-      EXPECT_NEAR(j["covariance"][i][k].number, rel.cov(i, k), 1e-6 * rel.cov.norm());
-  }
+  expect_json_at(j, library_relative(file, "0", "399"), 1e-6, 1e-6);
   const Outcome bad = atnet("query " + file + " 0 399 --method kalman");
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.err.find("global, reduce or recursive"), std::string::npos);
