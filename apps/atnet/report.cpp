@@ -125,7 +125,9 @@ std::vector<double> mean_list(const Pose2& p, bool degrees) {
 }
 template <>
 std::vector<double> mean_list(const Pose3& p, bool) {
-  return {p.t.x(), p.t.y(), p.t.z(), p.q.x(), p.q.y(), p.q.z(), p.q.w()};
+  // q and −q are the same rotation: printed with w ≥ 0, so equal rotations print alike.
+  const double s = p.q.w() < 0.0 ? -1.0 : 1.0;
+  return {p.t.x(), p.t.y(), p.t.z(), s * p.q.x(), s * p.q.y(), s * p.q.z(), s * p.q.w()};
 }
 
 template <class Pose>
