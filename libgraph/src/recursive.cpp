@@ -58,6 +58,11 @@ VectorXd polar_difference(const VectorXd& a, const VectorXd& b) {
   return d;
 }
 
+bool finite_pose(const Pose2& p) { return p.vector().allFinite(); }
+bool finite_pose(const Pose3& p) {
+  return p.t.allFinite() && p.q.coeffs().allFinite() && std::abs(p.q.norm() - 1.0) < 1e-6;
+}
+
 // A pose as a vector for reports: (x, y, θ) or (x, y, z, qx, qy, qz, qw).
 VectorXd pose_vector(const Pose2& p) { return p.vector(); }
 VectorXd pose_vector(const Pose3& p) {
@@ -512,6 +517,7 @@ RecursiveEstimator<Pose>::~RecursiveEstimator() = default;
 template <class Pose>
 Expected<FrameId> RecursiveEstimator<Pose>::start(const std::string& reference, const Pose& pose) {
   Impl& m = *impl_;
+  if (!finite_pose(pose)) return Error{"the reference pose is not finite"};
   if (m.ref >= 0)
     return Error{"the map is already started (reference '" + m.net.frame(m.ref).name + "')"};
   auto f = m.net.add_frame(reference, pose);
@@ -534,6 +540,10 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
   if (from == to) return Error{"AT '" + name + "' relates frame '" + from + "' to itself"};
   if (Status s = check_covariance(at.cov); !s) {
     return Error{"AT '" + name + "' (" + from + " -> " + to + "): " + s.message()};
+  }
+  if (!finite_pose(at.mean)) {
+    return Error{"AT '" + name + "' (" + from + " -> " + to +
+                 "): the mean is not finite (or its quaternion is not unit)"};
   }
   const auto fi = m.net.find_frame(from), fj = m.net.find_frame(to);
   if (!fi && !fj) {
@@ -641,6 +651,12 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense(
   if (sensings.empty()) return Error{"no sensings to merge"};
   if (!(gate_probability > 0.0 && gate_probability < 1.0))
     return Error{"the gate probability must be in (0, 1)"};
+  for (std::size_t k = 0; k < sensings.size(); ++k) {
+    if (Status s = check_covariance(sensings[k].cov); !s)
+      return Error{"sensing " + std::to_string(k + 1) + ": " + s.message()};
+    if (!finite_pose(sensings[k].mean))
+      return Error{"sensing " + std::to_string(k + 1) + ": the mean is not finite"};
+  }
   auto merged = merge_all(sensings);
   if (!merged) return Error{"merging the sensings: " + merged.error().message};
   const ApproxTransform<Pose> z = merged.value();

@@ -171,6 +171,14 @@ TEST(Recursive, BadInputIsAnErrorAndLeavesTheMapUnchanged) {
   ASSERT_FALSE(mixed.ok());
   EXPECT_NE(mixed.error().message.find("exactly known rotation"), std::string::npos);
   EXPECT_FALSE(r.add("e", "1", "1", odo).ok());
+  AT2 nan_mean = odo;
+  nan_mean.mean = Pose2(std::nan(""), 0, 0);
+  EXPECT_FALSE(r.add("f", "1", "2", nan_mean).ok());
+  EXPECT_FALSE(r.sense(0, 1, std::span<const AT2>(&nan_mean, 1), 0.9).ok());
+  EXPECT_FALSE(r.sense(0, 1, std::span<const AT2>(&odo, 1), 1.0).ok());  // gate probability
+  EXPECT_FALSE(r.sense(0, 1, std::span<const AT2>(), 0.9).ok());         // nothing to merge
+  EXPECT_FALSE(r.plan(0, 1, bad.cov, 0, 1).ok());                        // NaN covariance
+  EXPECT_FALSE(r.plan(0, 0, odo.cov, 0, 1).ok());
   EXPECT_EQ(r.network().at_count(), 1);
   EXPECT_EQ(r.network().frame_count(), 2);
   const auto after = r.poses();
