@@ -5,6 +5,7 @@
 // to a batch solve of the same log measured in the same run (its time is the peer ratio).
 //
 // usage: recursive_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--threshold T] [--interval N]
+//                        [--max-relinearisations N]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -96,6 +97,8 @@ int main(int argc, char** argv) {
       for (std::string s; std::getline(ss, s, ',');) logs.push_back(s);
     } else if (!std::strcmp(argv[k], "--threshold") && k + 1 < argc) {
       o.relinearise_threshold = std::atof(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--max-relinearisations") && k + 1 < argc) {
+      o.max_relinearisations = std::atoi(argv[++k]);
     } else if (!std::strcmp(argv[k], "--interval") && k + 1 < argc) {
       o.relinearise_interval = std::atoi(argv[++k]);
     } else {
@@ -107,8 +110,8 @@ int main(int argc, char** argv) {
                 dir.c_str());
     return 0;
   }
-  std::printf("re-linearisation threshold %g, at most every %d ATs\n\n", o.relinearise_threshold,
-              o.relinearise_interval);
+  std::printf("re-linearisation threshold %g, at most every %d ATs, at most %d in a row\n\n",
+              o.relinearise_threshold, o.relinearise_interval, o.max_relinearisations);
   std::printf(
       "| log | frames | ATs | online s | step median ms | step p99 ms | step max ms | "
       "relins | reorders | χ² online | final relin s (its) | χ² final | χ² batch | rel. gap | "

@@ -45,8 +45,10 @@ struct RecursiveOptions {
   /// Re-linearise when any frame's step from the linearisation point has a component larger than
   /// this (metres or radians). 0 re-linearises after every AT (the iterated filter).
   double relinearise_threshold = 0.1;
-  /// At most this many re-linearisations (Gauss-Newton steps) after one AT.
-  int max_relinearisations = 10;
+  /// At most this many re-linearisations (Gauss-Newton steps) in a row; further steps, if still
+  /// needed, come at the next check (measured: 1 is as accurate online as 10 on M3500 and
+  /// city10000, and 25–45% faster).
+  int max_relinearisations = 1;
   /// ... and not before this many ATs since the last one (each is a refactorisation of the whole
   /// map; in between, the estimate is the Gauss-Newton step from the linearisation point).
   int relinearise_interval = 50;
