@@ -120,6 +120,7 @@ struct Plan {
   ApproxTransform<Pose> after;   ///< its covariance after the proposed sensing (same mean)
 };
 
+/// Not safe for concurrent use, not even of the const members (they share solve caches).
 template <class Pose>
 class RecursiveEstimator {
  public:
@@ -136,7 +137,8 @@ class RecursiveEstimator {
   /// One AT in log order: `from` or `to` may be a new frame (a motion), or both known (a
   /// measurement). Errors: both frames unknown, a self-loop, a bad covariance, an AT with angular
   /// error in a map without (or the reverse), a rotation that contradicts exactly known ones.
-  /// An error leaves the map unchanged.
+  /// These are found before anything changes, so they leave the map unchanged (a numerical
+  /// failure inside CHOLMOD would not).
   Expected<StepReport> add(const std::string& name, const std::string& from, const std::string& to,
                            const ApproxTransform<Pose>& at,
                            const std::optional<FileNoise<Pose>>& noise = {});
