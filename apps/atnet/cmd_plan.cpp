@@ -69,19 +69,10 @@ int plan(const Network<Pose>& net, const std::string& file, const std::vector<st
   }
   typename Pose::Covariance C = Pose::Covariance::Zero();
   for (int k = 0; k < B; ++k) C(k, k) = sigma[k] * sigma[k];
-  auto p = map->plan(ids[0], ids[1], C, ids[2], ids[3]);
+  auto p = map->plan(ids[0], ids[1], C, ids[2], ids[3], region);
   if (!p) return say(file + ": " + p.error().message), kExitFailed;
   std::optional<std::pair<double, double>> prob;
-  if (region) {
-    auto pb = at::probability_in_polygon(planar_position(p->before.mean),
-                                         p->before.cov.template topLeftCorner<2, 2>(), *region);
-    auto pa = at::probability_in_polygon(planar_position(p->after.mean),
-                                         p->after.cov.template topLeftCorner<2, 2>(), *region);
-    if (!pb || !pa) {
-      return usage_error("--region: " + (pb ? pa.error().message : pb.error().message), kPlanHelp);
-    }
-    prob = {pb.value(), pa.value()};
-  }
+  if (region) prob = {p->probability_before, p->probability_after};
   const at::Ellipse e0 = position_ellipse(p->before, c.print.confidence);
   const at::Ellipse e1 = position_ellipse(p->after, c.print.confidence);
   if (svg) {

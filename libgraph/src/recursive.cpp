@@ -761,8 +761,12 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense_polar(
 template <class Pose>
 Expected<Plan<Pose>> RecursiveEstimator<Pose>::plan(FrameId i, FrameId j,
                                                     const Covariance& sensing_cov, FrameId a,
-                                                    FrameId b) const {
+                                                    FrameId b,
+                                                    const std::optional<Polygon>& region) const {
   const Impl& m = *impl_;
+  if (region) {
+    if (Status s = check_convex_polygon(*region); !s) return Error{"region: " + s.message()};
+  }
   constexpr int B = Impl::B, kT = Impl::kT;
   for (FrameId f : {i, j, a, b})
     if (Status s = m.check_frame(f); !s) return Error{s.message()};
@@ -801,6 +805,14 @@ Expected<Plan<Pose>> RecursiveEstimator<Pose>::plan(FrameId i, FrameId j,
   J.middleCols(B * slot(a), B) += Ja;
   J.middleCols(B * slot(b), B) += Jb;
   out.after.cov = symmetrized(Covariance(J * after * J.transpose()));
+  if (region) {
+    const Eigen::Vector2d c = out.before.mean.translation().template head<2>();
+    auto p0 = probability_in_polygon(c, out.before.cov.template topLeftCorner<2, 2>(), *region);
+    auto p1 = probability_in_polygon(c, out.after.cov.template topLeftCorner<2, 2>(), *region);
+    if (!p0 || !p1) return Error{"region: " + (p0 ? p1.error().message : p0.error().message)};
+    out.probability_before = p0.value();
+    out.probability_after = p1.value();
+  }
   return out;
 }
 

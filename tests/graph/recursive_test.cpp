@@ -332,6 +332,21 @@ TEST(Sensing, PlannedCovarianceEqualsTheActualOne) {
   const double p0 = probability_in_polygon(c, plan->before.cov.topLeftCorner<2, 2>(), door).value();
   const double p1 = probability_in_polygon(c, plan->after.cov.topLeftCorner<2, 2>(), door).value();
   EXPECT_GT(p1, p0);
+  EXPECT_TRUE(std::isnan(plan->probability_before));  // no region asked for
+  // The same from plan() with the region, on a fresh map (the sensing not yet made).
+  auto fresh = linear_map();
+  auto with_region = fresh.plan(i, j, z.cov, a, b, door);
+  ASSERT_TRUE(with_region.ok()) << with_region.error().message;
+  const Eigen::Vector2d c0(plan->before.mean.x, plan->before.mean.y);  // the mean before
+  EXPECT_NEAR(with_region->probability_before,
+              probability_in_polygon(c0, plan->before.cov.topLeftCorner<2, 2>(), door).value(),
+              1e-12);
+  EXPECT_NEAR(with_region->probability_after,
+              probability_in_polygon(c0, plan->after.cov.topLeftCorner<2, 2>(), door).value(),
+              1e-9);
+  EXPECT_GT(with_region->probability_after, with_region->probability_before);
+  const Polygon bowtie = {{0, 0}, {1, 1}, {1, 0}, {0, 1}};
+  EXPECT_FALSE(fresh.plan(i, j, z.cov, a, b, bowtie).ok());
 }
 
 TEST(Sensing, PlanWithAngularErrorMatchesToFirstOrder) {

@@ -26,6 +26,7 @@
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <span>
@@ -118,6 +119,10 @@ template <class Pose>
 struct Plan {
   ApproxTransform<Pose> before;  ///< relative(a, b) now
   ApproxTransform<Pose> after;   ///< its covariance after the proposed sensing (same mean)
+  /// With a task region (a doorway, in a's frame; x-y in 3-D): P(b's position inside it) now
+  /// and after the sensing. NaN without a region.
+  double probability_before = std::numeric_limits<double>::quiet_NaN();
+  double probability_after = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Not safe for concurrent use, not even of the const members (they share solve caches).
@@ -162,9 +167,10 @@ class RecursiveEstimator {
 
   /// The AT relative(a, b) before and after a proposed sensing of the relation i → j with
   /// covariance `sensing_cov` (parent-frame convention, as an AT's), from the joint marginal of
-  /// frames {a, b, i, j}. The map is not changed.
+  /// frames {a, b, i, j}, and the probability of b in a convex region before and after (an Error
+  /// for a region that is not convex). The map is not changed.
   Expected<Plan<Pose>> plan(FrameId i, FrameId j, const Covariance& sensing_cov, FrameId a,
-                            FrameId b) const;
+                            FrameId b, const std::optional<Polygon>& region = {}) const;
 
   /// The ATs and frames seen so far (the sensings that passed their gate included, as ATs named
   /// "sensing<k>"; polar sensings are not ATs and are not in it).
