@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <numeric>
 
 #include "at/angle.hpp"
 #include "at/covariance.hpp"
@@ -105,7 +104,6 @@ struct RecursiveEstimator<Pose>::Impl {
   int blocks = 0;
   std::vector<Pose> x0;  // the linearisation point, per frame
   std::vector<Factor<Pose>> factors;
-  std::vector<std::vector<int>> factors_of;  // per frame: the factors touching it
   std::unique_ptr<BlockCholesky> chol;
   int capacity = 0;
   VectorXd g;              // over capacity·bs rows (H's order)
@@ -121,13 +119,20 @@ struct RecursiveEstimator<Pose>::Impl {
 
   bool linear() const { return mode == 1; }
 
-  void push_factor(const Factor<Pose>& f) {
-    const int k = static_cast<int>(factors.size());
-    factors.push_back(f);
-    if (static_cast<int>(factors_of.size()) < net.frame_count())
-      factors_of.resize(net.frame_count());
-    factors_of[f.i].push_back(k);
-    factors_of[f.j].push_back(k);
+  // The union of the elimination-tree paths from the positions `starts` to the root, in
+  // increasing order (the parent of column j is its first row below the diagonal).
+  std::vector<int> etree_path(const BlockCholesky::LdlView& L,
+                              const std::vector<int>& starts) const {
+    if (mark.size() < static_cast<std::size_t>(L.n)) mark.assign(L.n, 0);
+    std::vector<int> path;
+    for (int k : starts)
+      for (int j = k; j != -1 && !mark[j]; j = L.nz[j] > 1 ? L.i[L.p[j] + 1] : -1) {
+        mark[j] = 1;
+        path.push_back(j);
+      }
+    std::sort(path.begin(), path.end());
+    for (int j : path) mark[j] = 0;
+    return path;
   }
 
   // The step δ of frame f from x0: from the full solution when it is current, else by a
@@ -139,15 +144,8 @@ struct RecursiveEstimator<Pose>::Impl {
     const auto L = chol->ldl();
     const double* y = chol->forward();
     const std::vector<int> starts = positions(f);
-    if (mark.size() < static_cast<std::size_t>(L.n)) mark.assign(L.n, 0);
     if (work.size() < static_cast<std::size_t>(L.n)) work.assign(L.n, 0.0);
-    std::vector<int> path;
-    for (int k : starts)
-      for (int j = k; j != -1 && !mark[j]; j = L.nz[j] > 1 ? L.i[L.p[j] + 1] : -1) {
-        mark[j] = 1;
-        path.push_back(j);
-      }
-    std::sort(path.begin(), path.end());
+    const std::vector<int> path = etree_path(L, starts);
     for (auto it = path.rbegin(); it != path.rend(); ++it) {
       const int j = *it;
       double v = y[j] / L.x[L.p[j]];
@@ -156,10 +154,7 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     VectorXd out(bs);
     for (int r = 0; r < bs; ++r) out(r) = work[starts[r]];
-    for (int j : path) {
-      mark[j] = 0;
-      work[j] = 0.0;
-    }
+    for (int j : path) work[j] = 0.0;
     return out;
   }
 
@@ -364,13 +359,9 @@ struct RecursiveEstimator<Pose>::Impl {
       // The known frame's information first: before it, the new frame's Schur complement
       // would be singular (H_nn − H_no H_oo⁻¹ H_on = 0 for a frame seen by one AT).
       Hon = Jo.transpose() * f.W * Jn;
-      Factor<Pose> only = f;  // the known frame's share alone
-      only.i = known;
-      std::vector<BlockCholesky::SparseColumn> C;
-      columns_of(only, Jo, Jo, C, /*only_i=*/true);
       BlockCholesky::SparseColumn db;
       add_gradient(known, Jo.transpose() * f.W * e, db);
-      if (Status s = chol->update(C, false, db); !s) return s;
+      if (Status s = chol->update(columns_of({known}, {&Jo}, f.U), false, db); !s) return s;
     }
     g.segment(bs * block[n], bs) = Jn.transpose() * f.W * e;
     for (int r = 0; r < bs; ++r) {
@@ -399,25 +390,30 @@ struct RecursiveEstimator<Pose>::Impl {
     for (int r = 0; r < bs; ++r) db.push_back({p[r], -dg(r)});
   }
 
-  // The columns of C = [J_iᵀ U; J_jᵀ U] over the factor's frames' rows (C Cᵀ = Jᵀ W J), in
-  // factor positions, appended to `out`.
-  void columns_of(const Factor<Pose>& f, const MatrixXd& Ji, const MatrixXd& Jj,
-                  std::vector<BlockCholesky::SparseColumn>& out, bool only_i = false) const {
-    std::vector<std::pair<int, int>> rows;  // (position, row in [Ci; Cj])
-    const std::vector<int> pi = positions(f.i), pj = only_i ? std::vector<int>{} : positions(f.j);
-    for (int r = 0; r < static_cast<int>(pi.size()); ++r) rows.push_back({pi[r], r});
-    for (int r = 0; r < static_cast<int>(pj.size()); ++r) rows.push_back({pj[r], bs + r});
-    if (rows.empty()) return;
+  // The columns of C = [J₁ᵀ U; J₂ᵀ U; …] over the given frames' rows (C Cᵀ = Jᵀ W J for
+  // W = U Uᵀ), in factor positions; reference frames have no rows.
+  std::vector<BlockCholesky::SparseColumn> columns_of(const std::vector<FrameId>& frames,
+                                                      const std::vector<const MatrixXd*>& J,
+                                                      const MatrixXd& U) const {
+    std::vector<std::pair<int, int>> rows;  // (position, row in C)
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      const std::vector<int> p = positions(frames[k]);
+      for (int r = 0; r < static_cast<int>(p.size()); ++r)
+        rows.push_back({p[r], static_cast<int>(k) * bs + r});
+    }
+    std::vector<BlockCholesky::SparseColumn> out;
+    if (rows.empty()) return out;
     std::sort(rows.begin(), rows.end());
-    MatrixXd C(2 * bs, f.U.cols());
-    C.topRows(bs) = Ji.transpose() * f.U;
-    C.bottomRows(bs) = Jj.transpose() * f.U;
+    MatrixXd C(static_cast<Eigen::Index>(frames.size()) * bs, U.cols());
+    for (std::size_t k = 0; k < frames.size(); ++k)
+      C.middleRows(static_cast<Eigen::Index>(k) * bs, bs) = J[k]->transpose() * U;
     for (int c = 0; c < C.cols(); ++c) {
       BlockCholesky::SparseColumn col;
       // (zeros kept: the rows whose right-hand side changes must be in C's pattern)
       for (auto [pos, r] : rows) col.push_back({pos, C(r, c)});
       out.push_back(std::move(col));
     }
+    return out;
   }
 
   Status measurement(const Factor<Pose>& f) {
@@ -428,10 +424,8 @@ struct RecursiveEstimator<Pose>::Impl {
     BlockCholesky::SparseColumn db;
     add_gradient(f.i, Ji.transpose() * f.W * e, db);
     add_gradient(f.j, Jj.transpose() * f.W * e, db);
-    std::vector<BlockCholesky::SparseColumn> C;
-    columns_of(f, Ji, Jj, C);
     delta_valid = false;
-    return chol->update(C, false, db);
+    return chol->update(columns_of({f.i, f.j}, {&Ji, &Jj}, f.U), false, db);
   }
 
   // The joint covariance of the frames' global poses (B per frame, zero for the reference and,
@@ -452,16 +446,7 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     const int m = static_cast<int>(starts.size());
     if (m == 0) return S;
-    if (mark.size() < static_cast<std::size_t>(L.n)) mark.assign(L.n, 0);
-    auto parent = [&](int j) { return L.nz[j] > 1 ? L.i[L.p[j] + 1] : -1; };
-    std::vector<int> path;
-    for (int k : starts)
-      for (int j = k; j != -1 && !mark[j]; j = parent(j)) {
-        mark[j] = 1;
-        path.push_back(j);
-      }
-    std::sort(path.begin(), path.end());
-    for (int j : path) mark[j] = 0;
+    const std::vector<int> path = etree_path(L, starts);
     if (wide.size() < static_cast<std::size_t>(m) * L.n)
       wide.assign(static_cast<std::size_t>(m) * L.n, 0.0);
     auto at = [&](int row) { return &wide[static_cast<std::size_t>(m) * row]; };
@@ -592,7 +577,7 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
                      std::to_string(gap) + " rad"};
       }
     }
-    m.push_factor(f);
+    m.factors.push_back(f);
     if (Status s = m.measurement(m.factors.back()); !s) return Error{s.message()};
     rep.kind = StepKind::kMeasurement;
     ++m.stats.measurements;
@@ -612,7 +597,7 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
     // (the factor joins the list once the new frame has its block: a refactor for capacity
     // inside add_frame_through must not see it)
     if (Status s = m.add_frame_through(f, n); !s) return Error{s.message()};
-    m.push_factor(f);
+    m.factors.push_back(f);
     rep.kind = StepKind::kMotion;
     rep.frame = n;
     ++m.stats.motions;
@@ -749,7 +734,7 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense_polar(
   f.p = z;
   f.W = C.inverse();
   f.U = lower_cholesky(f.W);
-  m.push_factor(f);
+  m.factors.push_back(f);
   if (Status s = m.measurement(m.factors.back()); !s) return Error{s.message()};
   if (Status s = m.settle(rep.step); !s) return Error{s.message()};
   rep.step.kind = StepKind::kMeasurement;
@@ -797,13 +782,15 @@ Expected<Plan<Pose>> RecursiveEstimator<Pose>::plan(FrameId i, FrameId j,
         "an exactly known relation)"};
   }
   const MatrixXd after = Sigma - SHt * ldlt.solve(SHt.transpose());
+  // relative(a, b) before and after, from the same joint marginal.
   Plan<Pose> out;
-  out.before = m.relative(a, b);
   typename Pose::Jacobian Ja, Jb;
-  out.after.mean = between(m.current(a), m.current(b), &Ja, &Jb);
+  out.before.mean = between(m.current(a), m.current(b), &Ja, &Jb);
+  out.after.mean = out.before.mean;
   MatrixXd J = MatrixXd::Zero(B, n);
   J.middleCols(B * slot(a), B) += Ja;
   J.middleCols(B * slot(b), B) += Jb;
+  out.before.cov = symmetrized(Covariance(J * Sigma * J.transpose()));
   out.after.cov = symmetrized(Covariance(J * after * J.transpose()));
   if (region) {
     const Eigen::Vector2d c = out.before.mean.translation().template head<2>();
@@ -910,9 +897,9 @@ Expected<RecursiveEstimator<Pose>> replay(
     return s.error();
   // ATs in file order; one between two frames not yet in the map waits until one of them is.
   std::vector<std::vector<AtId>> waiting(net.frame_count());  // at both of its frames
-  std::vector<char> known(net.frame_count(), 0), done(net.at_count(), 0), queued(net.at_count(), 0);
+  // (An AT waits only on its first visit: when it is released, one of its frames is known.)
+  std::vector<char> known(net.frame_count(), 0), done(net.at_count(), 0);
   known[ref] = 1;
-  int pending = 0;
   for (AtId k = 0; k < net.at_count(); ++k) {
     std::vector<AtId> ready = {k};
     while (!ready.empty()) {
@@ -921,12 +908,8 @@ Expected<RecursiveEstimator<Pose>> replay(
       if (done[j]) continue;
       const auto& e = net.at(j);
       if (!known[e.from] && !known[e.to]) {
-        if (!queued[j]) {
-          waiting[e.from].push_back(j);
-          waiting[e.to].push_back(j);
-          queued[j] = 1;
-          ++pending;
-        }
+        waiting[e.from].push_back(j);
+        waiting[e.to].push_back(j);
         continue;
       }
       auto rep = est.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
@@ -935,7 +918,6 @@ Expected<RecursiveEstimator<Pose>> replay(
                      rep.error().message};
       }
       done[j] = 1;
-      if (queued[j]) --pending;
       if (after_each) after_each(j, rep.value(), est);
       for (FrameId f : {e.from, e.to}) {
         if (known[f]) continue;
@@ -946,6 +928,8 @@ Expected<RecursiveEstimator<Pose>> replay(
       }
     }
   }
+  // Every AT was processed or is still waiting: those never reached from the reference.
+  const auto pending = std::count(done.begin(), done.end(), 0);
   if (pending > 0) {
     std::string where;
     int listed = 0;
