@@ -61,16 +61,40 @@ std::vector<std::string> Args::all(const std::string& name) const {
   return v;
 }
 
+namespace {
+std::optional<double> parse_number(const std::string& s) {
+  char* end = nullptr;
+  const double d = std::strtod(s.c_str(), &end);
+  if (s.empty() || *end != '\0' || !std::isfinite(d)) return std::nullopt;
+  return d;
+}
+}  // namespace
+
 std::optional<double> Args::number(const std::string& name) {
   auto v = option(name);
   if (!v) return std::nullopt;
-  char* end = nullptr;
-  const double d = std::strtod(v->c_str(), &end);
-  if (v->empty() || *end != '\0' || !std::isfinite(d)) {
-    error_ = "option --" + name + ": '" + *v + "' is not a number";
-    return std::nullopt;
-  }
+  const auto d = parse_number(*v);
+  if (!d) error_ = "option --" + name + ": '" + *v + "' is not a number";
   return d;
+}
+
+std::optional<std::vector<double>> Args::numbers(const std::string& name) {
+  auto v = option(name);
+  if (!v) return std::nullopt;
+  std::vector<double> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = v->find(',', start);
+    const std::string item = v->substr(start, comma == std::string::npos ? comma : comma - start);
+    const auto d = parse_number(item);
+    if (!d) {
+      error_ = "option --" + name + ": '" + item + "' in '" + *v + "' is not a number";
+      return std::nullopt;
+    }
+    out.push_back(*d);
+    if (comma == std::string::npos) return out;
+    start = comma + 1;
+  }
 }
 
 }  // namespace atnet::cli

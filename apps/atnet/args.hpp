@@ -24,6 +24,9 @@ class Args {
 
   /// Parses an option as a number; sets error() when malformed.
   std::optional<double> number(const std::string& name);
+  /// Parses an option as comma-separated numbers (e.g. --sigma 0.1,0.1,0.02); sets error() when
+  /// any is malformed or the list is empty.
+  std::optional<std::vector<double>> numbers(const std::string& name);
 
  private:
   std::set<std::string> flags_, options_;

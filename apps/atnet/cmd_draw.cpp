@@ -159,13 +159,12 @@ int run_simulate(const std::vector<std::string>& argv) {
   if (!(seed >= 0) || seed != std::floor(seed))
     return usage_error("--seed must be a non-negative whole number", kSimulateHelp);
   Eigen::Vector3d sigma(0.05, 0.05, 0.01);
-  if (auto n = a.option("noise")) {
-    double v[3];
-    if (std::sscanf(n->c_str(), "%lf,%lf,%lf", &v[0], &v[1], &v[2]) != 3 ||
-        !(v[0] > 0 && v[1] > 0 && v[2] > 0) || !std::isfinite(v[0] + v[1] + v[2])) {
+  if (auto v = a.numbers("noise")) {
+    if (v->size() != 3 || !((*v)[0] > 0 && (*v)[1] > 0 && (*v)[2] > 0))
       return usage_error("--noise must be three positive numbers SX,SY,STH", kSimulateHelp);
-    }
-    sigma = {v[0], v[1], v[2]};
+    sigma = {(*v)[0], (*v)[1], (*v)[2]};
+  } else if (!a.ok()) {
+    return usage_error("--noise must be three positive numbers SX,SY,STH", kSimulateHelp);
   }
   const int n = static_cast<int>(*poses);
   at::Rng rng(static_cast<std::uint64_t>(seed));

@@ -2,7 +2,6 @@
 // Section 6.2's planning step).
 #include <cmath>
 #include <cstdio>
-#include <sstream>
 
 #include "at/gaussian.hpp"
 #include "commands.hpp"
@@ -34,17 +33,6 @@ const char* kPlanHelp =
     "  --degrees --skip-bad, --relinearise-threshold T --relinearise-interval N\n"
     "  --json            keys: file from to sensing before after (mean covariance sigma ellipse),\n"
     "                    region (probability_before, probability_after)\n";
-
-bool parse_list(const std::string& s, std::vector<double>& out) {
-  std::stringstream ss(s);
-  for (std::string item; std::getline(ss, item, ',');) {
-    char* end = nullptr;
-    const double v = std::strtod(item.c_str(), &end);
-    if (item.empty() || *end != '\0' || !std::isfinite(v)) return false;
-    out.push_back(v);
-  }
-  return !out.empty();
-}
 
 template <class Pose>
 int plan(const Network<Pose>& net, const std::string& file, const std::vector<std::string>& names,
@@ -145,17 +133,17 @@ int run_plan(const std::vector<std::string>& argv) {
   }
   const auto& p = a.positional();
   if (p.size() != 3) return usage_error("plan needs FILE I J", kPlanHelp);
-  std::vector<double> sigma;
-  const auto sig = a.option("sigma");
+  const auto sig = a.numbers("sigma");
+  const auto corners = a.numbers("region");
+  if (!a.ok()) return usage_error(a.error(), kPlanHelp);
   if (!sig) return usage_error("plan needs --sigma", kPlanHelp);
-  if (!parse_list(*sig, sigma))
-    return usage_error("--sigma: a comma-separated list of numbers", kPlanHelp);
+  const std::vector<double>& sigma = *sig;
   for (double s : sigma)
     if (!(s >= 0)) return usage_error("--sigma: standard deviations must be >= 0", kPlanHelp);
   std::optional<at::Polygon> region;
-  if (auto r = a.option("region")) {
-    std::vector<double> v;
-    if (!parse_list(*r, v) || v.size() % 2 != 0 || v.size() < 6)
+  if (corners) {
+    const std::vector<double>& v = *corners;
+    if (v.size() % 2 != 0 || v.size() < 6)
       return usage_error("--region: x1,y1,x2,y2,... with at least 3 vertices", kPlanHelp);
     region.emplace();
     for (std::size_t k = 0; k < v.size(); k += 2) region->push_back({v[k], v[k + 1]});
