@@ -42,6 +42,20 @@ void start_common(cholmod_common& c) {
   c.nmethods = 1;
   c.method[0].ordering = CHOLMOD_AMD;  // METIS and NESDIS measured no faster here
 }
+
+// The upper triangle's pattern by block column: per column, its off-diagonal block rows, sorted
+// and unique.
+std::vector<std::vector<int>> upper_columns(int blocks,
+                                            const std::vector<std::pair<int, int>>& pairs) {
+  std::vector<std::vector<int>> cols(blocks);
+  for (auto [i, j] : pairs)
+    if (i != j) cols[std::max(i, j)].push_back(std::min(i, j));
+  for (auto& col : cols) {
+    std::sort(col.begin(), col.end());
+    col.erase(std::unique(col.begin(), col.end()), col.end());
+  }
+  return cols;
+}
 }  // namespace
 
 std::vector<int> BlockCholesky::amd_order(int blocks, const std::vector<std::pair<int, int>>& pairs,
@@ -50,15 +64,9 @@ std::vector<int> BlockCholesky::amd_order(int blocks, const std::vector<std::pai
   if (blocks == 0) return order;
   cholmod_common c;
   start_common(c);
-  std::vector<std::vector<int>> cols(blocks);
+  const std::vector<std::vector<int>> cols = upper_columns(blocks, pairs);
   std::size_t nnz = blocks;
-  for (auto [i, j] : pairs)
-    if (i != j) cols[std::max(i, j)].push_back(std::min(i, j));
-  for (auto& col : cols) {
-    std::sort(col.begin(), col.end());
-    col.erase(std::unique(col.begin(), col.end()), col.end());
-    nnz += col.size();
-  }
+  for (const auto& col : cols) nnz += col.size();
   cholmod_sparse* A = cholmod_allocate_sparse(blocks, blocks, nnz, 1, 1, 1, CHOLMOD_PATTERN, &c);
   auto* p = static_cast<int*>(A->p);
   auto* ri = static_cast<int*>(A->i);
@@ -101,17 +109,9 @@ BlockCholesky::BlockCholesky(int block_size, int blocks,
     for (int b : order)
       for (int r = 0; r < block_size; ++r) m.perm.push_back(b * block_size + r);
   }
-  m.column_blocks.assign(n_, {});
-  for (auto [i, j] : pairs) {
-    if (i == j) continue;
-    m.column_blocks[std::max(i, j)].push_back(std::min(i, j));
-  }
+  m.column_blocks = upper_columns(n_, pairs);
   std::size_t nnz = 0;
-  for (auto& c : m.column_blocks) {
-    std::sort(c.begin(), c.end());
-    c.erase(std::unique(c.begin(), c.end()), c.end());
-    nnz += c.size() * b_ * b_;
-  }
+  for (const auto& c : m.column_blocks) nnz += c.size() * b_ * b_;
   nnz += static_cast<std::size_t>(n_) * b_ * (b_ + 1) / 2;
   const int dim = b_ * n_;
   m.A = cholmod_allocate_sparse(dim, dim, nnz, /*sorted=*/1, /*packed=*/1, /*stype=*/1,
