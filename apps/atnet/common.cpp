@@ -162,10 +162,10 @@ at::Expected<at::graph::RecursiveEstimator<Pose>> recursive_map(const at::graph:
         const int pct = static_cast<int>(100.0 * done / net.at_count());
         if (pct != shown) {
           shown = pct;
-          std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)", pct, done, net.at_count());
+          std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)\033[K", pct, done, net.at_count());
         }
       });
-  if (bar) std::fprintf(stderr, "\n");
+  if (bar) std::fprintf(stderr, "\r\033[K");  // (cleared, as the other progress lines are)
   if (!rec) return rec.error();
   if (auto r = rec->relinearise(s.estimate.max_iterations); !r) return r.error();
   return rec;
