@@ -11,6 +11,7 @@ add_library(graph
   src/simulate.cpp
   src/trust.cpp
   src/network_monte_carlo.cpp
+  src/solution.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -10,6 +10,8 @@ packages=(
   libceres-dev
   libgtest-dev
   libbenchmark-dev
+  # The Python package (python/): bindings, numpy arrays, its tests, batch solving on Dask.
+  python3-dev pybind11-dev python3-numpy python3-pytest python3-distributed
 )
 if [[ "${ATNET_FUZZ:-0}" == 1 ]]; then
   packages+=(clang libclang-rt-14-dev)

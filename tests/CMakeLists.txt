@@ -40,6 +40,7 @@ add_executable(graph_tests
   graph/network_monte_carlo_test.cpp
   graph/simulate_test.cpp
   graph/trust_test.cpp
+  graph/solution_test.cpp
   graph/io/network_io_test.cpp
 )
 target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)

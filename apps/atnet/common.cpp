@@ -95,14 +95,16 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
       return error = "--backend must be native or ceres", false;
   }
   if (auto i = a.option("init")) {
-    if (*i == "file")
+    if (*i == "auto")
+      e.initialisation = Initialisation::kAuto;
+    else if (*i == "file")
       e.initialisation = Initialisation::kFile;
     else if (*i == "tree")
       e.initialisation = Initialisation::kSpanningTree;
     else if (*i == "chordal")
       e.initialisation = Initialisation::kChordal;
     else
-      return error = "--init must be file, tree or chordal", false;
+      return error = "--init must be auto, file, tree or chordal", false;
   }
   if (auto g = a.option("algorithm")) {
     if (*g == "gn")
@@ -158,12 +160,6 @@ atnet::Expected<atnet::graph::Estimate<Pose>> solve(const atnet::graph::Network<
     auto f = net.find_frame(s.reference_name);
     if (!f) return atnet::Error{"no frame named '" + s.reference_name + "' (--reference)"};
     o.reference = {*f};
-  }
-  // A log without initial estimates starts from the chordal relaxation unless told otherwise.
-  bool any_initial = false;
-  for (const auto& f : net.frames()) any_initial = any_initial || f.initial.has_value();
-  if (!any_initial && o.initialisation == atnet::graph::Initialisation::kFile) {
-    o.initialisation = atnet::graph::Initialisation::kChordal;
   }
   return s.ceres ? atnet::ceres_backend::estimate(net, o) : atnet::graph::estimate(net, o);
 }

@@ -183,6 +183,29 @@ std::string stop_reason_name(StopReason r) {
   return "?";
 }
 
+std::string initialisation_name(Initialisation how) {
+  switch (how) {
+    case Initialisation::kAuto:
+      return "auto";
+    case Initialisation::kFile:
+      return "file";
+    case Initialisation::kSpanningTree:
+      return "tree";
+    case Initialisation::kChordal:
+      return "chordal";
+  }
+  return "?";
+}
+
+template <class Pose>
+Initialisation resolve_initialisation(const Network<Pose>& net, Initialisation how) {
+  if (how != Initialisation::kAuto) return how;
+  for (const auto& f : net.frames()) {
+    if (f.initial) return Initialisation::kFile;
+  }
+  return Initialisation::kChordal;
+}
+
 template <class Pose>
 std::vector<FrameId> default_reference(const Network<Pose>& net) {
   std::vector<FrameId> f = net.fixed_frames();
@@ -214,6 +237,10 @@ double chi2(const Network<Pose>& net, const std::vector<Pose>& poses) {
 template <class Pose>
 Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
                                            const std::vector<FrameId>& ref, Initialisation how) {
+  how = resolve_initialisation(net, how);
+  for (FrameId f : ref) {
+    if (f < 0 || f >= net.frame_count()) return Error{"reference frame id out of range"};
+  }
   auto w = weights_of(net);
   if (!w) return w.error();
   std::vector<std::optional<Pose>> pose(net.frame_count());
@@ -254,6 +281,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
   if (w->rotations_exact) {
     // No angular error: rotations exactly from the tree, consistent around every loop; then one
     // linear solve for the translations.
+    est.initialisation = Initialisation::kSpanningTree;
     std::vector<std::optional<Pose>> pose(net.frame_count());
     for (FrameId f : est.reference) pose[f] = net.frame(f).initial.value_or(Pose());
     grow_tree(net, est.reference, pose);
@@ -281,7 +309,8 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     return est;
   }
 
-  auto init = initial_values(net, est.reference, o.initialisation);
+  est.initialisation = resolve_initialisation(net, o.initialisation);
+  auto init = initial_values(net, est.reference, est.initialisation);
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
@@ -414,6 +443,8 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
 }
 
 #define AT_INSTANTIATE(Pose)                                              \
+  template Initialisation resolve_initialisation(const Network<Pose>&,    \
+                                                 Initialisation);         \
   template std::vector<FrameId> default_reference(const Network<Pose>&);  \
   template double chi2(const Network<Pose>&, const std::vector<Pose>&);   \
   template Expected<std::vector<Pose>> initial_values(                    \

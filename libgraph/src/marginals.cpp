@@ -389,10 +389,8 @@ std::vector<Expected<ApproxTransform<Pose>>> Marginals<Pose>::relative(
 template <class Pose>
 Expected<std::vector<FrameMarginal<Pose>>> frame_marginals(const Network<Pose>& net,
                                                            const Estimate<Pose>& est,
-                                                           const EstimateOptions& o) {
-  auto m = Marginals<Pose>::compute(net, est, o);
-  if (!m) return m.error();
-  const auto& covs = m->all_covariances();
+                                                           const Marginals<Pose>& m) {
+  const auto& covs = m.all_covariances();
   std::vector<FrameMarginal<Pose>> out;
   out.reserve(net.frame_count());
   for (FrameId f = 0; f < net.frame_count(); ++f) {
@@ -404,12 +402,28 @@ Expected<std::vector<FrameMarginal<Pose>>> frame_marginals(const Network<Pose>& 
   return out;
 }
 
+template <class Pose>
+Expected<std::vector<FrameMarginal<Pose>>> frame_marginals(const Network<Pose>& net,
+                                                           const Estimate<Pose>& est,
+                                                           const EstimateOptions& o) {
+  auto m = Marginals<Pose>::compute(net, est, o);
+  if (!m) return m.error();
+  return frame_marginals(net, est, m.value());
+}
+
 template Expected<std::vector<FrameMarginal<Pose2>>> frame_marginals(const Network<Pose2>&,
                                                                      const Estimate<Pose2>&,
                                                                      const EstimateOptions&);
 template Expected<std::vector<FrameMarginal<Pose3>>> frame_marginals(const Network<Pose3>&,
                                                                      const Estimate<Pose3>&,
                                                                      const EstimateOptions&);
+
+template Expected<std::vector<FrameMarginal<Pose2>>> frame_marginals(const Network<Pose2>&,
+                                                                     const Estimate<Pose2>&,
+                                                                     const Marginals<Pose2>&);
+template Expected<std::vector<FrameMarginal<Pose3>>> frame_marginals(const Network<Pose3>&,
+                                                                     const Estimate<Pose3>&,
+                                                                     const Marginals<Pose3>&);
 
 template class Marginals<Pose2>;
 template class Marginals<Pose3>;

@@ -892,6 +892,39 @@ Expected<AnyNetwork> read_network(const std::string& path, const ReadOptions& op
   return parse_network(text.value(), path, options);
 }
 
+namespace {
+
+// The network of `any` if it has Pose's dimension, else an Error naming the source.
+template <class Pose>
+Expected<Loaded<Pose>> of_dimension(Expected<AnyNetwork> any, const std::string& source) {
+  if (!any) return any.error();
+  if (auto* l = std::get_if<Loaded<Pose>>(&any.value())) return std::move(*l);
+  constexpr int wanted = graph::Network<Pose>::kDimension;
+  return Error{source + ": holds a " + std::to_string(5 - wanted) + "-D network, not the " +
+               std::to_string(wanted) + "-D one asked for (read it as Pose" +
+               std::to_string(5 - wanted) + ")"};
+}
+
+}  // namespace
+
+template <class Pose>
+Expected<Loaded<Pose>> parse_network(std::string_view text, const std::string& source,
+                                     const ReadOptions& options) {
+  return of_dimension<Pose>(parse_network(text, source, options), source);
+}
+
+template <class Pose>
+Expected<Loaded<Pose>> read_network(const std::string& path, const ReadOptions& options) {
+  return of_dimension<Pose>(read_network(path, options), path);
+}
+
+template Expected<Loaded<Pose2>> parse_network<Pose2>(std::string_view, const std::string&,
+                                                      const ReadOptions&);
+template Expected<Loaded<Pose3>> parse_network<Pose3>(std::string_view, const std::string&,
+                                                      const ReadOptions&);
+template Expected<Loaded<Pose2>> read_network<Pose2>(const std::string&, const ReadOptions&);
+template Expected<Loaded<Pose3>> read_network<Pose3>(const std::string&, const ReadOptions&);
+
 template <class Pose>
 Expected<std::string> write_network(const graph::Network<Pose>& net, Format format) {
   constexpr bool k2 = Pose::kDof == 3;

@@ -26,6 +26,7 @@ namespace atnet::graph {
 
 enum class Algorithm { kGaussNewton, kLevenbergMarquardt };
 enum class Initialisation {
+  kAuto,          ///< resolve_initialisation: chordal for a log without initial estimates, else file
   kFile,          ///< the file's initial estimates (frames without one: from the tree)
   kSpanningTree,  ///< compound the most certain ATs outward from the reference
   kChordal,       ///< chordal relaxation: rotations first (linear, projected), then translations
@@ -47,7 +48,7 @@ struct IterationReport {
 
 struct EstimateOptions {
   Algorithm algorithm = Algorithm::kGaussNewton;
-  Initialisation initialisation = Initialisation::kFile;
+  Initialisation initialisation = Initialisation::kAuto;
   /// The gauge: these frames keep their initial pose. Empty: the file's fixed frames, or else the
   /// first frame.
   std::vector<FrameId> reference;
@@ -66,6 +67,7 @@ template <class Pose>
 struct Estimate {
   std::vector<Pose> poses;         ///< per frame, in the reference's (the file's global) frame
   std::vector<FrameId> reference;  ///< the gauge actually used
+  Initialisation initialisation = Initialisation::kFile;  ///< the start actually used (never kAuto)
   double chi2_initial = 0.0;
   double chi2_final = 0.0;
   int iterations = 0;
@@ -83,6 +85,14 @@ struct Estimate {
 template <class Pose>
 Expected<Estimate<Pose>> estimate(const Network<Pose>& network,
                                   const EstimateOptions& options = {});
+
+/// What kAuto means for this network: kChordal when no frame has an initial estimate (a log of
+/// edges only), else kFile; any other choice is returned as it is.
+template <class Pose>
+Initialisation resolve_initialisation(const Network<Pose>& network, Initialisation how);
+
+/// "file", "tree", "chordal" or "auto".
+std::string initialisation_name(Initialisation how);
 
 /// The initial values alone (for tests and for tools that want to show them).
 template <class Pose>

@@ -86,4 +86,10 @@ Expected<std::vector<FrameMarginal<Pose>>> frame_marginals(const Network<Pose>& 
                                                            const Estimate<Pose>& estimate,
                                                            const EstimateOptions& options = {});
 
+/// The same from marginals already computed for that estimate.
+template <class Pose>
+Expected<std::vector<FrameMarginal<Pose>>> frame_marginals(const Network<Pose>& network,
+                                                           const Estimate<Pose>& estimate,
+                                                           const Marginals<Pose>& marginals);
+
 }  // namespace atnet::graph

@@ -27,5 +27,7 @@
 #include <atnet/graph/recursive.hpp>
 #include <atnet/graph/reduce.hpp>
 #include <atnet/graph/residual.hpp>
+#include <atnet/graph/solution.hpp>
+#include <atnet/graph/trust.hpp>
 
 #include <atnet/io/network_io.hpp>

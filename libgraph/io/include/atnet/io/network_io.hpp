@@ -73,6 +73,14 @@ Expected<AnyNetwork> parse_network(std::string_view text, const std::string& sou
 /// Reads and parses a file.
 Expected<AnyNetwork> read_network(const std::string& path, const ReadOptions& options = {});
 
+/// The same for a network of a known dimension: `read_network<Pose2>(path)` is an Error naming
+/// the file when it holds a 3-D network (and `<Pose3>` for a 2-D one).
+template <class Pose>
+Expected<Loaded<Pose>> read_network(const std::string& path, const ReadOptions& options = {});
+template <class Pose>
+Expected<Loaded<Pose>> parse_network(std::string_view text, const std::string& source,
+                                     const ReadOptions& options = {});
+
 /// Serialises a network in a format, every number to full double precision. g2o and TORO need
 /// integer frame names; an AT without a file noise model is written with the information of its
 /// covariance (which must then be positive definite).
