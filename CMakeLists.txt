@@ -25,6 +25,12 @@ elseif(ATNET_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+include(GNUInstallDirs)
+# Python (the bindings in python/, the package and Python tests): the system interpreter, for
+# which Debian's pybind11, numpy, pytest and Dask are installed, unless one is named.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 

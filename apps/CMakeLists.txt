@@ -6,6 +6,7 @@ add_library(atnet_cli STATIC
   atnet/common.cpp
   atnet/commands.cpp
   atnet/cmd_solve.cpp
+  atnet/solve_file.cpp
   atnet/cmd_mc.cpp
   atnet/cmd_draw.cpp
   atnet/cmd_plan.cpp
@@ -21,3 +22,4 @@ target_compile_options(atnet_cli PRIVATE ${ATNET_WARNINGS})
 add_executable(atnet atnet/main.cpp)
 target_link_libraries(atnet PRIVATE atnet_cli)
 target_compile_options(atnet PRIVATE ${ATNET_WARNINGS})
+install(TARGETS atnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -11,6 +11,7 @@ add_library(at
   src/sensing.cpp
 )
 add_library(atnet::at ALIAS at)
-target_include_directories(at PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(at PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(at PUBLIC Eigen3::Eigen)
 target_compile_options(at PRIVATE ${ATNET_WARNINGS})

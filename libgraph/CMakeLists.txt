@@ -14,17 +14,20 @@ add_library(graph
   src/solution.cpp
 )
 add_library(atnet::graph ALIAS graph)
-target_include_directories(graph PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
-find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
-target_include_directories(graph PRIVATE ${CHOLMOD_INCLUDE_DIR})
-target_link_libraries(graph PUBLIC atnet::at PRIVATE ${CHOLMOD_LIBRARY})
+target_include_directories(graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                        $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+include(cmake/atnet-cholmod.cmake)
+if(NOT TARGET atnet::cholmod)
+  message(FATAL_ERROR "SuiteSparse's CHOLMOD not found (cholmod.h, libcholmod): install libsuitesparse-dev")
+endif()
+target_link_libraries(graph PUBLIC atnet::at PRIVATE atnet::cholmod)
 target_compile_options(graph PRIVATE ${ATNET_WARNINGS})
 
 # libgraph/io: the file formats (the only part of the libraries that touches files).
 add_library(graph_io io/src/network_io.cpp)
 add_library(atnet::graph_io ALIAS graph_io)
-target_include_directories(graph_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/io/include)
+target_include_directories(graph_io PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/io/include>
+                                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(graph_io PUBLIC atnet::graph)
 target_compile_options(graph_io PRIVATE ${ATNET_WARNINGS})
 
@@ -32,7 +35,8 @@ target_compile_options(graph_io PRIVATE ${ATNET_WARNINGS})
 find_package(Ceres REQUIRED)
 add_library(graph_ceres ceres/src/ceres_backend.cpp)
 add_library(atnet::graph_ceres ALIAS graph_ceres)
-target_include_directories(graph_ceres PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/ceres/include)
+target_include_directories(graph_ceres PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/ceres/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(graph_ceres PUBLIC atnet::graph PRIVATE Ceres::ceres)
 target_compile_options(graph_ceres PRIVATE ${ATNET_WARNINGS})
 
@@ -40,3 +44,25 @@ target_compile_options(graph_ceres PRIVATE ${ATNET_WARNINGS})
 add_library(atnet_all INTERFACE)
 add_library(atnet::atnet ALIAS atnet_all)
 target_link_libraries(atnet_all INTERFACE atnet::graph_io atnet::graph_ceres)
+set_target_properties(atnet_all PROPERTIES EXPORT_NAME atnet)
+
+# The installed package: headers under include/atnet, the libraries, and a CMake config package
+# (lib/cmake/atnet) that finds Eigen, Ceres and CHOLMOD itself.
+install(TARGETS at graph graph_io graph_ceres atnet_all EXPORT atnetTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+foreach(dir ${PROJECT_SOURCE_DIR}/libat/include ${CMAKE_CURRENT_SOURCE_DIR}/include
+            ${CMAKE_CURRENT_SOURCE_DIR}/io/include ${CMAKE_CURRENT_SOURCE_DIR}/ceres/include)
+  install(DIRECTORY ${dir}/atnet DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endforeach()
+set(ATNET_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/atnet)
+install(EXPORT atnetTargets NAMESPACE atnet:: DESTINATION ${ATNET_CMAKE_DIR})
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/atnetConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/atnetConfig.cmake INSTALL_DESTINATION ${ATNET_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/atnetConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/atnetConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/atnetConfigVersion.cmake
+              cmake/atnet-cholmod.cmake
+        DESTINATION ${ATNET_CMAKE_DIR})

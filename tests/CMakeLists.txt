@@ -64,3 +64,15 @@ target_compile_definitions(cli_tests PRIVATE
   ATNET_CORPUS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/corpus/bad")
 add_dependencies(cli_tests atnet)
 gtest_discover_tests(cli_tests DISCOVERY_TIMEOUT 60)
+
+# The installed package, used by a downstream CMake project (not in sanitizer builds: the
+# consumer is built without the sanitizer runtime).
+if(NOT ATNET_SANITIZE AND NOT ATNET_FUZZ AND ATNET_BUILD_APPS)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_FOUND)
+    add_test(NAME package.consumer
+      COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/package/consumer_test.py
+              ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/package-test)
+    set_tests_properties(package.consumer PROPERTIES TIMEOUT 600)
+  endif()
+endif()

@@ -16,6 +16,7 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "reduction_report.hpp"
+#include "solve_file.hpp"
 
 namespace atnet::cli {
 namespace {
@@ -52,19 +53,6 @@ const char* kSolveHelp =
     "Warnings (stderr and JSON): a final χ² implausible for its degrees of freedom, an iteration\n"
     "limit reached.\n";
 
-struct Outcome {
-  std::string file;
-  bool ok = false;
-  bool input_error = false;
-  std::string error;
-  int frames = 0, ats = 0, iterations = 0;
-  double chi2_initial = 0, chi2_final = 0, seconds = 0;
-  bool converged = false;
-  std::string reason;
-  std::vector<std::string> warnings;  ///< solution_warnings
-  std::string frames_json;            ///< with --covariances: every frame's pose and covariance
-};
-
 std::atomic<int> g_interrupted{0};  // the signal that interrupted the batch, or 0
 extern "C" void on_signal(int sig) { g_interrupted = sig; }
 
@@ -92,132 +80,6 @@ class InterruptGuard {
   void (*old_int_)(int) = SIG_DFL;
   void (*old_term_)(int) = SIG_DFL;
 };
-
-std::string json_of(const Outcome& o) {
-  Json j;
-  j.begin_object().key("file").value(o.file);
-  if (!o.ok) {
-    j.key("error").value(o.error).end_object();
-    return j.str();
-  }
-  j.key("frames").value(o.frames).key("ats").value(o.ats).key("iterations").value(o.iterations);
-  j.key("chi2_initial").value(o.chi2_initial).key("chi2_final").value(o.chi2_final);
-  j.key("converged").value(o.converged).key("stop_reason").value(o.reason);
-  json_warnings(j, o.warnings);
-  j.key("seconds").value(o.seconds);
-  if (!o.frames_json.empty()) j.key("marginals").raw(o.frames_json);  // last: it can be long
-  j.end_object();
-  return j.str();
-}
-
-template <class Pose>
-Network<Pose> with_poses(const Network<Pose>& net, const Estimate<Pose>& e) {
-  Network<Pose> out = net;
-  for (int f = 0; f < out.frame_count(); ++f) out.frames()[f].initial = e.poses[f];
-  return out;
-}
-
-// [{"frame", "pose" (as a query's mean), "covariance"}, ...] for every frame.
-template <class Pose>
-atnet::Expected<std::string> frames_json(const Network<Pose>& net,
-                                         const atnet::graph::Estimate<Pose>& e,
-                                         const SolveOptions& so) {
-  auto fm = atnet::graph::frame_marginals(net, e, so.estimate);
-  if (!fm) return fm.error();
-  Json j;
-  j.begin_array();
-  for (const auto& f : fm.value()) {
-    j.begin_object().key("frame").value(f.frame);
-    j.key("pose").numbers(mean_list(f.pose, false));
-    j.key("covariance").begin_array();
-    for (int r = 0; r < Pose::kDof; ++r) {
-      std::vector<double> row(Pose::kDof);
-      for (int k = 0; k < Pose::kDof; ++k) row[k] = f.covariance(r, k);
-      j.numbers(row);
-    }
-    j.end_array().end_object();
-  }
-  j.end_array();
-  return j.str();
-}
-
-Outcome solve_file(const std::string& file, const SolveOptions& so, bool skip_bad,
-                   const std::optional<std::string>& out_dir, bool force, bool covariances) {
-  Outcome o;
-  o.file = file;
-  atnet::io::ReadOptions ro;
-  ro.skip_bad_ats = skip_bad;
-  auto r = atnet::io::read_network(file, ro);
-  if (!r) {
-    o.error = r.error().message;
-    o.input_error = true;
-    return o;
-  }
-  const auto t0 = std::chrono::steady_clock::now();
-  std::visit(
-      [&](const auto& l) {
-        report_read(l.report);
-        const auto& net = l.network;
-        o.frames = net.frame_count();
-        o.ats = net.at_count();
-        if (!so.reference_name.empty() && !net.find_frame(so.reference_name)) {
-          o.error = file + ": no frame named '" + so.reference_name + "' (--reference)";
-          o.input_error = true;  // bad usage for this file, not a failed computation
-          return;
-        }
-        auto e = solve(net, so);
-        o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        if (!e) {
-          o.error = file + ": " + e.error().message;
-          return;
-        }
-        o.ok = true;
-        o.iterations = e->iterations;
-        o.chi2_initial = e->chi2_initial;
-        o.chi2_final = e->chi2_final;
-        o.converged = e->converged();
-        o.warnings = atnet::graph::solution_warnings(net, e.value());
-        if (covariances) {
-          auto fj = frames_json(net, e.value(), so);
-          if (!fj) {
-            o.ok = false;
-            o.error = file + ": " + fj.error().message;
-            return;
-          }
-          o.frames_json = std::move(fj).value();
-        }
-        o.reason =
-            atnet::graph::stop_reason_name(e->reason) + (e->message.empty() ? "" : ": " + e->message);
-        if (!out_dir) return;
-        const std::filesystem::path in(file);
-        const std::filesystem::path target = std::filesystem::path(*out_dir) / in.filename();
-        std::error_code ec;
-        if (std::filesystem::equivalent(in, target, ec)) {
-          o.ok = false;
-          o.input_error = true;
-          o.error = target.string() + ": is the input file; refusing to overwrite it";
-          return;
-        }
-        auto text = atnet::io::write_network(with_poses(net, e.value()), l.report.format);
-        if (!text) {
-          o.ok = false;
-          o.error = file + ": cannot write the result: " + text.error().message;
-          return;
-        }
-        for (const auto& [path, content] :
-             {std::pair{target.string(), text.value()},
-              std::pair{target.string() + ".json", json_of(o) + "\n"}}) {
-          if (atnet::Status s = atnet::io::write_file_atomic(path, content, force); !s) {
-            o.ok = false;
-            o.input_error = true;
-            o.error = s.message() + (force ? "" : " (use --force to replace it)");
-            return;
-          }
-        }
-      },
-      r.value());
-  return o;
-}
 
 const char* kQueryHelp =
     "usage: atnet query FILE FROM TO [FROM TO ...] [--pairs PAIRS] [options]\n"
@@ -425,17 +287,9 @@ int run_solve(const std::vector<std::string>& argv) {
   if (covariances && !out_dir && !a.flag("json"))
     return usage_error("--covariances goes into the --out report or the --json output", kSolveHelp);
   if (out_dir) {
-    std::error_code ec;
-    if (std::filesystem::exists(*out_dir, ec) && !std::filesystem::is_directory(*out_dir, ec)) {
-      say(*out_dir + ": exists and is not a directory");
-      return kExitUsage;
-    }
-    if (!std::filesystem::exists(*out_dir, ec) &&
-        !std::filesystem::create_directories(*out_dir, ec)) {
-      say(*out_dir + ": cannot create the directory: " + ec.message());
-      return kExitUsage;
-    }
+    if (Status s = prepare_out_dir(*out_dir); !s) return say(s.message()), kExitUsage;
   }
+  SolveFileOptions fo{so, a.flag("skip-bad"), out_dir, a.flag("force"), covariances};
   const InterruptGuard interrupts;
   std::vector<Outcome> outcomes(files.size());
   std::vector<char> done(files.size(), 0);
@@ -447,8 +301,7 @@ int run_solve(const std::vector<std::string>& argv) {
     while (!g_interrupted) {
       const std::size_t k = next++;
       if (k >= files.size()) return;
-      outcomes[k] =
-          solve_file(files[k], so, a.flag("skip-bad"), out_dir, a.flag("force"), covariances);
+      outcomes[k] = solve_file(files[k], fo);
       done[k] = 1;
       const std::size_t n = ++finished;
       std::lock_guard<std::mutex> lock(print_mutex);

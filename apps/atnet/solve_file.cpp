@@ -1,0 +1,159 @@
+#include "solve_file.hpp"
+
+#include <chrono>
+#include <filesystem>
+#include <variant>
+
+#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/trust.hpp"
+#include "report.hpp"
+
+namespace atnet::cli {
+
+using atnet::graph::Estimate;
+using atnet::graph::Network;
+
+std::string json_of(const Outcome& o) {
+  Json j;
+  j.begin_object().key("file").value(o.file);
+  if (!o.ok) {
+    j.key("error").value(o.error).end_object();
+    return j.str();
+  }
+  j.key("frames").value(o.frames).key("ats").value(o.ats).key("iterations").value(o.iterations);
+  j.key("chi2_initial").value(o.chi2_initial).key("chi2_final").value(o.chi2_final);
+  j.key("converged").value(o.converged).key("stop_reason").value(o.reason);
+  json_warnings(j, o.warnings);
+  j.key("seconds").value(o.seconds);
+  if (!o.frames_json.empty()) j.key("marginals").raw(o.frames_json);  // last: it can be long
+  j.end_object();
+  return j.str();
+}
+
+namespace {
+
+template <class Pose>
+Network<Pose> with_poses(const Network<Pose>& net, const Estimate<Pose>& e) {
+  Network<Pose> out = net;
+  for (int f = 0; f < out.frame_count(); ++f) out.frames()[f].initial = e.poses[f];
+  return out;
+}
+
+// [{"frame", "pose" (as a query's mean), "covariance"}, ...] for every frame.
+template <class Pose>
+atnet::Expected<std::string> frames_json(const Network<Pose>& net,
+                                         const atnet::graph::Estimate<Pose>& e,
+                                         const SolveOptions& so) {
+  auto fm = atnet::graph::frame_marginals(net, e, so.estimate);
+  if (!fm) return fm.error();
+  Json j;
+  j.begin_array();
+  for (const auto& f : fm.value()) {
+    j.begin_object().key("frame").value(f.frame);
+    j.key("pose").numbers(mean_list(f.pose, false));
+    j.key("covariance").begin_array();
+    for (int r = 0; r < Pose::kDof; ++r) {
+      std::vector<double> row(Pose::kDof);
+      for (int k = 0; k < Pose::kDof; ++k) row[k] = f.covariance(r, k);
+      j.numbers(row);
+    }
+    j.end_array().end_object();
+  }
+  j.end_array();
+  return j.str();
+}
+
+}  // namespace
+
+Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
+  const SolveOptions& so = options.solve;
+  const auto& out_dir = options.out_dir;
+  const bool force = options.force;
+  Outcome o;
+  o.file = file;
+  atnet::io::ReadOptions ro;
+  ro.skip_bad_ats = options.skip_bad;
+  auto r = atnet::io::read_network(file, ro);
+  if (!r) {
+    o.error = r.error().message;
+    o.input_error = true;
+    return o;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  std::visit(
+      [&](const auto& l) {
+        report_read(l.report);
+        const auto& net = l.network;
+        o.frames = net.frame_count();
+        o.ats = net.at_count();
+        if (!so.reference_name.empty() && !net.find_frame(so.reference_name)) {
+          o.error = file + ": no frame named '" + so.reference_name + "' (--reference)";
+          o.input_error = true;  // bad usage for this file, not a failed computation
+          return;
+        }
+        auto e = solve(net, so);
+        o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (!e) {
+          o.error = file + ": " + e.error().message;
+          return;
+        }
+        o.ok = true;
+        o.iterations = e->iterations;
+        o.chi2_initial = e->chi2_initial;
+        o.chi2_final = e->chi2_final;
+        o.converged = e->converged();
+        o.warnings = atnet::graph::solution_warnings(net, e.value());
+        if (options.covariances) {
+          auto fj = frames_json(net, e.value(), so);
+          if (!fj) {
+            o.ok = false;
+            o.error = file + ": " + fj.error().message;
+            return;
+          }
+          o.frames_json = std::move(fj).value();
+        }
+        o.reason =
+            atnet::graph::stop_reason_name(e->reason) + (e->message.empty() ? "" : ": " + e->message);
+        if (!out_dir) return;
+        const std::filesystem::path in(file);
+        const std::filesystem::path target = std::filesystem::path(*out_dir) / in.filename();
+        std::error_code ec;
+        if (std::filesystem::equivalent(in, target, ec)) {
+          o.ok = false;
+          o.input_error = true;
+          o.error = target.string() + ": is the input file; refusing to overwrite it";
+          return;
+        }
+        auto text = atnet::io::write_network(with_poses(net, e.value()), l.report.format);
+        if (!text) {
+          o.ok = false;
+          o.error = file + ": cannot write the result: " + text.error().message;
+          return;
+        }
+        for (const auto& [path, content] :
+             {std::pair{target.string(), text.value()},
+              std::pair{target.string() + ".json", json_of(o) + "\n"}}) {
+          if (atnet::Status s = atnet::io::write_file_atomic(path, content, force); !s) {
+            o.ok = false;
+            o.input_error = true;
+            o.error = s.message() + (force ? "" : " (use --force to replace it)");
+            return;
+          }
+        }
+      },
+      r.value());
+  return o;
+}
+
+Status prepare_out_dir(const std::string& dir) {
+  std::error_code ec;
+  if (std::filesystem::exists(dir, ec) && !std::filesystem::is_directory(dir, ec)) {
+    return Error{dir + ": exists and is not a directory"};
+  }
+  if (!std::filesystem::exists(dir, ec) && !std::filesystem::create_directories(dir, ec)) {
+    return Error{dir + ": cannot create the directory: " + ec.message()};
+  }
+  return {};
+}
+
+}  // namespace atnet::cli
