@@ -76,3 +76,18 @@ if(NOT ATNET_SANITIZE AND NOT ATNET_FUZZ AND ATNET_BUILD_APPS)
     set_tests_properties(package.consumer PROPERTIES TIMEOUT 600)
   endif()
 endif()
+
+# The Python package (python/): its tests with pytest, against the CLI's answers.
+if(ATNET_PYTHON_BUILT)
+  set(ATNET_PYTEST_ENV
+    "PYTHONPATH=${PROJECT_BINARY_DIR}/python:${CMAKE_CURRENT_SOURCE_DIR}/python"
+    "ATNET_CLI=$<TARGET_FILE:atnet>"
+    "ATNET_DATA=${PROJECT_SOURCE_DIR}/data"
+    "ATNET_SHARED_DATA=${PROJECT_SOURCE_DIR}/../shared/data")
+  foreach(t bindings batch)
+    add_test(NAME python.${t}
+      COMMAND Python3::Interpreter -m pytest -q -rs -p no:cacheprovider
+              ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${t}.py)
+    set_tests_properties(python.${t} PROPERTIES ENVIRONMENT "${ATNET_PYTEST_ENV}" TIMEOUT 600)
+  endforeach()
+endif()

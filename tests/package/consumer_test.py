@@ -54,4 +54,15 @@ for row, cli_row in zip(cov, cli["covariance"]):
 bad = subprocess.run([os.path.join(consumer, "relative"), log, "0", "no-such-frame"],
                      capture_output=True, text=True)
 assert bad.returncode == 1 and "no frame named 'no-such-frame'" in bad.stderr, bad.stderr
+# The installed Python package (when it was built) imports from the prefix and agrees too.
+site = os.path.join(prefix, "lib", "python3", "dist-packages")
+if os.path.isdir(os.path.join(site, "atnet")):
+    code = ("import atnet, json, sys; a = atnet.read(sys.argv[1]).solve().relative(0, 399); "
+            "print(json.dumps([list(a.mean), a.covariance.tolist()]))")
+    env = dict(os.environ, PYTHONPATH=site)
+    got = json.loads(run([sys.executable, "-c", code, log], capture_output=True, env=env,
+                         cwd=work).stdout)
+    for a, b in zip(got[0], cli["mean"]):
+        assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (got[0], cli["mean"])
+    print("the installed Python package imports from the prefix and agrees")
 print("consumer built against the install; its answer equals the installed CLI's")

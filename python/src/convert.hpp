@@ -1,0 +1,76 @@
+// Between Python and the library: ATs and poses as numpy arrays (the CLI's JSON conventions),
+// frame names from str or int, the library's Errors as atnet.Error, keyword options as the
+// command line's options.
+#pragma once
+
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include "atnet/approx_transform.hpp"
+#include "atnet/expected.hpp"
+#include "common.hpp"
+
+namespace atnet::python {
+
+namespace py = pybind11;
+
+/// Raised (as atnet.Error) for every Error the library returns; carries its message.
+struct LibraryError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+/// The value, or atnet.Error with the library's message.
+template <class T>
+T unwrap(Expected<T> e) {
+  if (!e) throw LibraryError(e.error().message);
+  return std::move(e).value();
+}
+inline void unwrap(const Status& s) {
+  if (!s) throw LibraryError(s.message());
+}
+
+/// An AT of either dimension, as Python sees it.
+struct AT {
+  std::variant<AT2, AT3> v;
+  int dimension() const { return v.index() == 0 ? 2 : 3; }
+};
+
+/// The mean as the CLI's JSON writes it: (x, y, θ) or (x, y, z, qx, qy, qz, qw) with qw ≥ 0.
+py::array_t<double> mean_array(const Pose2& p);
+py::array_t<double> mean_array(const Pose3& p);
+/// An AT's mean (as mean_array) and covariance.
+py::array_t<double> at_mean(const AT& a);
+Eigen::MatrixXd at_covariance(const AT& a);
+/// A pose from 3 or 7 numbers (the same layout); a ValueError for any other length.
+std::variant<Pose2, Pose3> pose_from(const py::array_t<double>& mean);
+Pose2 pose2_from(const py::array_t<double>& mean);
+Pose3 pose3_from(const py::array_t<double>& mean);
+
+/// A frame name from a str, or from an int (g2o and TORO vertex ids).
+std::string name_of(const py::handle& frame);
+
+/// Keyword options → the command line's arguments (`init="chordal"` → `--init chordal`,
+/// `robust_scale=2` → `--robust-scale 2`; None is left out), read by the command line's own
+/// option reader, so Python accepts exactly what the CLI accepts. A ValueError with the reader's
+/// message (option names as Python spells them) for anything it refuses.
+cli::SolveOptions solve_options(const py::kwargs& kwargs);
+
+/// The same conversion for options of other commands: the argument list, and a ValueError for an
+/// option not in `known`.
+std::vector<std::string> as_arguments(const py::kwargs& kwargs, const std::vector<std::string>& known);
+/// A message of the command line's reader with option names as Python spells them.
+std::string pythonic(std::string message);
+
+void bind_algebra(py::module_& m);
+void bind_network(py::module_& m);
+void bind_recursive(py::module_& m);
+
+}  // namespace atnet::python

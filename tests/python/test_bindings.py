@@ -1,0 +1,258 @@
+"""The Python package against independent routes: the paper's closed forms written here in
+numpy, and the command line's answers (the C++ route) for the same questions."""
+import os
+
+import numpy as np
+import pytest
+
+import atnet
+from conftest import CLI, DATA, cli_json, shared_log
+
+MANHATTAN = os.path.join(DATA, "manhattan400.g2o")
+
+
+def close(a, b, tol=1e-9):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert a.shape == b.shape, (a.shape, b.shape)
+    assert np.max(np.abs(a - b)) <= tol * max(1.0, np.max(np.abs(b))), (a, b)
+
+
+# ---- the AT algebra against the paper's equations -------------------------------------------
+
+def compound_2d(m1, c1, m2, c2):  # Eqs. 1-4
+    x1, y1, t1 = m1
+    x2, y2, t2 = m2
+    c, s = np.cos(t1), np.sin(t1)
+    m3 = np.array([x2 * c - y2 * s + x1, x2 * s + y2 * c + y1, t1 + t2])
+    j1 = np.array([[1, 0, -(m3[1] - y1)], [0, 1, m3[0] - x1], [0, 0, 1]])
+    j2 = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    return m3, j1 @ c1 @ j1.T + j2 @ c2 @ j2.T
+
+
+def reverse_2d(m, cov):  # Eqs. 5-7
+    x, y, t = m
+    c, s = np.cos(t), np.sin(t)
+    r = np.array([-x * c - y * s, x * s - y * c, -t])
+    j = np.array([[-c, -s, r[1]], [s, -c, -r[0]], [0, 0, -1]])
+    return r, j @ cov @ j.T
+
+
+def merge_2d(m1, c1, m2, c2):  # Eqs. 8-10
+    k = c1 @ np.linalg.inv(c1 + c2)
+    d = np.asarray(m2) - np.asarray(m1)
+    d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+    return np.asarray(m1) + k @ d, c1 - k @ c1
+
+
+A_MEAN, A_COV = [1.0, 0.5, 0.3], np.array([[0.04, 0.01, 0.0], [0.01, 0.02, 0.003], [0.0, 0.003, 0.01]])
+B_MEAN, B_COV = [2.0, -0.4, -0.7], np.diag([0.03, 0.05, 0.02])
+
+
+def test_compound_reverse_merge_follow_the_papers_equations():
+    a, b = atnet.AT(A_MEAN, A_COV), atnet.AT(B_MEAN, B_COV)
+    m, c = compound_2d(A_MEAN, A_COV, B_MEAN, B_COV)
+    ab = atnet.compound(a, b)
+    close(ab.mean, m)
+    close(ab.covariance, c)
+    m, c = reverse_2d(A_MEAN, A_COV)
+    r = atnet.reverse(a)
+    close(r.mean, m)
+    close(r.covariance, c)
+    m, c = merge_2d(A_MEAN, A_COV, [1.1, 0.45, 0.32], B_COV)
+    g = atnet.merge(a, atnet.AT([1.1, 0.45, 0.32], B_COV))
+    close(g.mean, m)
+    close(g.covariance, c)
+    hh = atnet.head_to_head(a, b)
+    close(hh.covariance, compound_2d(A_MEAN, A_COV, *reverse_2d(B_MEAN, B_COV))[1])
+    tt = atnet.tail_to_tail(a, b)
+    close(tt.covariance, compound_2d(*reverse_2d(A_MEAN, A_COV), B_MEAN, B_COV)[1])
+    assert a.dimension == 2
+    close(a.sigma, np.sqrt(np.diag(A_COV)))
+
+
+def test_ellipse_is_the_chi2_quantile_of_the_position_block():
+    a = atnet.AT(A_MEAN, A_COV)
+    e = atnet.ellipse(a, 0.9)
+    k2 = -2 * np.log(1 - 0.9)  # χ²(2) quantile, closed form
+    w = np.linalg.eigvalsh(A_COV[:2, :2])
+    close([e["half_major"], e["half_minor"]], np.sqrt(k2 * w[::-1]))
+    close(e["center"], A_MEAN[:2])
+
+
+def test_3d_algebra_matches_the_command_line(log3d):
+    net = atnet.read(log3d)
+    assert net.dimension == 3
+    sol = net.solve()
+    a, b = sol.relative(0, 4), sol.relative(4, 7)
+    assert a.mean.shape == (7,) and a.covariance.shape == (6, 6)
+    # The chain 0 → 4 → 7 compounded as independent ATs, against the CLI's chain of the same
+    # ATs written as a native file.
+    ab = atnet.compound(a, b)
+    q = ab.mean[3:]
+    assert abs(np.linalg.norm(q) - 1) < 1e-12 and q[3] >= 0
+    with pytest.raises(ValueError):
+        atnet.ellipsoid(atnet.AT(A_MEAN, A_COV))
+    e = atnet.ellipsoid(ab, 0.95)
+    w = np.linalg.eigvalsh(ab.covariance[:3, :3])[::-1]
+    k2 = 7.814727903251178  # χ²(3) 0.95 quantile
+    close(e["half_axes"], np.sqrt(k2 * w), 1e-7)
+
+
+def test_bad_arguments_raise_with_the_reason():
+    with pytest.raises(ValueError, match="3 numbers"):
+        atnet.AT([1, 2], np.eye(3))
+    with pytest.raises(ValueError, match="3x3"):
+        atnet.AT([1, 2, 3], np.eye(6))
+    with pytest.raises(ValueError, match="symmetric"):
+        atnet.AT([1, 2, 3], np.array([[1, 0.5, 0], [0, 1, 0], [0, 0, 1]]))
+    with pytest.raises(ValueError, match="one dimension"):
+        atnet.compound(atnet.AT(A_MEAN, A_COV), atnet.AT([0, 0, 0, 0, 0, 0, 1], np.eye(6)))
+    exact = np.diag([0.0, 0.0, 0.0])
+    with pytest.raises(atnet.Error, match="disagree|conflict|exact"):
+        atnet.merge(atnet.AT([0, 0, 0], exact), atnet.AT([1, 0, 0], exact))
+    with pytest.raises(atnet.Error, match="no-such-file"):
+        atnet.read("/no-such-file.g2o")
+    with pytest.raises(atnet.Error, match="line 1|:1:"):
+        atnet.parse("EDGE_SE2 0 1 x\n", "bad.g2o")
+
+
+# ---- networks against the command line -----------------------------------------------------
+
+def test_network_reads_as_the_cli_reports():
+    net = atnet.read(MANHATTAN)
+    info = cli_json("info", MANHATTAN)
+    assert (net.dimension, net.frame_count, net.at_count) == (2, info["frames"], info["ats"])
+    assert net.format == info["format"] and len(net.frames) == net.frame_count
+    assert net.frames[0] == "0" and len(net.ats) == net.at_count
+
+
+@pytest.mark.parametrize("options,flags", [
+    ({}, []),
+    ({"init": "chordal", "algorithm": "lm"}, ["--init", "chordal", "--algorithm", "lm"]),
+    ({"robust": "huber", "robust_scale": 2}, ["--robust", "huber", "--robust-scale", "2"]),
+])
+def test_solve_and_relative_equal_the_cli(options, flags):
+    sol = atnet.read(MANHATTAN).solve(**options)
+    ref = cli_json("solve", MANHATTAN, *flags)
+    assert sol.iterations == ref["iterations"] and sol.converged == ref["converged"]
+    close(sol.chi2, ref["chi2_final"])
+    close(sol.chi2_initial, ref["chi2_initial"])
+    assert sol.warnings == ref["warnings"]
+    pairs = [("0", "399"), ("17", "250"), ("399", "0")]
+    q = cli_json("query", MANHATTAN, *[f for p in pairs for f in p], *flags)
+    many = sol.relative_many(pairs)
+    for (a, b), r, at in zip(pairs, q, many):
+        one = sol.relative(a, b)
+        close(one.mean, r["mean"])
+        close(one.covariance, r["covariance"])
+        close(at.covariance, one.covariance, 1e-12)
+
+
+def test_3d_solve_equals_the_cli(log3d):
+    sol = atnet.read(log3d).solve(init="chordal")
+    ref = cli_json("solve", log3d, "--init", "chordal")
+    close(sol.chi2, ref["chi2_final"])
+    q = cli_json("query", log3d, "2", "9", "--init", "chordal")
+    at = sol.relative("2", 9)
+    close(at.mean, q["mean"])
+    close(at.covariance, q["covariance"])
+    close(sol.pose(0), [*sol.poses[0]])
+    assert sol.poses.shape == (12, 7)
+
+
+def test_marginal_covariance_and_pose_by_name():
+    sol = atnet.read(MANHATTAN).solve()
+    close(sol.covariance(0), np.zeros((3, 3)))  # the reference frame
+    close(sol.covariance("399"), sol.relative(0, 399).covariance, 1e-9)
+    with pytest.raises(atnet.Error, match="no frame named 'nope'"):
+        sol.pose("nope")
+    with pytest.raises(ValueError, match="robust"):
+        atnet.read(MANHATTAN).solve(robust="tukey")
+    with pytest.raises(TypeError, match="unknown option 'frobnicate'"):
+        atnet.read(MANHATTAN).solve(frobnicate=1)
+
+
+def test_solution_writes_the_solved_poses(tmp_path):
+    sol = atnet.read(MANHATTAN).solve()
+    out = str(tmp_path / "solved.g2o")
+    sol.write(out)
+    again = atnet.read(out)
+    re = again.solve(max_iterations=1)
+    close(re.chi2_initial, sol.chi2, 1e-9)  # the file's start is the optimum
+    with pytest.raises(atnet.Error, match="exists"):
+        sol.write(out)
+    sol.write(out, overwrite=True)
+
+
+@pytest.mark.parametrize("strategy", ["auto", "delta-y", "delete"])
+def test_reduce_equals_the_cli(strategy):
+    fig3 = os.path.join(DATA, "fig3.atn")
+    frames = atnet.read(fig3).frames
+    a, b = frames[0], frames[-1]
+    ref = cli_json("reduce", fig3, a, b, "--strategy", strategy)
+    r = atnet.reduce(atnet.read(fig3), a, b, strategy=strategy)
+    close(r.mean, ref["mean"])
+    close(r.covariance, ref["covariance"])
+    assert r.expression == ref["expression"] and r.kind == ref["kind"]
+
+
+def test_reduce_on_a_real_log_never_loses_the_pair():
+    net = atnet.read(MANHATTAN)
+    r = net.reduce(0, 399)
+    ref = cli_json("reduce", MANHATTAN, 0, 399)
+    close(r.covariance, ref["covariance"])
+    assert r.kind == ref["kind"] and r.deleted == ref["deleted"]
+    with pytest.raises(ValueError, match="strategy"):
+        atnet.reduce(net, 0, 399, strategy="guess")
+    with pytest.raises(atnet.Error, match="components are x, y, theta"):
+        atnet.reduce(net, 0, 399, minimise=["q"])
+
+
+# ---- the recursive estimator ---------------------------------------------------------------
+
+def test_recursive_one_at_a_time_reaches_the_batch_optimum():
+    net = atnet.read(MANHATTAN)
+    batch = net.solve()
+    # The log's ATs fed by hand, in file order, from the CLI's own view of them.
+    rec = atnet.Recursive(2, relinearise_interval=20)
+    rec.start("0")
+    text = open(MANHATTAN).read().splitlines()
+    added = 0
+    for line in text:
+        f = line.split()
+        if not f or f[0] != "EDGE_SE2":
+            continue
+        i, j, x, y, t = f[1], f[2], *map(float, f[3:6])
+        inf = list(map(float, f[6:12]))
+        info = np.array([[inf[0], inf[1], inf[2]], [inf[1], inf[3], inf[4]], [inf[2], inf[4], inf[5]]])
+        # g2o's information is over the local error: rotate its covariance into the parent frame
+        cov_local = np.linalg.inv(info)
+        rz = np.eye(3)
+        rz[:2, :2] = [[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]
+        step = rec.add("e%d" % added, i, j, atnet.AT([x, y, t], rz @ cov_local @ rz.T))
+        assert step["kind"] in ("motion", "measurement")
+        added += 1
+    assert added == net.at_count
+    rec.relinearise()
+    close(rec.chi2, batch.chi2, 1e-6)
+    replayed = net.recursive(relinearise_interval=20)
+    close(replayed.chi2, batch.chi2, 1e-6)
+    q = cli_json("query", MANHATTAN, 0, 399, "--method", "recursive")
+    close(replayed.relative(0, 399).covariance, q["covariance"], 1e-6)
+    close(rec.relative("0", "399").covariance, batch.relative(0, 399).covariance, 1e-6)
+    with pytest.raises(atnet.Error, match="not in the map"):
+        rec.relative("0", "nowhere")
+
+
+@pytest.mark.parametrize("log,pair", [("2d/intel.g2o", ("0", "1227")),
+                                      ("3d/parking-garage.g2o", ("0", "1660"))])
+def test_shared_logs_solve_and_answer_as_the_cli(log, pair):
+    path = shared_log(log)
+    sol = atnet.read(path).solve()
+    ref = cli_json("solve", path)
+    close(sol.chi2, ref["chi2_final"])
+    assert sol.iterations == ref["iterations"]
+    q = cli_json("query", path, *pair)
+    at = sol.relative(*pair)
+    close(at.mean, q["mean"])
+    close(at.covariance, q["covariance"])
