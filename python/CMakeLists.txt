@@ -12,6 +12,9 @@ if(NOT Python3_FOUND OR NOT pybind11_FOUND)
 endif()
 set(ATNET_PYTHON_BUILT ON PARENT_SCOPE)
 
+# The libraries go into the extension module, a shared object: position-independent code.
+set_target_properties(at graph graph_io graph_ceres atnet_cli PROPERTIES
+  POSITION_INDEPENDENT_CODE ON)
 set(ATNET_PYTHON_DIR ${PROJECT_BINARY_DIR}/python/atnet)
 pybind11_add_module(_atnet MODULE
   src/module.cpp

@@ -1,10 +1,13 @@
 #include "atnet/graph/marginals.hpp"
 
+#include <stdexcept>
+
 #include <algorithm>
 #include <chrono>
 #include <limits>
 #include <numeric>
 #include <optional>
+#include <stdexcept>
 
 #include "atnet/covariance.hpp"
 #include "problem.hpp"
@@ -344,6 +347,11 @@ typename Marginals<Pose>::Covariance Marginals<Pose>::covariance(FrameId f) cons
 
 template <class Pose>
 typename Marginals<Pose>::Cross Marginals<Pose>::cross_covariance(FrameId a, FrameId b) const {
+  const int nf = static_cast<int>(impl_->block.size());
+  if (a < 0 || a >= nf || b < 0 || b >= nf) {
+    throw std::out_of_range("Marginals: frame id " + std::to_string(a < 0 || a >= nf ? a : b) +
+                            " out of range (" + std::to_string(nf) + " frames)");
+  }
   typename Impl::Cache cache;
   return impl_->block_cov(a, b, cache);
 }

@@ -11,19 +11,20 @@ after Smith & Cheeseman, "On the Representation and Estimation of Spatial Uncert
 
 Means are numpy arrays as in `atnet ... --json`: (x, y, theta) in 2-D, (x, y, z, qx, qy, qz, qw)
 in 3-D; covariances are 3x3 or 6x6 in the paper's parent-frame convention ([t; rotation vector]
-in 3-D). Every failure the library reports raises atnet.Error with its message. Batch solving of
-many files, locally or on a Dask cluster: atnet.batch.
+in 3-D). The names are the C++ library's (compound, reverse, merge, error_ellipse,
+RecursiveEstimator, replay, ...). Every failure the library reports raises atnet.Error with its
+message. Batch solving of many files, locally or on a Dask cluster: atnet.batch.
 """
 from ._atnet import (  # noqa: F401
     AT,
     Error,
     Network,
-    Recursive,
+    RecursiveEstimator,
     Reduction,
     Solution,
     compound,
-    ellipse,
-    ellipsoid,
+    error_ellipse,
+    error_ellipsoid,
     head_to_head,
     merge,
     parse,
@@ -49,7 +50,7 @@ Network.reduce = _network_reduce
 Network.recursive = _network_recursive
 
 __all__ = [
-    "AT", "Error", "Network", "Recursive", "Reduction", "Solution", "compound", "ellipse",
-    "ellipsoid", "head_to_head", "merge", "parse", "read", "reduce", "replay", "reverse",
-    "tail_to_tail",
+    "AT", "Error", "Network", "RecursiveEstimator", "Reduction", "Solution", "compound",
+    "error_ellipse", "error_ellipsoid", "head_to_head", "merge", "parse", "read", "reduce",
+    "replay", "reverse", "tail_to_tail",
 ]

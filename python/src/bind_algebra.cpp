@@ -64,7 +64,7 @@ py::dict ellipse_of(const AT& a, double confidence) {
 py::dict ellipsoid_of(const AT& a, double confidence) {
   if (!(confidence > 0.0 && confidence < 1.0)) throw py::value_error("confidence is in (0, 1)");
   const auto* x = std::get_if<AT3>(&a.v);
-  if (!x) throw py::value_error("ellipsoid() is for 3-D ATs; ellipse() for 2-D");
+  if (!x) throw py::value_error("error_ellipsoid() is for 3-D ATs; error_ellipse() for 2-D");
   const Ellipsoid e = error_ellipsoid(x->mean.t, x->cov.topLeftCorner<3, 3>(), confidence);
   py::dict d;
   d["center"] = e.center;
@@ -139,9 +139,9 @@ void bind_algebra(py::module_& m) {
         });
       },
       py::arg("a"), py::arg("b"), "a ⊕ b^R");
-  m.def("ellipse", &ellipse_of, py::arg("a"), py::arg("confidence") = 0.9,
+  m.def("error_ellipse", &ellipse_of, py::arg("a"), py::arg("confidence") = 0.9,
         "The position's confidence ellipse (x-y): center, half_major, half_minor, angle");
-  m.def("ellipsoid", &ellipsoid_of, py::arg("a"), py::arg("confidence") = 0.9,
+  m.def("error_ellipsoid", &ellipsoid_of, py::arg("a"), py::arg("confidence") = 0.9,
         "A 3-D AT's position ellipsoid: center, half_axes (descending), axes (columns)");
 }
 

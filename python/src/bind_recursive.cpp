@@ -60,7 +60,7 @@ Recursive replay(const Network& net, bool finish, const py::kwargs& kwargs) {
 }  // namespace
 
 void bind_recursive(py::module_& m) {
-  py::class_<Recursive>(m, "Recursive",
+  py::class_<Recursive>(m, "RecursiveEstimator",
                         "The recursive estimator: ATs added one at a time, any pair asked at any "
                         "time. Keywords: relinearise_threshold, relinearise_interval, gate")
       .def(py::init(&make), py::arg("dimension") = 2)

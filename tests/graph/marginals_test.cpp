@@ -149,5 +149,22 @@ TEST(Marginals, FramesInDifferentComponentsAreAnError) {
   EXPECT_TRUE(m->relative(x, y).ok());
 }
 
+TEST(Marginals, FrameIdsAreRangeChecked) {
+  test::SyntheticOptions so;
+  so.frames = 10;
+  so.loop_closures = 2;
+  const auto s = test::synthetic_network<Pose2>(so);
+  auto e = estimate(s.network);
+  ASSERT_TRUE(e.ok());
+  auto m = Marginals<Pose2>::compute(s.network, e.value());
+  ASSERT_TRUE(m.ok());
+  EXPECT_THROW(m->covariance(10), std::out_of_range);
+  EXPECT_THROW(m->cross_covariance(-1, 3), std::out_of_range);
+  EXPECT_NO_THROW(m->covariance(9));
+  auto r = m->relative(0, 10);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("out of range"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace atnet::graph

@@ -72,7 +72,7 @@ def test_compound_reverse_merge_follow_the_papers_equations():
 
 def test_ellipse_is_the_chi2_quantile_of_the_position_block():
     a = atnet.AT(A_MEAN, A_COV)
-    e = atnet.ellipse(a, 0.9)
+    e = atnet.error_ellipse(a, 0.9)
     k2 = -2 * np.log(1 - 0.9)  # χ²(2) quantile, closed form
     w = np.linalg.eigvalsh(A_COV[:2, :2])
     close([e["half_major"], e["half_minor"]], np.sqrt(k2 * w[::-1]))
@@ -91,8 +91,8 @@ def test_3d_algebra_matches_the_command_line(log3d):
     q = ab.mean[3:]
     assert abs(np.linalg.norm(q) - 1) < 1e-12 and q[3] >= 0
     with pytest.raises(ValueError):
-        atnet.ellipsoid(atnet.AT(A_MEAN, A_COV))
-    e = atnet.ellipsoid(ab, 0.95)
+        atnet.error_ellipsoid(atnet.AT(A_MEAN, A_COV))
+    e = atnet.error_ellipsoid(ab, 0.95)
     w = np.linalg.eigvalsh(ab.covariance[:3, :3])[::-1]
     k2 = 7.814727903251178  # χ²(3) 0.95 quantile
     close(e["half_axes"], np.sqrt(k2 * w), 1e-7)
@@ -214,7 +214,7 @@ def test_recursive_one_at_a_time_reaches_the_batch_optimum():
     net = atnet.read(MANHATTAN)
     batch = net.solve()
     # The log's ATs fed by hand, in file order, from the CLI's own view of them.
-    rec = atnet.Recursive(2, relinearise_interval=20)
+    rec = atnet.RecursiveEstimator(2, relinearise_interval=20)
     rec.start("0")
     text = open(MANHATTAN).read().splitlines()
     added = 0

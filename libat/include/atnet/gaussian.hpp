@@ -3,7 +3,7 @@
 /// Mahalanobis distance, the χ² gate, and the paper's "is the ellipse inside this region" test.
 ///
 /// The probability mass inside the Mahalanobis radius k of an N-dimensional Gaussian is the χ²
-/// CDF with N degrees of freedom at k² (the paper's printed formulas have typos; DESIGN.md):
+/// CDF with N degrees of freedom at k² (the paper's printed formulas have typos; docs/maths.md):
 /// N=1: erf(k/√2); N=2: 1 − exp(−k²/2); N=3: erf(k/√2) − √(2/π) k exp(−k²/2).
 #pragma once
 

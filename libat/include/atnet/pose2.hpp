@@ -2,7 +2,7 @@
 /// @brief Planar pose (x, y, θ): the mean of a 2-D approximate transformation.
 ///
 /// Tangent order (x, y, θ); units metres (or the file's unit) and radians; θ kept in (-π, π].
-/// Perturbation (DESIGN.md, the paper's parametrisation): the coordinates themselves are
+/// Perturbation (docs/conventions.md, the paper's parametrisation): the coordinates themselves are
 /// perturbed, (x + δx, y + δy, θ + δθ), i.e. translation added in the parent frame and rotation
 /// applied on the parent side. All Jacobians below are for that convention; they are the paper's
 /// H, K (Eq. 3) and R (Eq. 7) matrices.

@@ -2,7 +2,7 @@
 /// @brief Spatial pose (translation t, unit quaternion q): the mean of a 6-DoF AT.
 ///
 /// Tangent order [δt; δφ] (translation, then rotation vector); metres and radians.
-/// Perturbation (DESIGN.md): the perturbed pose is (t + δt, Exp(δφ)·R) — translation added in the
+/// Perturbation (docs/conventions.md): the perturbed pose is (t + δt, Exp(δφ)·R) — translation added in the
 /// parent frame, rotation applied on the parent side. This is the paper's convention carried to
 /// 6-DoF; it has no poles. All Jacobians below are for that convention, and in the plane they
 /// reduce exactly to the 2-D matrices of pose2.hpp.

@@ -1,7 +1,7 @@
 /// @file
 /// @brief The rotation group SO(3): hat, Exp, Log and their Jacobians.
 ///
-/// Convention (DESIGN.md): a rotation R is perturbed on the parent (left) side, R' = Exp(δφ)·R.
+/// Convention (docs/conventions.md): a rotation R is perturbed on the parent (left) side, R' = Exp(δφ)·R.
 /// The Jacobians returned here are for that convention:
 ///   Exp(φ + dφ) = Exp(J_l(φ)·dφ)·Exp(φ)   and   Log(Exp(dφ)·R) = Log(R) + J_l⁻¹(Log R)·dφ,
 /// with J_l the left Jacobian of SO(3).

@@ -35,9 +35,10 @@ class Marginals {
   static Expected<Marginals> compute(const Network<Pose>& network, const Estimate<Pose>& estimate,
                                      const EstimateOptions& options = {});
 
-  /// The covariance of frame f's global pose (zero for a reference frame).
+  /// The covariance of frame f's global pose (zero for a reference frame). A frame id out of
+  /// range is a programming error: std::out_of_range (Solution::covariance returns an Error).
   Covariance covariance(FrameId f) const;
-  /// E[δa δbᵀ] of two frames' global poses.
+  /// E[δa δbᵀ] of two frames' global poses (ids checked as covariance's).
   Cross cross_covariance(FrameId a, FrameId b) const;
   /// The AT of frame b relative to frame a. An Error for frames in different components or out
   /// of range.
