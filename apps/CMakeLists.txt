@@ -11,6 +11,7 @@ add_library(atnet_cli STATIC
   atnet/cmd_draw.cpp
   atnet/cmd_plan.cpp
   atnet/cmd_replay.cpp
+  atnet/cmd_calibrate.cpp
   atnet/svg.cpp
   atnet/report.cpp
   atnet/reduction_report.cpp

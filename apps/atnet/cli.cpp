@@ -29,6 +29,8 @@ const Command kCommands[] = {
      run_plan},
     {"replay", "a log through the recursive estimator step by step, gating its sensings",
      run_replay},
+    {"calibrate", "estimate the log's noise scales per group of ATs (variance components)",
+     run_calibrate},
     {"mc", "Monte Carlo check of a query (Section 6.3), with an SVG like Fig. 5",
      run_mc},
     {"reduce", "the series-parallel reducer's AT between two frames, with its expression",
@@ -44,7 +46,7 @@ void usage(std::FILE* out) {
                "usage: atnet COMMAND [ARGS...]\n\n"
                "Reasoning about uncertain spatial relationships (Smith & Cheeseman, 1986).\n\n"
                "commands:\n");
-  for (const auto& c : kCommands) std::fprintf(out, "  %-8s %s\n", c.name, c.summary);
+  for (const auto& c : kCommands) std::fprintf(out, "  %-9s %s\n", c.name, c.summary);
   std::fprintf(out, "\n'atnet COMMAND --help' describes each command.\n");
 }
 

@@ -147,6 +147,7 @@ const char* kCompareHelp =
     "  --seed S          random seed (default 1)\n"
     "  --strategy S --minimise C,...  the reducer's (see 'atnet reduce --help'); with the\n"
     "                    default strategy, every strategy that answers differently is a row\n"
+    "  --calibrate       calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --degrees --json --skip-bad, and the estimator's options of 'atnet solve'\n";
 
 // --samples N (a fixed number of draws) or --mc-seconds T (a time budget, the default of
@@ -461,7 +462,7 @@ int run_mc(const std::vector<std::string>& argv) {
 }
 
 int run_compare(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "degrees", "skip-bad", "verbose"},
+  Args a(argv, {"help", "json", "degrees", "skip-bad", "verbose", "calibrate"},
          with_reduce_options(
              with_solve_options({"samples", "mc-seconds", "seed", "confidence", "max-angle-sigma"})));
   if (a.flag("help")) return std::fputs(kCompareHelp, stdout), kExitOk;
@@ -481,7 +482,13 @@ int run_compare(const std::vector<std::string>& argv) {
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
   return std::visit(
-      [&](const auto& l) { return compare(l.network, p[0], p[1], p[2], so, c, budget, ra); },
+      [&](auto& l) {
+        if (auto f = calibrate_in_place(l.network, so, p[0])) {
+          say(f->message);
+          return f->usage ? kExitUsage : kExitFailed;
+        }
+        return compare(l.network, p[0], p[1], p[2], so, c, budget, ra);
+      },
       *net);
 }
 

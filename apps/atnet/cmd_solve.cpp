@@ -47,6 +47,7 @@ const char* kSolveHelp =
     "  --max-iterations N    default 100\n"
     "  --reference FRAME     the gauge (default: the file's FIX frames, else the first frame)\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
+    "  --calibrate           calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --json                one JSON object per file (an array for several): file frames ats\n"
     "                        iterations chi2_initial chi2_final converged stop_reason warnings\n"
     "                        seconds (marginals)\n"
@@ -106,6 +107,7 @@ const char* kQueryHelp =
     "  --confidence P        probability of the ellipse (default 0.9)\n"
     "  --degrees             print angles in degrees (and read --max-angle-sigma in degrees)\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
+    "  --calibrate           calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --json                keys: from to method mean covariance sigma ellipse (and ellipsoid)\n"
     "                        warnings; several pairs (or --pairs): a list in input order\n"
     "  and the estimator's options of 'atnet solve' (--backend --init --algorithm --robust ...)\n";
@@ -266,7 +268,7 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
 }  // namespace
 
 int run_solve(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "skip-bad", "force", "covariances"},
+  Args a(argv, {"help", "json", "skip-bad", "force", "covariances", "calibrate"},
          with_solve_options({"out", "jobs"}));
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
   SolveOptions so;
@@ -354,7 +356,7 @@ int run_solve(const std::vector<std::string>& argv) {
 }
 
 int run_query(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "degrees", "skip-bad"},
+  Args a(argv, {"help", "json", "degrees", "skip-bad", "calibrate"},
          with_solve_options({"method", "confidence", "pairs", "max-angle-sigma"}));
   if (a.flag("help")) return std::fputs(kQueryHelp, stdout), kExitOk;
   Common c;
@@ -383,7 +385,14 @@ int run_query(const std::vector<std::string>& argv) {
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
   return std::visit(
-      [&](const auto& l) { return query(l.network, p[0], pairs, as_list, method, so, c); }, *net);
+      [&](auto& l) {
+        if (auto f = calibrate_in_place(l.network, so, p[0])) {
+          say(f->message);
+          return f->usage ? kExitUsage : kExitFailed;
+        }
+        return query(l.network, p[0], pairs, as_list, method, so, c);
+      },
+      *net);
 }
 
 }  // namespace atnet::cli

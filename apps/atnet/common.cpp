@@ -79,7 +79,8 @@ bool read_common(Args& a, Common& c, std::string& error) {
 
 std::set<std::string> with_solve_options(std::set<std::string> s) {
   for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
-                        "reference", "relinearise-threshold", "relinearise-interval", "gate"}) {
+                        "reference", "relinearise-threshold", "relinearise-interval", "gate",
+                        "groups"}) {
     s.insert(n);
   }
   return s;
@@ -93,6 +94,11 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
       s.ceres = true;
     else if (*b != "native")
       return error = "--backend must be native or ceres", false;
+  }
+  s.calibrate = a.flag("calibrate");
+  if (auto g = a.option("groups")) {
+    if (!s.calibrate) return error = "--groups goes with --calibrate", false;
+    s.groups = *g;
   }
   if (auto i = a.option("init")) {
     if (*i == "auto")
@@ -150,6 +156,34 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
   }
   if (!a.ok()) return error = a.error(), false;
   return true;
+}
+
+template <class Pose>
+std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
+                                                   const SolveOptions& s, const std::string& file) {
+  if (!s.calibrate) return std::nullopt;
+  if (auto g = atnet::graph::at_groups(net, s.groups); !g) {
+    return CalibrateFailure{file + ": --groups: " + g.error().message, true};
+  }
+  atnet::graph::CalibrateOptions co;
+  co.groups = s.groups;
+  co.estimate = s.estimate;
+  co.estimate.loss = atnet::graph::RobustLoss::kNone;
+  if (!s.reference_name.empty()) {
+    if (auto f = net.find_frame(s.reference_name)) co.estimate.reference = {*f};
+  }
+  auto c = atnet::graph::calibrate(net, co);
+  if (!c) return CalibrateFailure{file + ": " + c.error().message, false};
+  std::string note = file + ": calibrated:";
+  for (const auto& g : c->groups) {
+    note += " " + g.name + (g.estimable ? " x" + fmt(g.scale, 4) : " not estimable (no redundancy)");
+  }
+  if (!c->excluded.empty()) {
+    note += "; " + std::to_string(c->excluded.size()) + " AT(s) left out as gross errors";
+  }
+  say(note);
+  net = std::move(c->network);
+  return std::nullopt;
 }
 
 template <class Pose>
@@ -233,6 +267,8 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
 }
 
 #define ATNET_INSTANTIATE(Pose)                                                                   \
+  template std::optional<CalibrateFailure> calibrate_in_place(                                  \
+      atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&);                   \
   template atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(                       \
       const atnet::graph::Network<Pose>&, const SolveOptions&, bool, atnet::graph::ReplayReport*,   \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);           \

@@ -9,6 +9,7 @@
 
 #include "args.hpp"
 #include "atnet/expected.hpp"
+#include "atnet/graph/calibrate.hpp"
 #include "atnet/graph/estimate.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "atnet/graph/trust.hpp"
@@ -57,10 +58,24 @@ struct SolveOptions {
   atnet::graph::RecursiveOptions recursive;  ///< --relinearise-threshold, --relinearise-interval
   bool ceres = false;
   std::string reference_name;
+  /// --calibrate (a flag of solve, query and compare) and --groups: the network's noise models
+  /// calibrated before anything else (atnet calibrate).
+  bool calibrate = false;
+  std::string groups = atnet::graph::kDefaultGroups;
 };
 bool read_solve_options(Args& a, SolveOptions& s, std::string& error);
 /// `s` plus the option names read_solve_options understands (for Args).
 std::set<std::string> with_solve_options(std::set<std::string> s);
+
+/// With --calibrate: the network's noise models calibrated in place, and one note on stderr of
+/// the scales found. An Error (exit 2 for a --groups that matches nothing, else 1) otherwise.
+struct CalibrateFailure {
+  std::string message;
+  bool usage = false;
+};
+template <class Pose>
+std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
+                                                   const SolveOptions& s, const std::string& file);
 
 /// Solves with the chosen backend.
 template <class Pose>

@@ -81,8 +81,13 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
   }
   const auto t0 = std::chrono::steady_clock::now();
   std::visit(
-      [&](const auto& l) {
+      [&](auto& l) {
         report_read(l.report);
+        if (auto f = calibrate_in_place(l.network, so, file)) {
+          o.error = f->message;
+          o.input_error = f->usage;
+          return;
+        }
         const auto& net = l.network;
         o.frames = net.frame_count();
         o.ats = net.at_count();

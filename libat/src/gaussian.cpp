@@ -43,7 +43,7 @@ double gamma_q_fraction(double a, double x) {
   return std::exp(-x + a * std::log(x) - std::lgamma(a)) * h;
 }
 
-double chi2_pdf(double x, int n) {
+double chi2_pdf(double x, double n) {
   if (x <= 0.0) return n == 2 ? 0.5 : 0.0;
   const double a = 0.5 * n;
   return std::exp((a - 1.0) * std::log(x) - 0.5 * x - a * std::numbers::ln2 - std::lgamma(a));
@@ -119,14 +119,16 @@ double regularized_gamma_p(double a, double x) {
   return 1.0 - gamma_q_fraction(a, x);
 }
 
-double chi2_cdf(double x, int n) { return regularized_gamma_p(0.5 * n, 0.5 * x); }
+double chi2_cdf(double x, double n) { return regularized_gamma_p(0.5 * n, 0.5 * x); }
 
-double chi2_quantile(double p, int n) {
-  if (n < 1 || !(p >= 0.0) || !(p < 1.0)) return std::numeric_limits<double>::quiet_NaN();
+double chi2_quantile(double p, double n) {
+  if (!(n > 0.0) || !std::isfinite(n) || !(p >= 0.0) || !(p < 1.0)) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   if (p == 0.0) return 0.0;
   if (n == 2) return -2.0 * std::log1p(-p);
   // Bracket, then safeguarded Newton.
-  double lo = 0.0, hi = std::max(1.0, static_cast<double>(n));
+  double lo = 0.0, hi = std::max(1.0, n);
   while (chi2_cdf(hi, n) < p) lo = hi, hi *= 2.0;
   double x = 0.5 * (lo + hi);
   for (int it = 0; it < 200; ++it) {

@@ -19,10 +19,11 @@ namespace atnet {
 double regularized_gamma_p(double a, double x);
 
 /// The χ² CDF with n degrees of freedom at x: the probability inside Mahalanobis radius √x.
-double chi2_cdf(double x, int n);
+/// n need not be whole (a redundancy in variance-component estimation is not).
+double chi2_cdf(double x, double n);
 
-/// k² for probability p in n dimensions: the χ² quantile (0 ≤ p < 1, n ≥ 1).
-double chi2_quantile(double p, int n);
+/// k² for probability p in n dimensions: the χ² quantile (0 ≤ p < 1, n > 0); NaN outside.
+double chi2_quantile(double p, double n);
 
 /// The covariance of the chosen components, in the order given.
 Eigen::MatrixXd marginal(const Eigen::MatrixXd& C, std::span<const int> components);

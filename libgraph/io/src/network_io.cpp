@@ -318,6 +318,7 @@ class Parser {
     std::optional<FileNoise<Pose>> noise;
     int line;
     graph::AtKind kind = graph::AtKind::kAt;
+    std::string tag;
   };
   // A range-bearing sensing or a field of view waiting for the end of the file (frames by name).
   struct PendingPolar {
@@ -470,7 +471,8 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
                                        "unreliable there");
       }
     }
-    edges_.push_back({"", from, to, "", "", at, FileNoise<Pose>{info, model}, line});
+    edges_.push_back({"", from, to, "", "", at, FileNoise<Pose>{info, model}, line,
+                      graph::AtKind::kAt, std::string(t[0])});
   } catch (const LineError& e) {
     fail_or_skip(e);
   }
@@ -544,7 +546,7 @@ void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line,
                       "expected 'cov', 'sigma' or 'exact' after the pose, got " + quoted(kind)};
     }
     if (Status s = check_covariance(at.cov); !s) throw LineError{line, s.message()};
-    edges_.push_back({name, -1, -1, from, to, at, std::nullopt, line, at_kind});
+    edges_.push_back({name, -1, -1, from, to, at, std::nullopt, line, at_kind, std::string(t[0])});
   } catch (const LineError& e) {
     fail_or_skip(e);
   }
@@ -752,6 +754,7 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
         }
       } else {
         net.ats()[added.value()].kind = e.kind;
+        net.ats()[added.value()].tag = std::move(e.tag);
       }
     }
     added_before.push_back(net.at_count());

@@ -60,6 +60,7 @@ struct Edge {
   std::optional<FileNoise<Pose>> file_noise;
   int line = 0;  ///< the line of the file it came from (0 if built in code)
   AtKind kind = AtKind::kAt;
+  std::string tag;  ///< its record's tag in the file (EDGE_SE2, EDGE2, at, ...); empty in code
 };
 
 /// A range-bearing sensing of frame `to`'s origin from frame `from` (2-D: range, bearing; 3-D:

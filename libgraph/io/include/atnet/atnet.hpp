@@ -20,6 +20,7 @@
 #include <atnet/so3.hpp>
 
 #include <atnet/graph/block_cholesky.hpp>
+#include <atnet/graph/calibrate.hpp>
 #include <atnet/graph/estimate.hpp>
 #include <atnet/graph/marginals.hpp>
 #include <atnet/graph/network.hpp>
