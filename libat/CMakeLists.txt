@@ -8,6 +8,8 @@ add_library(at
   src/polar.cpp
   src/rpy.cpp
   src/monte_carlo.cpp
+  src/first_order_test.cpp
+  src/unscented.cpp
   src/sensing.cpp
 )
 add_library(atnet::at ALIAS at)

@@ -88,6 +88,11 @@ int calibrate_file(const atnet::io::Loaded<Pose>& l, const std::string& file, co
   }
   std::vector<std::string> warnings;
   if (!c->converged) warnings.push_back("the scales did not settle within the iteration limit");
+  if (c->exclusion_limit_reached) {
+    warnings.push_back(std::to_string(c->excluded.size()) +
+                       " ATs were left out as gross errors and more fail the test: the log's "
+                       "errors are heavier-tailed than Gaussian, and the scales describe its core");
+  }
   for (const auto& g : c->groups) {
     if (!g.estimable) warnings.push_back("group '" + g.name + "' is not estimable: " + g.note);
   }

@@ -316,7 +316,12 @@ Expected<Calibration<Pose>> calibrate(const Network<Pose>& net, const CalibrateO
     return {};
   };
 
+  // Rounds of scale iterations with data snooping in between. While ATs are still being left
+  // out a round stops at a loose tolerance (the scales only need to be near for the test); the
+  // last round, after which nothing more is flagged, runs to the full tolerance.
+  bool tight = !o.exclude_outliers;
   while (true) {
+    const double tolerance = tight ? o.tolerance : std::max(o.tolerance, 1e-2);
     bool round_converged = false;
     for (int it = 0; it < o.max_iterations; ++it) {
       if (Status s = solve_scaled(); !s) return Error{s.message()};
@@ -341,30 +346,37 @@ Expected<Calibration<Pose>> calibrate(const Network<Pose>& net, const CalibrateO
         scale[g] = std::max(scale[g] * ratio, 1e-12);
       }
       if (o.on_iteration) o.on_iteration(out.iterations, scale);
-      if (deviation < o.tolerance) {
+      if (deviation < tolerance) {
         round_converged = true;
         break;
       }
     }
     out.converged = round_converged;
-    if (!o.exclude_outliers || excluded_count >= o.max_excluded) break;
-    // Data snooping at the current scales: the worst flagged AT, and every gross one. Each of the
-    // m tests is at 1 − (1 − p)/m (Bonferroni), so that all correct ATs pass with probability p.
+    if (!o.exclude_outliers) break;
+    if (excluded_count >= o.max_excluded) {
+      out.exclusion_limit_reached = true;
+      if (tight) break;
+      tight = true;
+      continue;
+    }
+    // Data snooping at the current scales. Each of the m tests is at 1 − (1 − p)/m
+    // (Bonferroni), so that all correct ATs pass with probability p. Left out in this round:
+    // the flagged ATs within a factor 2 of the worst one's ratio to its limit.
     const double per_test = 1.0 - (1.0 - o.outlier_probability) / std::max(1, net.at_count());
-    double worst = 1.0;
-    AtId worst_at = -1;
-    std::vector<AtId> gross;
+    std::vector<std::pair<double, AtId>> flagged;
     for (AtId k = 0; k < net.at_count(); ++k) {
       if (excluded[k] || an[k].rank == 0) continue;
-      const double limit = chi2_quantile(per_test, an[k].rank);
-      const double ratio = an[k].snooping / limit;
-      if (ratio > worst) worst = ratio, worst_at = k;
-      if (ratio > 10.0) gross.push_back(k);
+      const double ratio = an[k].snooping / chi2_quantile(per_test, an[k].rank);
+      if (ratio > 1.0) flagged.emplace_back(ratio, k);
     }
-    if (worst_at < 0) break;
-    if (std::find(gross.begin(), gross.end(), worst_at) == gross.end()) gross.push_back(worst_at);
-    for (AtId k : gross) {
-      if (excluded_count >= o.max_excluded) break;
+    if (flagged.empty()) {
+      if (tight) break;
+      tight = true;
+      continue;
+    }
+    std::sort(flagged.rbegin(), flagged.rend());
+    for (const auto& [ratio, k] : flagged) {
+      if (ratio < 0.5 * flagged.front().first || excluded_count >= o.max_excluded) break;
       const auto& e = net.at(k);
       excluded[k] = 1;
       ++excluded_count;
@@ -374,6 +386,7 @@ Expected<Calibration<Pose>> calibrate(const Network<Pose>& net, const CalibrateO
           std::to_string(an[k].snooping) + " above " +
           std::to_string(chi2_quantile(per_test, an[k].rank)));
     }
+    tight = false;
   }
 
   // The final scales, solved once more for the reported χ² and degrees of freedom.

@@ -23,7 +23,7 @@
 /// eᵢᵀ Qᵢ⁺ eᵢ with Qᵢ = Wᵢ⁻¹ − Jᵢ Σ Jᵢᵀ the covariance of its residual under the current scales,
 /// against the χ² quantile with rank(Qᵢ) degrees of freedom at 1 − (1 − p)/m for m ATs (so that
 /// every correct AT passes with probability p, `outlier_probability`). The AT with the
-/// largest flagged T (and any with T above ten times the quantile) is excluded from the
+/// largest flagged T (with every flagged one within a factor 2 of it) is excluded from the
 /// estimation and the scales re-estimated, until none is flagged. Excluded ATs are named in the
 /// result; they stay in the calibrated network with their group's scale. An AT without
 /// redundancy cannot be tested (and is never excluded, so the network stays connected).
@@ -103,6 +103,9 @@ struct Calibration {
   int uncalibrated = 0;      ///< ATs in no group
   /// ATs excluded as gross errors: "NAME (FROM -> TO, line L): T 523.1 above 16.27".
   std::vector<std::string> excluded;
+  /// max_excluded ATs were left out and more failed the test: the log's errors are heavier-
+  /// tailed than Gaussian, and the scales describe its core.
+  bool exclusion_limit_reached = false;
 };
 
 /// Calibrates the network's noise models. Errors: a bad group specification, a network the
