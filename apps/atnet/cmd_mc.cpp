@@ -6,6 +6,7 @@
 #include <thread>
 #include <variant>
 
+#include "atnet/first_order_test.hpp"
 #include "atnet/gaussian.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "atnet/graph/marginals.hpp"
@@ -197,9 +198,9 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   const auto check = atnet::compare_with_samples<Pose>(fo.value(), s);
   const double in50 = fraction_inside(s, check.sampled.at, 0.5);
   const double in90 = fraction_inside(s, check.sampled.at, 0.9);
-  const double se = std::sqrt(0.25 / s.size());
-  const bool non_gaussian = std::abs(in50 - 0.5) > std::max(0.02, 5 * se) ||
-                            std::abs(in90 - 0.9) > std::max(0.01, 5 * std::sqrt(0.09 / s.size()));
+  // The full-dimensional test: every component and the Mahalanobis distances' distribution.
+  const auto full = atnet::test_first_order<Pose>(fo.value(), s);
+  const bool non_gaussian = !full.passed();
   double worst = 0.0;
   int wi = 0, wj = 0;
   for (int i = 0; i < Pose::kDof; ++i)
@@ -258,6 +259,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
         .value(in90)
         .key("non_gaussian")
         .value(non_gaussian);
+    json_first_order_test(j, full);
     j.end_object();
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
@@ -288,14 +290,15 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
          "): " + fmt(100 * worst, 3) + "%\n";
   out += "samples inside the sampled 50% / 90% ellipses: " + fmt(100 * in50, 3) + "% / " +
          fmt(100 * in90, 3) + "%\n";
-  if (non_gaussian) {
-    out +=
-        "warning: the distribution is visibly non-Gaussian (the crescent of Fig. 5): the "
-        "first-order "
-        "ellipse misstates the region where the frame lies\n";
-  }
+  out += describe_first_order_test(full);
   std::fputs(out.c_str(), stdout);
-  if (non_gaussian) say("warning: visibly non-Gaussian distribution");
+  if (non_gaussian) {
+    say("warning: first order does not describe the distribution of " + to + " relative to " +
+        from + ": " + full.failures.front() +
+        (full.failures.size() > 1 ? " (and " + std::to_string(full.failures.size() - 1) +
+                                        " more; see the report)"
+                                  : ""));
+  }
   return kExitOk;
 }
 
@@ -389,6 +392,15 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
                                                  c.trust);
     warnings.insert(warnings.end(), w.begin(), w.end());
   }
+  // The global first-order answer against the Monte Carlo sample, in all dimensions.
+  std::optional<atnet::FirstOrderTest<Pose>> full;
+  if (mc_run && mc_run->samples.size() >= 10) {
+    full = atnet::test_first_order<Pose>(g.value(), mc_run->samples);
+    if (!full->passed()) {
+      warnings.push_back("first order does not describe the Monte Carlo sample: " +
+                         full->failures.front());
+    }
+  }
   say_warnings(warnings);
   if (c.json) {
     Json j;
@@ -409,6 +421,7 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
         j.key("draws").value(static_cast<int>(mc_run->draws));
         j.key("failed_draws").value(static_cast<int>(mc_run->failed));
         j.key("seconds").value(mc_run->seconds);
+        if (full) json_first_order_test(j, *full);
       }
       j.end_object();
     }
@@ -427,6 +440,7 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
              fmt(100 * (e.at->cov - g->cov).norm() / g->cov.norm(), 3) +
              "% (Frobenius, relative)\n";
     }
+    if (e.name == "monte carlo" && full) out += describe_first_order_test(*full);
   }
   std::fputs(out.c_str(), stdout);
   return kExitOk;

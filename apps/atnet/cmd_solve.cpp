@@ -13,6 +13,7 @@
 
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/reduce.hpp"
+#include "atnet/unscented.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "reduction_report.hpp"
@@ -91,13 +92,15 @@ const char* kQueryHelp =
     "network with the global-frame estimator and takes the joint marginal of the two frames\n"
     "(cross-covariance included); --method reduce uses the series-parallel reducer;\n"
     "--method recursive processes the ATs one by one in the file's order with the recursive\n"
-    "(information-form Kalman) estimator, as a robot would, then re-linearises once more.\n"
+    "(information-form Kalman) estimator, as a robot would, then re-linearises once more;\n"
+    "--method unscented, where the frames are joined by a chain of ATs, compounds it by the\n"
+    "unscented transform (the curvature first order drops, for large angular errors).\n"
     "Warnings (stderr; JSON key warnings): an angular standard deviation past --max-angle-sigma,\n"
     "a final χ² implausible for its degrees of freedom, an iteration limit reached.\n"
     "\n"
     "options:\n"
     "  --pairs PAIRS         a file of 'FROM TO' lines (# comments), or - for stdin\n"
-    "  --method M            global (default), reduce or recursive\n"
+    "  --method M            global (default), reduce, recursive or unscented\n"
     "  --relinearise-threshold T  recursive: re-linearise when a frame's step exceeds T\n"
     "                        (metres or radians; default 0.1)\n"
     "  --relinearise-interval N   recursive: ... at most every N ATs (default 50)\n"
@@ -213,6 +216,26 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
       if (!r) return say(file + ": " + r.error().message), kExitFailed;
       results.push_back(r->at);
       expressions[k] = shown_expression(r->expression, false);
+    }
+  } else if (method == "unscented") {
+    for (std::size_t k = 0; k < ids.size(); ++k) {
+      auto ch = atnet::graph::chain_between(net, ids[k].first, ids[k].second);
+      if (!ch) {
+        return say(file + ": --method unscented answers chains: " + ch.error().message +
+                   "; use --method global (or atnet mc for the distribution)"),
+               kExitFailed;
+      }
+      std::vector<atnet::ApproxTransform<Pose>> links;
+      for (std::size_t i = 0; i < ch->ats.size(); ++i) {
+        const auto& e = net.at(ch->ats[i]);
+        links.push_back(e.at);
+        expressions[k] += (i ? " ⊕ " : "") + e.name + (ch->reversed[i] ? "^R" : "");
+      }
+      auto r = atnet::finite_or_error(
+          atnet::unscented_compound_chain<Pose>(links, {}, ch->reversed),
+          "compounding " + expressions[k]);
+      if (!r) return say(file + ": " + r.error().message), kExitFailed;
+      results.push_back(r.value());
     }
   } else if (method == "recursive") {
     auto map = recursive_map(net, so, true, &replayed);  // one map for every pair
@@ -366,8 +389,8 @@ int run_query(const std::vector<std::string>& argv) {
     return usage_error(a.ok() ? err : a.error(), kQueryHelp);
   }
   const std::string method = a.option("method").value_or("global");
-  if (method != "global" && method != "reduce" && method != "recursive")
-    return usage_error("--method must be global, reduce or recursive", kQueryHelp);
+  if (method != "global" && method != "reduce" && method != "recursive" && method != "unscented")
+    return usage_error("--method must be global, reduce, recursive or unscented", kQueryHelp);
   const auto& p = a.positional();
   const auto pairs_file = a.option("pairs");
   if (p.empty() || p.size() % 2 != 1 || (p.size() == 1 && !pairs_file))

@@ -7,6 +7,7 @@
 #include "args.hpp"
 #include "atnet/angle.hpp"
 #include "atnet/graph/reduce.hpp"
+#include "atnet/unscented.hpp"
 #include "atnet/io/network_io.hpp"
 #include "common.hpp"
 #include "reduction_report.hpp"
@@ -31,13 +32,20 @@ const char* kChainHelp =
     "\n"
     "options:\n"
     "  --merge AT        merge with this AT (between FRAME0 and FRAMEn, either direction)\n"
+    "  --method M        first-order (default) or unscented: the unscented transform of the\n"
+    "                    compound (2n+1 evaluations; keeps the curvature first order drops,\n"
+    "                    for chains with large angular errors; merges stay first order)\n"
     "  --confidence P    probability of the printed ellipses (default 0.9)\n"
     "  --degrees         print angles in degrees\n"
     "  --json            print one JSON object\n";
 
 template <class Pose>
 int chain(const Network<Pose>& net, const std::string& file, const std::vector<std::string>& path,
-          const std::vector<std::string>& merges, const Common& c) {
+          const std::vector<std::string>& merges, const Common& c, bool unscented) {
+  // For --method unscented: the links as the transform takes them (an AT of the file, reversed
+  // inside the transform, or a merge of parallel ones) and the reversal flags.
+  std::vector<ApproxTransform<Pose>> links;
+  std::vector<bool> reversed;
   std::vector<atnet::graph::FrameId> ids;
   for (const auto& name : path) {
     auto f = frame_named(net, name, file);
@@ -45,7 +53,8 @@ int chain(const Network<Pose>& net, const std::string& file, const std::vector<s
     ids.push_back(*f);
   }
   Json j;
-  j.begin_object().key("file").value(file).key("steps").begin_array();
+  j.begin_object().key("file").value(file);
+  j.key("method").value(unscented ? "unscented" : "first-order").key("steps").begin_array();
   std::string text;
   ApproxTransform<Pose> total;  // FRAME0 relative to itself: exact identity
   std::string expr;
@@ -73,8 +82,19 @@ int chain(const Network<Pose>& net, const std::string& file, const std::vector<s
     }
     if (parallel.size() > 1) step = "(" + step + ")";
     expr += (expr.empty() ? "" : " ⊕ ") + step;
-    auto compounded = atnet::finite_or_error(atnet::compound(total, link.value()),
-                                             "compounding " + expr);
+    const bool single_reversed = parallel.size() == 1 && step.size() > 2 &&
+                                 step.compare(step.size() - 2, 2, "^R") == 0;
+    if (single_reversed) {
+      links.push_back(atnet::reverse(link.value()));  // the file's AT; reversed in the transform
+      reversed.push_back(true);
+    } else {
+      links.push_back(link.value());
+      reversed.push_back(false);
+    }
+    auto compounded = atnet::finite_or_error(
+        unscented ? atnet::unscented_compound_chain<Pose>(links, {}, reversed)
+                  : atnet::compound(total, link.value()),
+        "compounding " + expr);
     if (!compounded) return say(file + ": " + compounded.error().message), kExitFailed;
     total = compounded.value();
     text += path[0] + " → " + path[i + 1] + " = " + expr + "\n" + describe(total, c.print) + "\n";
@@ -286,7 +306,7 @@ int info(const atnet::io::Loaded<Pose>& l, const std::vector<std::string>& betwe
 }  // namespace
 
 int run_chain(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "degrees", "json"}, {"merge", "confidence", "max-angle-sigma"});
+  Args a(argv, {"help", "degrees", "json"}, {"merge", "confidence", "max-angle-sigma", "method"});
   if (a.flag("help")) return std::fputs(kChainHelp, stdout), kExitOk;
   Common c;
   std::string err;
@@ -295,10 +315,16 @@ int run_chain(const std::vector<std::string>& argv) {
     return usage_error("chain needs a FILE and at least two frames", kChainHelp);
   const std::string file = a.positional()[0];
   const std::vector<std::string> path(a.positional().begin() + 1, a.positional().end());
+  const std::string method = a.option("method").value_or("first-order");
+  if (method != "first-order" && method != "unscented")
+    return usage_error("--method must be first-order or unscented", kChainHelp);
   auto net = load(file, false);
   if (!net) return kExitUsage;
-  return std::visit([&](const auto& l) { return chain(l.network, file, path, a.all("merge"), c); },
-                    *net);
+  return std::visit(
+      [&](const auto& l) {
+        return chain(l.network, file, path, a.all("merge"), c, method == "unscented");
+      },
+      *net);
 }
 
 int run_reduce(const std::vector<std::string>& argv) {

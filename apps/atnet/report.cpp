@@ -216,6 +216,60 @@ void json_at(Json& j, const atnet::ApproxTransform<Pose>& a, const PrintOptions&
   j.end_object();
 }
 
+template <class Pose>
+std::string describe_first_order_test(const atnet::FirstOrderTest<Pose>& t) {
+  std::string out = "first order against the " + std::to_string(t.samples) + " samples, in all " +
+                    std::to_string(Pose::kDof) + " dimensions: " +
+                    (t.passed() ? "it describes them" : "it does not") + "\n";
+  out += "  samples inside the first-order";
+  for (size_t k = 0; k < t.probabilities.size(); ++k) {
+    out += (k ? " /" : "") + std::string(" ") + fmt(100 * t.probabilities[k], 3) + "%";
+  }
+  out += " regions:";
+  for (size_t k = 0; k < t.coverage.size(); ++k) {
+    out += (k ? " /" : "") + std::string(" ") + fmt(100 * t.coverage[k], 3) + "%";
+  }
+  out += "; mean NEES " + fmt(t.mean_nees, 3) + " (" + std::to_string(Pose::kDof) +
+         " if first order is right)\n";
+  for (const auto& f : t.failures) out += "  fails: " + f + "\n";
+  if (!t.passed()) {
+    out += "  the sampled covariance (the better answer here):\n";
+    for (int r = 0; r < Pose::kDof; ++r) {
+      out += "   ";
+      for (int c = 0; c < Pose::kDof; ++c) out += " " + fmt(t.sampled_covariance(r, c), 6);
+      out += "\n";
+    }
+  }
+  return out;
+}
+
+template <class Pose>
+void json_first_order_test(Json& j, const atnet::FirstOrderTest<Pose>& t) {
+  j.key("first_order_test").begin_object().key("passed").value(t.passed());
+  j.key("failures").begin_array();
+  for (const auto& f : t.failures) j.value(f);
+  j.end_array();
+  j.key("coverage").begin_object();
+  for (size_t k = 0; k < t.coverage.size(); ++k) {
+    j.key(fmt(100 * t.probabilities[k], 3)).value(t.coverage[k]);
+  }
+  j.end_object();
+  j.key("mean_nees").value(t.mean_nees).key("ks_distance").value(t.ks_distance);
+  std::vector<double> ratio(t.variance_ratio.data(), t.variance_ratio.data() + Pose::kDof);
+  j.key("variance_ratio").numbers(ratio);
+  j.key("sampled_covariance").begin_array();
+  for (int r = 0; r < Pose::kDof; ++r) {
+    std::vector<double> row(Pose::kDof);
+    for (int c = 0; c < Pose::kDof; ++c) row[c] = t.sampled_covariance(r, c);
+    j.numbers(row);
+  }
+  j.end_array().end_object();
+}
+
+template std::string describe_first_order_test(const atnet::FirstOrderTest<atnet::Pose2>&);
+template std::string describe_first_order_test(const atnet::FirstOrderTest<atnet::Pose3>&);
+template void json_first_order_test(Json&, const atnet::FirstOrderTest<atnet::Pose2>&);
+template void json_first_order_test(Json&, const atnet::FirstOrderTest<atnet::Pose3>&);
 template std::string describe(const atnet::AT2&, const PrintOptions&, const std::string&);
 template std::string describe(const atnet::AT3&, const PrintOptions&, const std::string&);
 template void json_at(Json&, const atnet::AT2&, const PrintOptions&);

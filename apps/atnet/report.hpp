@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "atnet/approx_transform.hpp"
+#include "atnet/first_order_test.hpp"
 #include "atnet/gaussian.hpp"
 
 namespace atnet::cli {
@@ -65,5 +66,15 @@ template <class Pose>
 atnet::Ellipse position_ellipse(const atnet::ApproxTransform<Pose>& a, double confidence);
 
 std::string fmt(double v, int precision = 6);
+
+/// Text of the full-dimensional first-order test (first_order_test.hpp): the verdict, the share
+/// of samples in the first-order regions, the mean NEES, and where it fails what failed with the
+/// sampled covariance (the better answer).
+template <class Pose>
+std::string describe_first_order_test(const atnet::FirstOrderTest<Pose>& t);
+/// A "first_order_test" key: {passed failures coverage{50 90 95 99} mean_nees ks_distance
+/// variance_ratio sampled_covariance}.
+template <class Pose>
+void json_first_order_test(Json& j, const atnet::FirstOrderTest<Pose>& t);
 
 }  // namespace atnet::cli

@@ -53,12 +53,15 @@ ApproxTransform<Pose> unscented(std::span<const ApproxTransform<Pose>> inputs,
 
 template <class Pose>
 ApproxTransform<Pose> unscented_compound_chain(std::span<const ApproxTransform<Pose>> chain,
-                                               const UnscentedOptions& o) {
+                                               const UnscentedOptions& o,
+                                               const std::vector<bool>& reversed) {
   return unscented<Pose>(
       chain,
-      [](std::span<const Pose> p) {
-        Pose r = p.empty() ? Pose() : p[0];
-        for (std::size_t k = 1; k < p.size(); ++k) r = compose(r, p[k]);
+      [&](std::span<const Pose> p) {
+        Pose r;
+        for (std::size_t k = 0; k < p.size(); ++k) {
+          r = compose(r, k < reversed.size() && reversed[k] ? inverse(p[k]) : p[k]);
+        }
         return r;
       },
       o);
@@ -69,7 +72,7 @@ ApproxTransform<Pose> unscented_compound_chain(std::span<const ApproxTransform<P
                                            const std::function<Pose(std::span<const Pose>)>&, \
                                            const UnscentedOptions&);                     \
   template ApproxTransform<Pose> unscented_compound_chain(                               \
-      std::span<const ApproxTransform<Pose>>, const UnscentedOptions&);
+      std::span<const ApproxTransform<Pose>>, const UnscentedOptions&, const std::vector<bool>&);
 ATNET_INSTANTIATE(Pose2)
 ATNET_INSTANTIATE(Pose3)
 #undef ATNET_INSTANTIATE

@@ -765,8 +765,51 @@ Expected<bool> is_series_parallel(const Network<Pose>& net, FrameId from, FrameI
   return started->done();
 }
 
+template <class Pose>
+Expected<Chain> chain_between(const Network<Pose>& net, FrameId from, FrameId to) {
+  if (from < 0 || from >= net.frame_count() || to < 0 || to >= net.frame_count()) {
+    return Error{"frame id out of range"};
+  }
+  if (from == to) return Error{"the same frame twice"};
+  const std::vector<AtId> ats = ats_between(net, from, to);
+  if (ats.empty()) {
+    return Error{"frames '" + net.frame(from).name + "' and '" + net.frame(to).name +
+                 "' are not related by any AT"};
+  }
+  // A chain: every frame on it has two of these ATs, the ends one.
+  std::unordered_map<FrameId, std::vector<AtId>> at_frame;
+  for (AtId k : ats) {
+    at_frame[net.at(k).from].push_back(k);
+    at_frame[net.at(k).to].push_back(k);
+  }
+  for (const auto& [f, list] : at_frame) {
+    const std::size_t want = f == from || f == to ? 1 : 2;
+    if (list.size() != want) {
+      return Error{"the ATs between '" + net.frame(from).name + "' and '" + net.frame(to).name +
+                   "' are not a chain (frame '" + net.frame(f).name + "' has " +
+                   std::to_string(list.size()) + " of them: parallel ATs or loops)"};
+    }
+  }
+  Chain c;
+  FrameId at = from;
+  AtId previous = -1;
+  while (at != to) {
+    for (AtId k : at_frame[at]) {
+      if (k == previous) continue;
+      const bool backwards = net.at(k).to == at;
+      c.ats.push_back(k);
+      c.reversed.push_back(backwards);
+      at = backwards ? net.at(k).from : net.at(k).to;
+      previous = k;
+      break;
+    }
+  }
+  return c;
+}
+
 #define AT_INSTANTIATE(Pose)                                                          \
   template std::vector<AtId> ats_between(const Network<Pose>&, FrameId, FrameId);     \
+  template Expected<Chain> chain_between(const Network<Pose>&, FrameId, FrameId);     \
   template Expected<Reduction<Pose>> reduce(const Network<Pose>&, FrameId, FrameId,   \
                                             const ReduceOptions&);                    \
   template Expected<bool> is_series_parallel(const Network<Pose>&, FrameId, FrameId); \

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -147,7 +148,7 @@ TEST(Cli, QueryRecursiveMatchesTheGlobalEstimate) {
   expect_json_at(j, library_relative(file, "0", "399"), 1e-6, 1e-6);
   const Outcome bad = atnet("query " + file + " 0 399 --method kalman");
   EXPECT_EQ(bad.code, 2);
-  EXPECT_NE(bad.err.find("global, reduce or recursive"), std::string::npos);
+  EXPECT_NE(bad.err.find("global, reduce, recursive or unscented"), std::string::npos);
   EXPECT_EQ(atnet("query " + file + " 0 399 --method recursive --relinearise-interval 0").code, 2);
 }
 
@@ -935,6 +936,68 @@ TEST(Cli, CalibrateAgainstClosedFormsAndWritesTheCalibratedLog) {
   EXPECT_EQ(atnet("calibrate " + log + " --groups x=sideways").code, 2);
   EXPECT_EQ(atnet("query " + log + " 0 1 --groups all=rest").code, 2);  // without --calibrate
   EXPECT_EQ(atnet("query " + log + " 0 1 --calibrate --groups b=name:zz*").code, 2);
+}
+
+// The full-dimensional first-order check and the unscented transform on odometry chains: at 5°
+// per step the check fails (on the shape, where the position ellipse alone was not enough to
+// tell), at 0.5° it passes; the unscented chain is closer to the Monte Carlo covariance than
+// first order; query and chain agree on it; a network with loops is not a chain.
+TEST(Cli, FullDimensionalCheckAndUnscentedChains) {
+  TempDir t;
+  auto write_chain = [&](const std::string& name, double sigma_deg) {
+    std::ofstream f(t.path / name);
+    f << "dimension 2\nangles degrees\n";
+    for (int k = 0; k < 20; ++k)
+      f << "at A" << k << " F" << k << " F" << k + 1 << " 1 0 0 sigma 0.05 0.05 " << sigma_deg
+        << "\n";
+    return (t.path / name).string();
+  };
+  const std::string coarse = write_chain("c5.atn", 5.0), fine = write_chain("c05.atn", 0.5);
+  std::string path;
+  for (int k = 0; k <= 20; ++k) path += " F" + std::to_string(k);
+  const JsonValue bad = json(atnet("mc " + coarse + " F0 F20 --samples 20000 --json"));
+  EXPECT_FALSE(bad["first_order_test"]["passed"].boolean);
+  EXPECT_TRUE(bad["non_gaussian"].boolean);
+  EXPECT_LT(bad["first_order_test"]["coverage"]["95"].number, 0.8);
+  const JsonValue good = json(atnet("mc " + fine + " F0 F20 --samples 20000 --json"));
+  EXPECT_TRUE(good["first_order_test"]["passed"].boolean);
+  EXPECT_FALSE(good["non_gaussian"].boolean);
+  // Unscented against first order, both against the Monte Carlo covariance.
+  const JsonValue fo = json(atnet("chain " + coarse + path + " --json"))["result"];
+  const Outcome ut_run = atnet("chain " + coarse + path + " --method unscented --json");
+  ASSERT_EQ(ut_run.code, 0) << ut_run.err;
+  const JsonValue ut = json(ut_run)["result"];
+  const JsonValue& mc = bad["monte_carlo"]["covariance"];
+  double fo_error = 0, ut_error = 0, norm = 0;
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k) {
+      fo_error += std::pow(fo["covariance"][r][k].number - mc[r][k].number, 2);
+      ut_error += std::pow(ut["covariance"][r][k].number - mc[r][k].number, 2);
+      norm += std::pow(mc[r][k].number, 2);
+    }
+  EXPECT_LT(ut_error, 0.5 * fo_error) << std::sqrt(ut_error / norm) << " vs "
+                                      << std::sqrt(fo_error / norm);
+  const JsonValue q = json(atnet("query " + coarse + " F0 F20 --method unscented --json"));
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(q["covariance"][r][k].number, ut["covariance"][r][k].number, 1e-12);
+  const Outcome loops = atnet("query " + kData + "/manhattan400.g2o 0 399 --method unscented");
+  EXPECT_EQ(loops.code, 1);
+  EXPECT_NE(loops.err.find("not a chain"), std::string::npos) << loops.err;
+  // compare puts the full check on its Monte Carlo row and warns.
+  const Outcome cmp = atnet("compare " + coarse + " F0 F20 --samples 5000 --json");
+  ASSERT_EQ(cmp.code, 0) << cmp.err;
+  const JsonValue cj = json(cmp);
+  bool found = false;
+  for (const auto& m : cj["methods"].array) {
+    if (m["method"].string == "monte carlo") {
+      found = true;
+      EXPECT_FALSE(m["first_order_test"]["passed"].boolean);
+    }
+  }
+  EXPECT_TRUE(found);
+  EXPECT_NE(cmp.err.find("first order does not describe the Monte Carlo sample"),
+            std::string::npos) << cmp.err;
 }
 
 }  // namespace

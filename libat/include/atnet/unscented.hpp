@@ -15,6 +15,7 @@
 
 #include <functional>
 #include <span>
+#include <vector>
 
 #include "atnet/approx_transform.hpp"
 
@@ -36,9 +37,12 @@ ApproxTransform<Pose> unscented(std::span<const ApproxTransform<Pose>> inputs,
                                 const std::function<Pose(std::span<const Pose>)>& f,
                                 const UnscentedOptions& options = {});
 
-/// a₁ ⊕ … ⊕ aₙ by the unscented transform (compare compound_chain, first order).
+/// a₁ ⊕ … ⊕ aₙ by the unscented transform (compare compound_chain, first order). With
+/// `reversed` (one flag per AT, or empty), a flagged AT enters as its reversal aᵢ^R — reversed
+/// inside the transform, so the reversal's nonlinearity is carried too.
 template <class Pose>
 ApproxTransform<Pose> unscented_compound_chain(std::span<const ApproxTransform<Pose>> chain,
-                                               const UnscentedOptions& options = {});
+                                               const UnscentedOptions& options = {},
+                                               const std::vector<bool>& reversed = {});
 
 }  // namespace atnet

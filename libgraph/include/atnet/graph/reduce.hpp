@@ -119,4 +119,14 @@ Expected<bool> is_series_parallel(const Network<Pose>& network, FrameId from, Fr
 template <class Pose>
 std::vector<AtId> ats_between(const Network<Pose>& network, FrameId from, FrameId to);
 
+/// The ATs between two frames when they form a single chain, in order from `from` to `to`, each
+/// flagged when it points backwards (to be reversed). An Error, naming a frame, when the
+/// network between them has parallel ATs or loops (the reducer is then the tool).
+struct Chain {
+  std::vector<AtId> ats;
+  std::vector<bool> reversed;
+};
+template <class Pose>
+Expected<Chain> chain_between(const Network<Pose>& network, FrameId from, FrameId to);
+
 }  // namespace atnet::graph
