@@ -14,7 +14,8 @@ allowed for a task that raised).
 
 From a shell:
 
-    python3 -m atnet.batch FILE... [--scheduler tcp://HOST:8786] [--out DIR] [--json]
+    python3 -m atnet.batch FILE... [--scheduler tcp://HOST:8786] [--connect-timeout S]
+                                   [--out DIR] [--json]
                                    [--init I] [--algorithm A] ...   (atnet solve's options)
 """
 import argparse
@@ -102,6 +103,8 @@ def main(argv=None):
     ap.add_argument("files", nargs="+", metavar="FILE")
     ap.add_argument("--scheduler", help="a Dask scheduler's address (tcp://HOST:8786); default: "
                                         "a local cluster on this machine")
+    ap.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                    help="give up reaching the scheduler after S seconds (default 30)")
     ap.add_argument("--out", help="write the optimised networks and reports into this folder")
     ap.add_argument("--force", action="store_true", help="replace existing output files")
     ap.add_argument("--covariances", action="store_true",
@@ -117,7 +120,7 @@ def main(argv=None):
     try:
         if a.scheduler:
             from distributed import Client
-            client = Client(a.scheduler)
+            client = Client(a.scheduler, timeout=a.connect_timeout)
         results = solve_many(a.files, out=a.out, client=client, force=a.force,
                              covariances=a.covariances, skip_bad=a.skip_bad, **options)
     except (ValueError, TypeError) as e:

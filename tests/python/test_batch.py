@@ -100,6 +100,24 @@ def test_bad_options_fail_before_anything_runs(client, logs):
     assert batch.solve_many([], client=client) == []
 
 
+def test_the_shell_entry_point_on_a_running_scheduler(client, logs, tmp_path):
+    address = client.scheduler.address  # a tcp:// scheduler with two workers
+    out = tmp_path / "solved"
+    run = subprocess.run([sys.executable, "-m", "atnet.batch", *logs[:3], "--scheduler", address,
+                          "--out", str(out), "--json"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    import json
+    rows = json.loads(run.stdout)
+    assert [r["file"] for r in rows] == logs[:3]
+    for f, r in zip(logs[:3], rows):
+        assert abs(r["chi2_final"] - cli_json("solve", f)["chi2_final"]) <= 1e-9 * r["chi2_final"]
+        assert (out / os.path.basename(f)).is_file()
+    unreachable = subprocess.run([sys.executable, "-m", "atnet.batch", logs[0], "--scheduler",
+                                  "tcp://127.0.0.1:9", "--connect-timeout", "2"], capture_output=True, text=True,
+                                 timeout=120)
+    assert unreachable.returncode == 2 and "scheduler" in unreachable.stderr
+
+
 def test_the_shell_entry_point(logs, tmp_path):
     env = dict(os.environ)
     py = [sys.executable, "-m", "atnet.batch"]
