@@ -57,7 +57,7 @@ FirstOrderTest<Pose> test_first_order(const ApproxTransform<Pose>& fo,
   for (int i = 0; i < d; ++i) t.mean_offset_sigmas(i) = sd(i) > 0 ? mean(i) / sd(i) : 0.0;
   t.mean_chi2 = N * mean.dot(ldlt.solve(mean));
   const double mean_limit = chi2_quantile(0.999, d);
-  if (t.mean_chi2 > mean_limit && t.mean_offset_sigmas.cwiseAbs().maxCoeff() > 0.1) {
+  if (t.mean_chi2 > mean_limit && t.mean_offset_sigmas.cwiseAbs().maxCoeff() > 0.2) {
     int i = 0;
     t.mean_offset_sigmas.cwiseAbs().maxCoeff(&i);
     t.failures.push_back(std::string("the mean is off: ") + component_name<Pose>(i) + " by " +

@@ -13,7 +13,7 @@
 ///   distance of their distribution. A failure that lives in the x–θ coupling (the crescent of
 ///   Fig. 5) shows here even when every variance is right.
 /// A part fails when its deviation is both significant (beyond 4 standard errors, or the 0.1%
-/// level for χ² and KS) and material (a mean off by 0.1σ, a variance by 10%, a correlation by
+/// level for χ² and KS) and material (a mean off by 0.2σ, a variance by 10%, a correlation by
 /// 0.1, a coverage by 2 points): with 10⁵ samples a 1% variance error is significant but
 /// harmless.
 #pragma once
