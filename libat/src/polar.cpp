@@ -30,4 +30,24 @@ UncertainPoint3 spherical_to_cartesian(const SphericalReading& z, Eigen::Matrix3
   return p;
 }
 
+Eigen::VectorXd polar_of(const Eigen::VectorXd& t, Eigen::MatrixXd* H) {
+  if (t.size() == 2) {
+    const double r2 = t.squaredNorm(), r = std::sqrt(r2);
+    if (H) {
+      H->resize(2, 2);
+      *H << t.x() / r, t.y() / r, -t.y() / r2, t.x() / r2;
+    }
+    return Eigen::Vector2d(r, std::atan2(t.y(), t.x()));
+  }
+  const double rho2 = t.x() * t.x() + t.y() * t.y(), rho = std::sqrt(rho2);
+  const double r2 = rho2 + t.z() * t.z(), r = std::sqrt(r2);
+  if (H) {
+    H->resize(3, 3);
+    *H << t.x() / r, t.y() / r, t.z() / r,  //
+        -t.y() / rho2, t.x() / rho2, 0.0,   //
+        -t.x() * t.z() / (r2 * rho), -t.y() * t.z() / (r2 * rho), rho / r2;
+  }
+  return Eigen::Vector3d(r, std::atan2(t.y(), t.x()), std::atan2(t.z(), rho));
+}
+
 }  // namespace atnet

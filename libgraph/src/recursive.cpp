@@ -1,5 +1,7 @@
 #include "atnet/graph/recursive.hpp"
 
+#include "atnet/polar.hpp"
+
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
@@ -28,27 +30,6 @@ struct Factor {
   VectorXd p;  // polar observation
   MatrixXd W, U;
 };
-
-// The polar coordinates of a relative position and their Jacobian ∂h/∂t.
-VectorXd polar_of(const VectorXd& t, MatrixXd* H) {
-  if (t.size() == 2) {
-    const double r2 = t.squaredNorm(), r = std::sqrt(r2);
-    if (H) {
-      H->resize(2, 2);
-      *H << t.x() / r, t.y() / r, -t.y() / r2, t.x() / r2;
-    }
-    return Eigen::Vector2d(r, std::atan2(t.y(), t.x()));
-  }
-  const double rho2 = t.x() * t.x() + t.y() * t.y(), rho = std::sqrt(rho2);
-  const double r2 = rho2 + t.z() * t.z(), r = std::sqrt(r2);
-  if (H) {
-    H->resize(3, 3);
-    *H << t.x() / r, t.y() / r, t.z() / r,  //
-        -t.y() / rho2, t.x() / rho2, 0.0,   //
-        -t.x() * t.z() / (r2 * rho), -t.y() * t.z() / (r2 * rho), rho / r2;
-  }
-  return Eigen::Vector3d(r, std::atan2(t.y(), t.x()), std::atan2(t.z(), rho));
-}
 
 // Polar differences: the angles (every component but the range) wrapped.
 VectorXd polar_difference(const VectorXd& a, const VectorXd& b) {

@@ -55,5 +55,26 @@ TEST(Spherical, MeanAndJacobian) {
   EXPECT_TRUE(test::jacobian_matches(f, Eigen::Vector3d(3.0, 0.4, -0.3), J));
 }
 
+// polar_of inverts the Appendix B mappings (round trip through polar_to_cartesian and
+// spherical_to_cartesian) and its Jacobian is the numerical one.
+TEST(PolarOf, InvertsAppendixBWithItsJacobian) {
+  const PolarReading z{2.5, -2.2, 0.0, Eigen::Matrix3d::Zero()};
+  const AT2 p = polar_to_cartesian(z);
+  Eigen::MatrixXd H;
+  const Eigen::VectorXd h = polar_of(Eigen::Vector2d(p.mean.x, p.mean.y), &H);
+  EXPECT_NEAR(h(0), 2.5, 1e-14);
+  EXPECT_NEAR(h(1), -2.2, 1e-14);
+  const auto f2 = [](const Eigen::Vector2d& t) { return Eigen::Vector2d(polar_of(t)); };
+  EXPECT_TRUE(test::jacobian_matches(f2, Eigen::Vector2d(p.mean.x, p.mean.y), H));
+  const SphericalReading s{3.0, 2.0, -0.4, Eigen::Matrix3d::Zero()};
+  const Eigen::Vector3d c = spherical_to_cartesian(s).mean;
+  const Eigen::VectorXd g = polar_of(c, &H);
+  EXPECT_NEAR(g(0), 3.0, 1e-14);
+  EXPECT_NEAR(g(1), 2.0, 1e-14);
+  EXPECT_NEAR(g(2), -0.4, 1e-14);
+  const auto f3 = [](const Eigen::Vector3d& t) { return Eigen::Vector3d(polar_of(t)); };
+  EXPECT_TRUE(test::jacobian_matches(f3, c, H));
+}
+
 }  // namespace
 }  // namespace atnet

@@ -39,4 +39,11 @@ struct UncertainPoint3 {
 UncertainPoint3 spherical_to_cartesian(const SphericalReading& reading,
                                        Eigen::Matrix3d* J = nullptr);
 
+/// The inverse of the Appendix B mappings for a position: a 2-D point (x, y) → (range, bearing),
+/// a 3-D point (x, y, z) → (range, azimuth, elevation), the measurement model of a range-bearing
+/// sensing. H (optional): its Jacobian ∂(r, φ[, el])/∂(x, y[, z]):
+/// 2-D [[x/r, y/r], [−y/r², x/r²]]; 3-D rows (x, y, z)/r, (−y, x, 0)/ρ², (−xz, −yz, ρ²)/(r²ρ) with
+/// ρ = √(x² + y²). The point must not be at the origin (nor, in 3-D, on the z axis).
+Eigen::VectorXd polar_of(const Eigen::VectorXd& position, Eigen::MatrixXd* H = nullptr);
+
 }  // namespace atnet
