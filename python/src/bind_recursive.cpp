@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "atnet/graph/recursive.hpp"
+#include "atnet/sensing.hpp"
 #include "convert.hpp"
 #include "objects.hpp"
 
@@ -92,11 +93,8 @@ void bind_recursive(py::module_& m) {
                   using Pose = std::decay_t<decltype(r->pose(0))>;
                   const auto* x = std::get_if<ApproxTransform<Pose>>(&at.v);
                   if (!x) throw py::value_error("the AT's dimension is not the map's");
-                  graph::StepReport s;
-                  {
-                    py::gil_scoped_release unlocked;
-                    s = unwrap(r->add(name, a, b, *x));
-                  }
+                  // The GIL stays held: the estimator is not safe for concurrent use.
+                  const graph::StepReport s = unwrap(r->add(name, a, b, *x));
                   py::dict d;
                   d["kind"] = kind_name(s.kind);
                   d["relinearisations"] = s.relinearisations;
@@ -113,7 +111,6 @@ void bind_recursive(py::module_& m) {
             return std::visit(
                 [&](const auto& r) {
                   const FrameId a = frame_in(*r, from), b = frame_in(*r, to);
-                  py::gil_scoped_release unlocked;
                   return AT{unwrap(r->relative(a, b))};
                 },
                 self.r);
@@ -136,6 +133,92 @@ void bind_recursive(py::module_& m) {
                                    },
                                    self.r);
                              })
+      .def(
+          "feasibility",
+          [](const Recursive& self, const py::handle& sensor, const py::handle& object,
+             double max_range, double half_angle, double min_range, double confidence) {
+            return std::visit(
+                [&](const auto& r) {
+                  const FrameId a = frame_in(*r, sensor), b = frame_in(*r, object);
+                  const FieldOfView fov{max_range, half_angle, min_range};
+                  const auto f = unwrap(r->feasibility(a, b, fov, confidence));
+                  py::dict d;
+                  d["inside"] = f.feasibility.inside;
+                  d["probability"] = f.feasibility.probability;
+                  d["predicted"] = AT{f.predicted};
+                  return d;
+                },
+                self.r);
+          },
+          py::arg("sensor"), py::arg("object"), py::arg("max_range"), py::arg("half_angle"),
+          py::arg("min_range") = 0.0, py::arg("confidence") = 0.9,
+          "Section 6.2, step 1: is the object inside the sensor's field of view (radians, metres) "
+          "at the confidence, and with what probability")
+      .def(
+          "sense",
+          [](Recursive& self, const py::handle& from, const py::handle& to,
+             const std::vector<AT>& sensings, double gate_probability) {
+            return std::visit(
+                [&](auto& r) {
+                  using Pose = std::decay_t<decltype(r->pose(0))>;
+                  const FrameId a = frame_in(*r, from), b = frame_in(*r, to);
+                  std::vector<ApproxTransform<Pose>> ats;
+                  for (const auto& s : sensings) {
+                    const auto* x = std::get_if<ApproxTransform<Pose>>(&s.v);
+                    if (!x) throw py::value_error("a sensing's dimension is not the map's");
+                    ats.push_back(*x);
+                  }
+                  const auto rep = unwrap(r->sense(a, b, ats, gate_probability));
+                  py::dict d;
+                  d["applied"] = rep.applied;
+                  d["merged"] = rep.merged;
+                  d["distance_squared"] = rep.gate.distance_squared;
+                  d["threshold"] = rep.gate.threshold;
+                  d["observation"] = Eigen::VectorXd(rep.observation);
+                  d["predicted"] = Eigen::VectorXd(rep.predicted);
+                  return d;
+                },
+                self.r);
+          },
+          py::arg("frm"), py::arg("to"), py::arg("sensings"), py::arg("gate_probability") = 0.99,
+          "Section 6.2, steps 2-3: merge the sensings of frm -> to, gate them against the map's "
+          "prediction (χ²), update the map only if they pass")
+      .def(
+          "plan",
+          [](const Recursive& self, const py::handle& i, const py::handle& j,
+             const Eigen::MatrixXd& sensing_covariance, const py::handle& from,
+             const py::handle& to, std::optional<std::vector<std::pair<double, double>>> region) {
+            return std::visit(
+                [&](const auto& r) {
+                  using Pose = std::decay_t<decltype(r->pose(0))>;
+                  constexpr int d = Pose::kDof;
+                  if (sensing_covariance.rows() != d || sensing_covariance.cols() != d) {
+                    throw py::value_error("the sensing covariance is " + std::to_string(d) +
+                                          "x" + std::to_string(d));
+                  }
+                  std::optional<Polygon> poly;
+                  if (region) {
+                    poly.emplace();
+                    for (const auto& [x, y] : *region) poly->emplace_back(x, y);
+                  }
+                  const auto p = unwrap(r->plan(frame_in(*r, i), frame_in(*r, j),
+                                                typename Pose::Covariance(sensing_covariance),
+                                                frame_in(*r, from), frame_in(*r, to), poly));
+                  py::dict out;
+                  out["before"] = AT{p.before};
+                  out["after"] = AT{p.after};
+                  if (region) {
+                    out["probability_before"] = p.probability_before;
+                    out["probability_after"] = p.probability_after;
+                  }
+                  return out;
+                },
+                self.r);
+          },
+          py::arg("i"), py::arg("j"), py::arg("sensing_covariance"), py::arg("frm"), py::arg("to"),
+          py::arg("region") = py::none(),
+          "Planning: relative(frm, to) now and after a proposed sensing of i -> j with this "
+          "covariance (and P(to inside a convex region, in frm's frame)); the map is unchanged")
       .def_property_readonly("chi2", [](const Recursive& self) {
         return std::visit([](const auto& r) { return r->chi2(); }, self.r);
       })
@@ -143,10 +226,7 @@ void bind_recursive(py::module_& m) {
           "relinearise",
           [](Recursive& self, int max_iterations) {
             return std::visit(
-                [&](auto& r) {
-                  py::gil_scoped_release unlocked;
-                  return unwrap(r->relinearise(max_iterations));
-                },
+                [&](auto& r) { return unwrap(r->relinearise(max_iterations)); },
                 self.r);
           },
           py::arg("max_iterations") = 50,

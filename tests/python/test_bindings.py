@@ -244,6 +244,49 @@ def test_recursive_one_at_a_time_reaches_the_batch_optimum():
         rec.relative("0", "nowhere")
 
 
+def test_the_sensing_procedure_and_planning():
+    deg = np.pi / 180
+    cov = np.diag([0.05 ** 2, 0.05 ** 2, (1.15 * deg) ** 2])
+    rec = atnet.RecursiveEstimator(2)
+    rec.start("w")
+    rec.add("A", "w", "r1", atnet.AT([1, 0, 5.73 * deg], cov))
+    rec.add("B", "r1", "r2", atnet.AT([1, 0, 5.73 * deg], cov))
+    rec.add("L", "w", "lm", atnet.AT([3, 1, 0], np.diag([0.01, 0.01, (2.9 * deg) ** 2])))
+    # Step 1: the landmark ahead of r2 is inside a ±60°, 10 m field of view; behind it is not.
+    f = rec.feasibility("r2", "lm", 10.0, 60 * deg)
+    assert f["inside"] and f["probability"] > 0.99
+    assert atnet.error_ellipse(f["predicted"])["half_major"] > 0
+    g = rec.feasibility("lm", "w", 10.0, 10 * deg)
+    assert g["probability"] < 0.01
+    # Steps 2-3: two consistent sensings merge and pass; a wrong one is rejected and changes
+    # nothing. The gate is the χ²(3) 0.99 quantile (closed form value).
+    before = rec.relative("r2", "lm").covariance
+    s = rec.sense("r2", "lm", [atnet.AT([1.07, 0.4, -11.5 * deg], cov),
+                               atnet.AT([1.05, 0.43, -12 * deg], cov)])
+    assert s["applied"] and s["merged"] == 2
+    close(s["threshold"], 11.344866730144373, 1e-9)
+    after = rec.relative("r2", "lm").covariance
+    assert np.trace(after) < np.trace(before)
+    bad = rec.sense("r2", "lm", [atnet.AT([2.5, -3, 57 * deg], cov)])
+    assert not bad["applied"] and bad["distance_squared"] > bad["threshold"]
+    close(rec.relative("r2", "lm").covariance, after, 1e-12)
+
+
+def test_planning_equals_the_cli():
+    net = atnet.read(MANHATTAN)
+    rec = atnet.replay(net)
+    region = [(-16, -26), (-12, -26), (-12, -20), (-16, -20)]
+    p = rec.plan(399, 0, np.diag([0.01, 0.01, 0.0004]), 0, 399, region)
+    ref = cli_json("plan", MANHATTAN, 399, 0, "--sigma", "0.1,0.1,0.02", "--from", 0, "--to",
+                   399, "--region", "-16,-26,-12,-26,-12,-20,-16,-20")
+    close(p["before"].covariance, ref["before"]["covariance"], 1e-9)
+    close(p["after"].covariance, ref["after"]["covariance"], 1e-9)
+    close(p["probability_before"], ref["region"]["probability_before"], 1e-9)
+    close(p["probability_after"], ref["region"]["probability_after"], 1e-9)
+    with pytest.raises(ValueError, match="3x3"):
+        rec.plan(399, 0, np.eye(6), 0, 399)
+
+
 @pytest.mark.parametrize("log,pair", [("2d/intel.g2o", ("0", "1227")),
                                       ("3d/parking-garage.g2o", ("0", "1660"))])
 def test_shared_logs_solve_and_answer_as_the_cli(log, pair):
