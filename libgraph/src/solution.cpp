@@ -9,6 +9,9 @@ template <class Pose>
 struct Solution<Pose>::Lazy {
   std::once_flag once;
   std::optional<Expected<Marginals<Pose>>> marginals;
+  // Marginals keeps scratch buffers and its inverse subset is made on first use: queries through
+  // one Solution are serialised.
+  std::mutex queries;
 };
 
 template <class Pose>
@@ -93,6 +96,7 @@ Expected<typename Pose::Covariance> Solution<Pose>::covariance(FrameId f) const 
   if (Status s = check(f); !s) return Error{s.message()};
   auto m = marginals();
   if (!m) return m.error();
+  std::lock_guard<std::mutex> lock(lazy_->queries);
   return m.value()->covariance(f);
 }
 
@@ -109,6 +113,7 @@ Expected<typename Solution<Pose>::AT> Solution<Pose>::relative(FrameId a, FrameI
   if (Status s = check(b); !s) return Error{s.message()};
   auto m = marginals();
   if (!m) return m.error();
+  std::lock_guard<std::mutex> lock(lazy_->queries);
   return m.value()->relative(a, b);
 }
 
@@ -146,6 +151,7 @@ std::vector<Expected<typename Solution<Pose>::AT>> Solution<Pose>::relative(
     for (size_t i : where) out[i] = m.error();
     return out;
   }
+  std::lock_guard<std::mutex> lock(lazy_->queries);
   auto answers = m.value()->relative(ids);
   for (size_t k = 0; k < where.size(); ++k) out[where[k]] = std::move(answers[k]);
   return out;
@@ -155,6 +161,7 @@ template <class Pose>
 Expected<std::vector<FrameMarginal<Pose>>> Solution<Pose>::frame_marginals() const {
   auto m = marginals();
   if (!m) return m.error();
+  std::lock_guard<std::mutex> lock(lazy_->queries);
   return graph::frame_marginals(*network_, estimate_, *m.value());
 }
 

@@ -86,12 +86,21 @@ TEST(Solution, ConcurrentQueriesShareOneFactorisation) {
   const auto syn = test::synthetic_network<Pose3>({.frames = 60, .loop_closures = 20});
   auto s = Solution3::solve(syn.network);
   ASSERT_TRUE(s.ok());
-  std::vector<ApproxTransform<Pose3>> got(2);
-  std::thread t1([&] { got[0] = s->relative(5, 50).value(); });
-  std::thread t2([&] { got[1] = s->relative(5, 50).value(); });
+  // Two threads asking many pairs at once (the first queries build the shared factorisation),
+  // against the same pairs asked afterwards one at a time.
+  std::vector<std::vector<ApproxTransform<Pose3>>> got(2);
+  auto ask = [&](int t) {
+    for (int k = 0; k < 60; ++k) got[t].push_back(s->relative((7 * k + t) % 60, (13 * k + 5) % 60 == (7 * k + t) % 60 ? 0 : (13 * k + 5) % 60).value());
+  };
+  std::thread t1(ask, 0), t2(ask, 1);
   t1.join();
   t2.join();
-  EXPECT_EQ((got[0].cov - got[1].cov).norm(), 0.0);
+  for (int t = 0; t < 2; ++t) {
+    for (int k = 0; k < 60; ++k) {
+      const int a = (7 * k + t) % 60, b = (13 * k + 5) % 60 == a ? 0 : (13 * k + 5) % 60;
+      EXPECT_EQ((got[t][k].cov - s->relative(a, b)->cov).norm(), 0.0) << t << " " << k;
+    }
+  }
   auto m = s->marginals();
   ASSERT_TRUE(m.ok());
   EXPECT_EQ(m.value(), s->marginals().value());  // computed once

@@ -7,7 +7,7 @@
 /// named as in the file ("17" for a g2o vertex 17); every query checks its names and ids and
 /// returns an Error for an unknown one. The marginals (one factorisation) are computed on the
 /// first query that needs them and shared by all later ones; a Solution may be queried from
-/// several threads.
+/// several threads (its queries are serialised: the marginals' scratch space is shared).
 ///
 ///     auto net = atnet::io::read_network<atnet::Pose2>("intel.g2o");
 ///     auto sol = atnet::graph::Solution<atnet::Pose2>::solve(std::move(net->network));
@@ -76,6 +76,7 @@ class Solution {
                                     const TrustOptions& trust = {}) const;
 
   /// The marginals (factored on first use); an Error if the information matrix is singular.
+  /// Queries made on them directly are not serialised: one thread at a time.
   Expected<const Marginals<Pose>*> marginals() const;
 
  private:
