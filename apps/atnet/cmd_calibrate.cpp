@@ -41,21 +41,12 @@ template <class Pose>
 int calibrate_file(const atnet::io::Loaded<Pose>& l, const std::string& file, const Args& a,
                    const SolveOptions& so, double outlier_probability) {
   const auto& net = l.network;
-  atnet::graph::CalibrateOptions co;
-  co.groups = so.groups;
-  co.estimate = so.estimate;
-  co.estimate.loss = atnet::graph::RobustLoss::kNone;
+  CalibrateFailure failure;
+  auto options = calibrate_options(net, so, file, &failure);
+  if (!options) return say(failure.message), kExitUsage;
+  atnet::graph::CalibrateOptions co = std::move(options).value();
   co.exclude_outliers = !a.flag("keep-outliers");
   co.outlier_probability = outlier_probability;
-  if (!so.reference_name.empty()) {
-    auto f = frame_named(net, so.reference_name, file);
-    if (!f) return kExitUsage;
-    co.estimate.reference = {*f};
-  }
-  if (auto g = atnet::graph::at_groups(net, co.groups); !g) {
-    say(file + ": --groups: " + g.error().message);
-    return kExitUsage;
-  }
   const bool progress = stderr_is_terminal();
   if (progress) {
     co.on_iteration = [](int it, const std::vector<double>& scales) {

@@ -159,24 +159,39 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
 }
 
 template <class Pose>
-std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
-                                                   const SolveOptions& s, const std::string& file) {
-  if (!s.calibrate) return std::nullopt;
+atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(
+    const atnet::graph::Network<Pose>& net, const SolveOptions& s, const std::string& file,
+    CalibrateFailure* failure) {
+  auto usage = [&](const std::string& m) {
+    *failure = {m, true};
+    return atnet::Error{m};
+  };
   if (auto g = atnet::graph::at_groups(net, s.groups); !g) {
-    return CalibrateFailure{file + ": --groups: " + g.error().message, true};
+    return usage(file + ": --groups: " + g.error().message);
   }
   atnet::graph::CalibrateOptions co;
   co.groups = s.groups;
-  co.estimate = s.estimate;
-  co.estimate.loss = atnet::graph::RobustLoss::kNone;
+  co.estimate = s.estimate;  // calibrate() itself drops a robust loss
   if (!s.reference_name.empty()) {
-    if (auto f = net.find_frame(s.reference_name)) co.estimate.reference = {*f};
+    auto f = net.find_frame(s.reference_name);
+    if (!f) return usage(file + ": no frame named '" + s.reference_name + "' (--reference)");
+    co.estimate.reference = {*f};
   }
-  auto c = atnet::graph::calibrate(net, co);
+  return co;
+}
+
+template <class Pose>
+std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
+                                                   const SolveOptions& s, const std::string& file) {
+  if (!s.calibrate) return std::nullopt;
+  CalibrateFailure failure;
+  auto co = calibrate_options(net, s, file, &failure);
+  if (!co) return failure;
+  auto c = atnet::graph::calibrate(net, co.value());
   if (!c) return CalibrateFailure{file + ": " + c.error().message, false};
   std::string note = file + ": calibrated:";
   for (const auto& g : c->groups) {
-    note += " " + g.name + (g.estimable ? " x" + fmt(g.scale, 4) : " not estimable (no redundancy)");
+    note += " " + g.name + (g.estimable ? " x" + fmt(g.scale, 4) : " not estimable (" + g.note + ")");
   }
   if (!c->excluded.empty()) {
     note += "; " + std::to_string(c->excluded.size()) + " AT(s) left out as gross errors";
@@ -269,6 +284,9 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
 #define ATNET_INSTANTIATE(Pose)                                                                   \
   template std::optional<CalibrateFailure> calibrate_in_place(                                  \
       atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&);                   \
+  template atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(                   \
+      const atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&,             \
+      CalibrateFailure*);                                                                       \
   template atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(                       \
       const atnet::graph::Network<Pose>&, const SolveOptions&, bool, atnet::graph::ReplayReport*,   \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);           \

@@ -73,6 +73,13 @@ struct CalibrateFailure {
   std::string message;
   bool usage = false;
 };
+/// The calibration options the command line's options ask for (--groups, the estimator's start
+/// and --reference), with the groups checked: a CalibrateFailure with usage set for a --groups
+/// that matches nothing or an unknown --reference.
+template <class Pose>
+atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(
+    const atnet::graph::Network<Pose>& net, const SolveOptions& s, const std::string& file,
+    CalibrateFailure* failure);
 template <class Pose>
 std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
                                                    const SolveOptions& s, const std::string& file);

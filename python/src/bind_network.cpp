@@ -137,23 +137,11 @@ void bind_network(py::module_& m) {
       .def_property_readonly("dimension", &Network::dimension)
       .def_property_readonly("frames",
                              [](const Network& n) {
-                               return std::visit(
-                                   [](const auto& x) {
-                                     std::vector<std::string> names;
-                                     for (const auto& f : x->frames()) names.push_back(f.name);
-                                     return names;
-                                   },
-                                   n.net);
+                               return std::visit([](const auto& x) { return frame_names(*x); }, n.net);
                              })
       .def_property_readonly("ats",
                              [](const Network& n) {
-                               return std::visit(
-                                   [](const auto& x) {
-                                     std::vector<std::string> names;
-                                     for (const auto& e : x->ats()) names.push_back(e.name);
-                                     return names;
-                                   },
-                                   n.net);
+                               return std::visit([](const auto& x) { return at_names(*x); }, n.net);
                              })
       .def_property_readonly("frame_count",
                              [](const Network& n) {
@@ -228,13 +216,7 @@ void bind_network(py::module_& m) {
         return std::visit([](const auto& x) { return x->warnings(); }, s.s);
       })
       .def_property_readonly("frames", [](const Solution& s) {
-        return std::visit(
-            [](const auto& x) {
-              std::vector<std::string> names;
-              for (const auto& f : x->network().frames()) names.push_back(f.name);
-              return names;
-            },
-            s.s);
+        return std::visit([](const auto& x) { return frame_names(x->network()); }, s.s);
       })
       .def_property_readonly(
           "poses", [](const Solution& s) { return std::visit([](const auto& x) { return pose_rows(*x); }, s.s); },

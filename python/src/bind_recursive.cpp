@@ -126,12 +126,7 @@ void bind_recursive(py::module_& m) {
       .def_property_readonly("frames",
                              [](const Recursive& self) {
                                return std::visit(
-                                   [](const auto& r) {
-                                     std::vector<std::string> names;
-                                     for (const auto& f : r->network().frames()) names.push_back(f.name);
-                                     return names;
-                                   },
-                                   self.r);
+                                   [](const auto& r) { return frame_names(r->network()); }, self.r);
                              })
       .def(
           "feasibility",

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <memory>
+#include <string>
+#include <vector>
 #include <variant>
 
 #include "atnet/graph/network.hpp"
@@ -11,6 +13,20 @@
 #include "atnet/io/network_io.hpp"
 
 namespace atnet::python {
+
+/// The names of a network's frames, or of its ATs, in their order.
+template <class Pose>
+std::vector<std::string> frame_names(const graph::Network<Pose>& n) {
+  std::vector<std::string> names;
+  for (const auto& f : n.frames()) names.push_back(f.name);
+  return names;
+}
+template <class Pose>
+std::vector<std::string> at_names(const graph::Network<Pose>& n) {
+  std::vector<std::string> names;
+  for (const auto& e : n.ats()) names.push_back(e.name);
+  return names;
+}
 
 template <class Pose>
 using NetPtr = std::shared_ptr<const graph::Network<Pose>>;
