@@ -211,12 +211,13 @@ Status BlockCholesky::factorize() {
   return {};
 }
 
-Eigen::VectorXd BlockCholesky::solve(const Eigen::VectorXd& rhs) const {
+Eigen::MatrixXd BlockCholesky::solve(const Eigen::MatrixXd& rhs) const {
   Impl& m = *impl_;
-  cholmod_dense* b = cholmod_allocate_dense(rhs.size(), 1, rhs.size(), CHOLMOD_REAL, &m.common);
+  const auto rows = static_cast<std::size_t>(rhs.rows()), cols = static_cast<std::size_t>(rhs.cols());
+  cholmod_dense* b = cholmod_allocate_dense(rows, cols, rows, CHOLMOD_REAL, &m.common);
   std::copy(rhs.data(), rhs.data() + rhs.size(), static_cast<double*>(b->x));
   cholmod_dense* x = cholmod_solve(CHOLMOD_A, m.L, b, &m.common);
-  Eigen::VectorXd out = Eigen::Map<Eigen::VectorXd>(static_cast<double*>(x->x), rhs.size());
+  Eigen::MatrixXd out = Eigen::Map<Eigen::MatrixXd>(static_cast<double*>(x->x), rhs.rows(), rhs.cols());
   cholmod_free_dense(&b, &m.common);
   cholmod_free_dense(&x, &m.common);
   return out;

@@ -127,19 +127,17 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
     for (FrameId f = 0; f < net.frame_count(); ++f) {
       const int b = ix.block[f];
       if (b < 0) continue;
-      const Eigen::Vector2d v = x.value().segment<2>(2 * b);
+      const Eigen::Vector2d v = x.value().col(0).segment<2>(2 * b);
       poses[f] = Pose2(poses[f].x, poses[f].y, std::atan2(v.y(), v.x()));
     }
   } else {
-    using M = Eigen::Matrix<double, 9, 9>;
-    LinearSystem<9> sys(ix.free, block_pairs(net, ix));
+    // R_j = R_i R_z row by row: each row u = R(r, :)ᵀ obeys u_j = R_zᵀ u_i, so the three rows are
+    // three right-hand sides of one system of 3 unknowns per frame (the weights are isotropic).
+    using M = Eigen::Matrix3d;
+    LinearSystem<3, 3> sys(ix.free, block_pairs(net, ix));
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
-      const Eigen::Matrix3d Rz = e.at.mean.rotation();
-      M A = M::Zero();  // vec(R_i R_z) = (R_zᵀ ⊗ I) vec(R_i)
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b)
-          A.block<3, 3>(3 * a, 3 * b) = Rz(b, a) * Eigen::Matrix3d::Identity();
+      const M RzT = e.at.mean.rotation().transpose();
       double wt;
       if (w.regular[k]) {
         wt = w.information[k].template bottomRightCorner<3, 3>().trace() / 12.0;  // q_vec ≈ φ/2
@@ -147,22 +145,22 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
         wt = 3.0 / std::max(e.at.cov.template bottomRightCorner<3, 3>().trace(), 1e-12);
       }
       const int i = ix.block[e.from], j = ix.block[e.to];
-      Eigen::Matrix<double, 9, 1> r = Eigen::Matrix<double, 9, 1>::Zero();
-      const Eigen::Matrix3d Ri = poses[e.from].rotation(), Rj = poses[e.to].rotation();
-      if (i < 0) r += A * Eigen::Map<const Eigen::Matrix<double, 9, 1>>(Ri.data());
-      if (j < 0) r -= Eigen::Map<const Eigen::Matrix<double, 9, 1>>(Rj.data());
-      sys.add(i, j, -A, M::Identity(), r, wt * M::Identity());
+      // Column r of the right-hand side is row r of the fixed frames' rotations, moved across.
+      M r = M::Zero();
+      if (i < 0) r += RzT * poses[e.from].rotation().transpose();
+      if (j < 0) r -= poses[e.to].rotation().transpose();
+      sys.add(i, j, -RzT, M::Identity(), r, wt * M::Identity());
     }
     auto x = sys.solve();
     if (!x) return Error{"chordal rotations: " + x.error().message};
     for (FrameId f = 0; f < net.frame_count(); ++f) {
       const int b = ix.block[f];
       if (b < 0) continue;
-      const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix3d>(x.value().data() + 9 * b);
-      Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
-      Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+      const M R = x.value().middleRows<3>(3 * b).transpose();  // column r back to row r
+      Eigen::JacobiSVD<M> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      M D = M::Identity();
       D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
-      const Eigen::Matrix3d P = svd.matrixU() * D * svd.matrixV().transpose();
+      const M P = svd.matrixU() * D * svd.matrixV().transpose();
       poses[f] = Pose3(poses[f].t, Eigen::Quaterniond(P));
     }
   }

@@ -218,28 +218,32 @@ class NormalEquations {
   std::vector<BlockCholesky::Slot> sii_, sjj_, sij_;
 };
 
-// A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once.
-template <int B>
+// A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once;
+// K right-hand sides r (the columns of X) share the one system matrix.
+template <int B, int K = 1>
 class LinearSystem {
  public:
-  using Vec = Eigen::Matrix<double, B, 1>;
+  using Vec = Eigen::Matrix<double, B, K>;
   using Mat = Eigen::Matrix<double, B, B>;
   LinearSystem(int blocks, const std::vector<std::pair<int, int>>& pairs)
-      : chol_(B, blocks, pairs), g_(Eigen::VectorXd::Zero(B * blocks)) {}
+      : chol_(B, blocks, pairs), g_(Eigen::MatrixXd::Zero(B * blocks, K)) {}
   // Residual ρ = J_i x_i + J_j x_j − r (blocks −1 are fixed at zero contribution).
   void add(int i, int j, const Mat& Ji, const Mat& Jj, const Vec& r, const Mat& W) {
     if (i >= 0) {
-      chol_.add(chol_.slot(i, i), Ji.transpose() * W * Ji);
-      g_.segment<B>(B * i) += Ji.transpose() * W * r;
+      const Mat JW = Ji.transpose() * W;
+      chol_.add(chol_.slot(i, i), JW * Ji);
+      g_.template middleRows<B>(B * i) += JW * r;
     }
     if (j >= 0) {
-      chol_.add(chol_.slot(j, j), Jj.transpose() * W * Jj);
-      g_.segment<B>(B * j) += Jj.transpose() * W * r;
+      const Mat JW = Jj.transpose() * W;
+      chol_.add(chol_.slot(j, j), JW * Jj);
+      g_.template middleRows<B>(B * j) += JW * r;
     }
     if (i >= 0 && j >= 0 && i != j) chol_.add(chol_.slot(i, j), Ji.transpose() * W * Jj);
   }
-  Expected<Eigen::VectorXd> solve() {
-    if (chol_.blocks() == 0) return Eigen::VectorXd();
+  // X (B·blocks × K), or an Error if the system matrix is not positive definite.
+  Expected<Eigen::MatrixXd> solve() {
+    if (chol_.blocks() == 0) return Eigen::MatrixXd(0, K);
     if (Status s = chol_.factorize(); !s) return Error{s.message()};
     return chol_.solve(g_);
   }
@@ -248,7 +252,7 @@ class LinearSystem {
   BlockCholesky chol_;
 
  private:
-  Eigen::VectorXd g_;
+  Eigen::MatrixXd g_;
 };
 
 // Translations given fixed rotations: the translation part of g2o's error,
@@ -292,7 +296,7 @@ Status solve_translations(const Network<Pose>& net, const Index& ix,
   for (FrameId f = 0; f < net.frame_count(); ++f) {
     const int b = ix.block[f];
     if (b < 0) continue;
-    const Vec t = x.value().template segment<kT>(kT * b);
+    const Vec t = x.value().col(0).template segment<kT>(kT * b);
     if constexpr (kT == 2) {
       poses[f] = Pose2(t.x(), t.y(), poses[f].theta());
     } else {

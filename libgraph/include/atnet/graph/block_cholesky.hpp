@@ -59,8 +59,8 @@ class BlockCholesky {
   Status factorize();
   /// The block where the last factorize() failed (−1 after a success).
   int failed_block() const { return failed_block_; }
-  /// Solves H x = rhs with the current factor.
-  Eigen::VectorXd solve(const Eigen::VectorXd& rhs) const;
+  /// Solves H X = rhs with the current factor (each column of rhs a right-hand side).
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const;
 
   /// The factor as a simplicial L Lᵀ of P H Pᵀ (converted on first call; a later factorize()
   /// works again but converts back). Column-compressed, lower triangle, diagonal first.
