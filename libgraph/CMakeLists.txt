@@ -5,6 +5,7 @@ add_library(graph
   src/reduce.cpp
   src/residual.cpp
   src/block_cholesky.cpp
+  src/fixed_block_cholesky.cpp
   src/estimate.cpp
   src/marginals.cpp
   src/recursive.cpp

@@ -8,7 +8,7 @@
 #include <queue>
 
 #include "atnet/so3.hpp"
-#include "atnet/graph/block_cholesky.hpp"
+#include "atnet/graph/fixed_block_cholesky.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
 #include "problem.hpp"
@@ -108,7 +108,7 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
                          std::vector<Pose>& poses) {
   if constexpr (Pose::kDof == 3) {
     using M = Eigen::Matrix2d;
-    LinearSystem<2> sys(ix.free, block_pairs(net, ix));
+    LinearSystem<2, 1, FixedBlockCholesky<2>> sys(ix.free, block_pairs(net, ix));
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M Mz = e.at.mean.rotation();  // v_j = M_z v_i for v = (cos, sin)
@@ -134,7 +134,7 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
     // R_j = R_i R_z row by row: each row u = R(r, :)ᵀ obeys u_j = R_zᵀ u_i, so the three rows are
     // three right-hand sides of one system of 3 unknowns per frame (the weights are isotropic).
     using M = Eigen::Matrix3d;
-    LinearSystem<3, 3> sys(ix.free, block_pairs(net, ix));
+    LinearSystem<3, 3, FixedBlockCholesky<3>> sys(ix.free, block_pairs(net, ix));
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M RzT = e.at.mean.rotation().transpose();
@@ -312,8 +312,8 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
-  detail::NormalEquations<Pose> ne(net, ix, w.value());
-  BlockCholesky& chol = ne.chol;
+  detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value());
+  FixedBlockCholesky<B>& chol = ne.chol;
   Eigen::VectorXd& g = ne.g;
 
   auto cost_at = [&](const std::vector<Pose>& poses, double* plain) {

@@ -11,6 +11,7 @@
 #include "atnet/expected.hpp"
 #include "atnet/graph/block_cholesky.hpp"
 #include "atnet/graph/estimate.hpp"
+#include "atnet/graph/fixed_block_cholesky.hpp"
 #include "atnet/graph/network.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
@@ -161,8 +162,9 @@ inline double robust_cost(RobustLoss loss, double scale, double s) {
   return s;
 }
 
-// H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks.
-template <class Pose>
+// H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks, in a Factor
+// (BlockCholesky where CHOLMOD's factor is needed, FixedBlockCholesky<B> otherwise).
+template <class Pose, class Factor = BlockCholesky>
 class NormalEquations {
  public:
   static constexpr int B = Pose::kDof;
@@ -211,16 +213,16 @@ class NormalEquations {
   const Weights<Pose>& w_;
 
  public:
-  BlockCholesky chol;
+  Factor chol;
   Eigen::VectorXd g;
 
  private:
-  std::vector<BlockCholesky::Slot> sii_, sjj_, sij_;
+  std::vector<typename Factor::Slot> sii_, sjj_, sij_;
 };
 
 // A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once;
 // K right-hand sides r (the columns of X) share the one system matrix.
-template <int B, int K = 1>
+template <int B, int K = 1, class Factor = BlockCholesky>
 class LinearSystem {
  public:
   using Vec = Eigen::Matrix<double, B, K>;
@@ -249,7 +251,7 @@ class LinearSystem {
   }
 
  public:
-  BlockCholesky chol_;
+  Factor chol_;
 
  private:
   Eigen::MatrixXd g_;
@@ -262,11 +264,10 @@ using TranslationInformation =
     std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>>;
 
 // The normal equations of the translations given the poses' rotations.
-template <class Pose>
+template <class Pose, class System>
 void build_translation_system(const Network<Pose>& net, const Index& ix,
                               const TranslationInformation<Pose>& info_t,
-                              const std::vector<Pose>& poses,
-                              LinearSystem<Pose::kDof == 3 ? 2 : 3>& sys) {
+                              const std::vector<Pose>& poses, System& sys) {
   constexpr int kT = Pose::kDof == 3 ? 2 : 3;
   using Mat = Eigen::Matrix<double, kT, kT>;
   using Vec = Eigen::Matrix<double, kT, 1>;
@@ -289,7 +290,7 @@ Status solve_translations(const Network<Pose>& net, const Index& ix,
                           const TranslationInformation<Pose>& info_t, std::vector<Pose>& poses) {
   constexpr int kT = Pose::kDof == 3 ? 2 : 3;
   using Vec = Eigen::Matrix<double, kT, 1>;
-  LinearSystem<kT> sys(ix.free, block_pairs(net, ix));
+  LinearSystem<kT, 1, FixedBlockCholesky<kT>> sys(ix.free, block_pairs(net, ix));
   build_translation_system(net, ix, info_t, poses, sys);
   auto x = sys.solve();
   if (!x) return Error{"translation solve: " + x.error().message};

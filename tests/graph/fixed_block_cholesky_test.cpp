@@ -1,0 +1,132 @@
+#include "atnet/graph/fixed_block_cholesky.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <string>
+
+#include "atnet/monte_carlo.hpp"
+
+namespace atnet::graph {
+namespace {
+
+// A random SPD block matrix on a random pose-graph-like pattern (a chain plus loop closures),
+// assembled as Σ Jᵀ J block by block into the factor and into a dense copy.
+template <int B>
+struct Problem {
+  using Block = Eigen::Matrix<double, B, B>;
+  int n;
+  std::vector<std::pair<int, int>> pairs;
+  Eigen::MatrixXd dense;
+
+  Problem(int blocks, int loops, Rng& rng) : n(blocks), dense(Eigen::MatrixXd::Zero(B * n, B * n)) {
+    for (int i = 0; i + 1 < n; ++i) pairs.push_back({i, i + 1});
+    for (int l = 0; l < loops; ++l) {
+      const int i = static_cast<int>(rng.uniform() * n), j = static_cast<int>(rng.uniform() * n);
+      if (i != j) pairs.push_back({j, i});
+    }
+  }
+  Block random_block(Rng& rng) {
+    Block M;
+    for (int r = 0; r < B; ++r)
+      for (int s = 0; s < B; ++s) M(r, s) = rng.normal();
+    return M;
+  }
+  void assemble(FixedBlockCholesky<B>& c, Rng& rng) {
+    for (auto [i, j] : pairs) {
+      const Block A = random_block(rng), Bm = random_block(rng);
+      c.add(c.slot(i, i), A.transpose() * A);
+      c.add(c.slot(j, j), Bm.transpose() * Bm);
+      c.add(c.slot(i, j), A.transpose() * Bm);
+      dense.block(B * i, B * i, B, B) += A.transpose() * A;
+      dense.block(B * j, B * j, B, B) += Bm.transpose() * Bm;
+      dense.block(B * i, B * j, B, B) += A.transpose() * Bm;
+      dense.block(B * j, B * i, B, B) += Bm.transpose() * A;
+    }
+    for (int k = 0; k < B * n; ++k) {
+      c.add_diagonal(k, 0.1);
+      dense(k, k) += 0.1;
+    }
+  }
+};
+
+template <int B>
+void solves_like_dense(int blocks, int loops, std::uint64_t seed) {
+  Rng rng(seed);
+  Problem<B> p(blocks, loops, rng);
+  FixedBlockCholesky<B> c(B, p.n, p.pairs);
+  p.assemble(c, rng);
+  for (int k = 0; k < B * p.n; ++k) EXPECT_DOUBLE_EQ(c.diagonal(k), p.dense(k, k));
+  ASSERT_TRUE(c.factorize().ok());
+  Eigen::MatrixXd rhs(B * p.n, 3);
+  for (int r = 0; r < rhs.rows(); ++r)
+    for (int s = 0; s < 3; ++s) rhs(r, s) = rng.normal();
+  const Eigen::MatrixXd x = c.solve(rhs);
+  const Eigen::MatrixXd expected = p.dense.ldlt().solve(rhs);
+  EXPECT_LT((x - expected).norm(), 1e-9 * expected.norm()) << "B " << B << " n " << blocks;
+  EXPECT_LT((p.dense * x - rhs).norm(), 1e-10 * rhs.norm());
+  // The factor is no denser than the dense lower triangle, and at least as dense as H's.
+  EXPECT_LE(c.factor_nonzeros(), 0.5 * B * p.n * (B * p.n + 1) + 1e-9);
+  EXPECT_GE(c.factor_nonzeros(), static_cast<double>(B * p.n));
+  // Refactoring new values on the same pattern.
+  c.set_zero();
+  p.dense.setZero();
+  p.assemble(c, rng);
+  ASSERT_TRUE(c.factorize().ok());
+  EXPECT_LT((p.dense * c.solve(rhs) - rhs).norm(), 1e-10 * rhs.norm());
+}
+
+TEST(FixedBlockCholesky, SolvesLikeDenseOnRandomPatterns) {
+  for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+    solves_like_dense<2>(1 + 13 * seed, static_cast<int>(3 * seed), seed);
+    solves_like_dense<3>(60, static_cast<int>(10 * seed), seed);
+    solves_like_dense<6>(25, static_cast<int>(4 * seed), seed);
+  }
+}
+
+TEST(FixedBlockCholesky, ReadsOnlyTheUpperTriangleOfDiagonalBlocks) {
+  FixedBlockCholesky<3> c(3, 2, {{0, 1}});
+  Eigen::Matrix3d M = 4.0 * Eigen::Matrix3d::Identity();
+  M(0, 1) = 1.0;
+  M(1, 0) = -100.0;  // ignored
+  c.add(c.slot(0, 0), M);
+  c.add(c.slot(1, 1), 4.0 * Eigen::Matrix3d::Identity());
+  ASSERT_TRUE(c.factorize().ok());
+  Eigen::MatrixXd H = Eigen::MatrixXd::Identity(6, 6) * 4.0;
+  H(0, 1) = H(1, 0) = 1.0;
+  const Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(6, 1.0, 6.0);
+  EXPECT_LT((H * c.solve(b) - b).norm(), 1e-12);
+}
+
+TEST(FixedBlockCholesky, ReportsTheFailingBlockByItsOwnIndex) {
+  // A star: AMD eliminates the leaves first, so the elimination order differs from the index.
+  const int n = 8;
+  std::vector<std::pair<int, int>> pairs;
+  for (int i = 1; i < n; ++i) pairs.push_back({0, i});
+  for (int bad : {0, 3, 7}) {
+    FixedBlockCholesky<2> c(2, n, pairs);
+    for (int k = 0; k < 2 * n; ++k) c.add_diagonal(k, k / 2 == bad ? -1.0 : 1.0);
+    const Status s = c.factorize();
+    ASSERT_FALSE(s.ok());
+    EXPECT_EQ(c.failed_block(), bad);
+    EXPECT_NE(s.message().find("block " + std::to_string(bad)), std::string::npos) << s.message();
+  }
+}
+
+TEST(FixedBlockCholesky, NotFiniteValuesFailInsteadOfSolving) {
+  FixedBlockCholesky<3> c(3, 3, {{0, 1}, {1, 2}});
+  for (int k = 0; k < 9; ++k) c.add_diagonal(k, 1.0);
+  c.add(c.slot(1, 2), Eigen::Matrix3d::Constant(std::numeric_limits<double>::quiet_NaN()));
+  EXPECT_FALSE(c.factorize().ok());
+  EXPECT_GE(c.failed_block(), 0);
+}
+
+TEST(FixedBlockCholesky, RejectsBlocksOutsideThePattern) {
+  FixedBlockCholesky<2> c(2, 3, {{0, 1}});
+  EXPECT_THROW((void)c.slot(0, 2), std::logic_error);
+  EXPECT_THROW((void)c.slot(0, 3), std::logic_error);
+  EXPECT_THROW(FixedBlockCholesky<2>(3, 3, {{0, 1}}), std::logic_error);
+}
+
+}  // namespace
+}  // namespace atnet::graph
