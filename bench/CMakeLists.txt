@@ -17,3 +17,8 @@ add_executable(query_bench query_bench.cpp)
 target_link_libraries(query_bench PRIVATE atnet::graph_io)
 target_compile_definitions(query_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   ATNET_BINARY="$<TARGET_FILE:atnet>")
+
+add_executable(versus_g2o versus_g2o.cpp)
+target_link_libraries(versus_g2o PRIVATE atnet::graph_io)
+target_compile_definitions(versus_g2o PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  ATNET_BINARY="$<TARGET_FILE:atnet>")

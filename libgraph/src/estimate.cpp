@@ -196,15 +196,6 @@ std::string initialisation_name(Initialisation how) {
 }
 
 template <class Pose>
-Initialisation resolve_initialisation(const Network<Pose>& net, Initialisation how) {
-  if (how != Initialisation::kAuto) return how;
-  for (const auto& f : net.frames()) {
-    if (f.initial) return Initialisation::kFile;
-  }
-  return Initialisation::kChordal;
-}
-
-template <class Pose>
 std::vector<FrameId> default_reference(const Network<Pose>& net) {
   std::vector<FrameId> f = net.fixed_frames();
   if (f.empty() && net.frame_count() > 0) f.push_back(0);
@@ -234,30 +225,47 @@ double chi2(const Network<Pose>& net, const std::vector<Pose>& poses) {
 
 template <class Pose>
 Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
-                                           const std::vector<FrameId>& ref, Initialisation how) {
-  how = resolve_initialisation(net, how);
+                                           const std::vector<FrameId>& ref, Initialisation how,
+                                           Initialisation* used) {
   for (FrameId f : ref) {
     if (f < 0 || f >= net.frame_count()) return Error{"reference frame id out of range"};
   }
   auto w = weights_of(net);
   if (!w) return w.error();
-  std::vector<std::optional<Pose>> pose(net.frame_count());
-  for (FrameId f : ref) pose[f] = net.frame(f).initial.value_or(Pose());
-  if (how == Initialisation::kFile) {
-    for (FrameId f = 0; f < net.frame_count(); ++f)
-      if (net.frame(f).initial) pose[f] = net.frame(f).initial;
-  }
-  grow_tree(net, ref, pose);
-  std::vector<Pose> out(net.frame_count());
-  for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
-  if (how == Initialisation::kChordal) {
-    const Index ix = index_frames(net.frame_count(), ref);
-    if (Status s = chordal_rotations(net, ix, w.value(), out); !s) return Error{s.message()};
-    if (Status s = solve_translations(net, ix, translation_information(net, w.value()), out); !s) {
-      return Error{s.message()};
+  const bool file_poses = std::any_of(net.frames().begin(), net.frames().end(),
+                                      [](const auto& f) { return f.initial.has_value(); });
+  auto start = [&](Initialisation which) -> Expected<std::vector<Pose>> {
+    std::vector<std::optional<Pose>> pose(net.frame_count());
+    for (FrameId f : ref) pose[f] = net.frame(f).initial.value_or(Pose());
+    if (which == Initialisation::kFile) {
+      for (FrameId f = 0; f < net.frame_count(); ++f)
+        if (net.frame(f).initial) pose[f] = net.frame(f).initial;
     }
+    grow_tree(net, ref, pose);
+    std::vector<Pose> out(net.frame_count());
+    for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
+    if (which == Initialisation::kChordal) {
+      const Index ix = index_frames(net.frame_count(), ref);
+      if (Status s = chordal_rotations(net, ix, w.value(), out); !s) return Error{s.message()};
+      if (Status s = solve_translations(net, ix, translation_information(net, w.value()), out);
+          !s) {
+        return Error{s.message()};
+      }
+    }
+    return out;
+  };
+  if (how != Initialisation::kAuto) {
+    if (used) *used = how;
+    return start(how);
   }
-  return out;
+  auto chordal = start(Initialisation::kChordal);
+  if (used) *used = Initialisation::kChordal;
+  if (!file_poses) return chordal;
+  auto file = start(Initialisation::kFile);
+  if (!file) return file;
+  if (chordal && !(chi2(net, file.value()) < chi2(net, chordal.value()))) return chordal;
+  if (used) *used = Initialisation::kFile;
+  return file;
 }
 
 template <class Pose>
@@ -307,8 +315,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     return est;
   }
 
-  est.initialisation = resolve_initialisation(net, o.initialisation);
-  auto init = initial_values(net, est.reference, est.initialisation);
+  auto init = initial_values(net, est.reference, o.initialisation, &est.initialisation);
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
@@ -441,12 +448,11 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
 }
 
 #define AT_INSTANTIATE(Pose)                                              \
-  template Initialisation resolve_initialisation(const Network<Pose>&,    \
-                                                 Initialisation);         \
   template std::vector<FrameId> default_reference(const Network<Pose>&);  \
   template double chi2(const Network<Pose>&, const std::vector<Pose>&);   \
   template Expected<std::vector<Pose>> initial_values(                    \
-      const Network<Pose>&, const std::vector<FrameId>&, Initialisation); \
+      const Network<Pose>&, const std::vector<FrameId>&, Initialisation,  \
+      Initialisation*);                                                   \
   template Expected<Estimate<Pose>> estimate(const Network<Pose>&, const EstimateOptions&);
 
 AT_INSTANTIATE(Pose2)

@@ -475,7 +475,7 @@ TEST(Cli, WarningsForAnglesPastTheLimitAndImplausibleChi2) {
   const auto world = atnet::graph::manhattan_world(mo).value();
   const std::string log = (t.path / "local.g2o").string();
   std::ofstream(log) << atnet::io::write_network(world.network, atnet::io::Format::kG2o).value();
-  const Outcome q = atnet("query " + log + " 0 999 --json");
+  const Outcome q = atnet("query " + log + " 0 999 --init file --json");
   ASSERT_EQ(q.code, 0) << q.err;
   EXPECT_NE(q.err.find("implausible for"), std::string::npos) << q.err;
   bool said = false;
@@ -483,10 +483,12 @@ TEST(Cli, WarningsForAnglesPastTheLimitAndImplausibleChi2) {
   for (const auto& w : jq["warnings"].array)
     said = said || w.string.find("local minimum") != std::string::npos;
   EXPECT_TRUE(said);
-  const Outcome s = atnet("solve " + log + " --json");
+  const Outcome s = atnet("solve " + log + " --init file --json");
   EXPECT_NE(json(s)["warnings"][0].string.find("implausible"), std::string::npos) << s.out;
-  const Outcome chordal = atnet("solve " + log + " --init chordal --json");
-  EXPECT_EQ(json(chordal)["warnings"].array.size(), 0u) << chordal.out;
+  for (const std::string init : {"chordal", "auto"}) {  // the default start is the chordal one
+    const Outcome chordal = atnet("solve " + log + " --init " + init + " --json");
+    EXPECT_EQ(json(chordal)["warnings"].array.size(), 0u) << chordal.out;
+  }
 }
 
 // chain's numbers against libat: Fig. 1's compound A ⊕ B ⊕ C ⊕ D, then the merge with S^R.

@@ -178,11 +178,16 @@ TEST(Finite, EstimatorWithAnOverflowingStartIsAnErrorNamingTheAt) {
   m.mean = Pose2(1, 0, 0);
   m.cov = 0.01 * Eigen::Matrix3d::Identity();
   ASSERT_TRUE(n.add_at("odo", a, b, m).ok());
-  auto e = estimate(n);
+  auto e = estimate(n, {.initialisation = Initialisation::kFile});
   ASSERT_FALSE(e.ok());
   EXPECT_NE(e.error().message.find("initial χ² is not finite: the term of AT 'odo'"),
             std::string::npos)
       << e.error().message;
+  // The default start passes over the file's overflowing pose: b one metre from a.
+  auto by_default = estimate(n);
+  ASSERT_TRUE(by_default.ok()) << by_default.error().message;
+  EXPECT_EQ(by_default->initialisation, Initialisation::kChordal);
+  EXPECT_NEAR(by_default->poses[b].x, 1.0, 1e-9);
 }
 
 // Found by fuzz_recursive: an exactly known AT (zero covariance) in a map without angular error

@@ -41,7 +41,8 @@ void against_dense_inverse(int frames) {
   ASSERT_TRUE(e.ok());
   auto m = Marginals<Pose>::compute(s.network, e.value());
   ASSERT_TRUE(m.ok()) << m.error().message;
-  const Eigen::MatrixXd P = dense_information(s.network, e->poses).inverse();
+  const Eigen::MatrixXd H = dense_information(s.network, e->poses);
+  const Eigen::MatrixXd P = H.llt().solve(Eigen::MatrixXd::Identity(H.rows(), H.cols()));
   auto block = [&](int a, int b) { return P.block(B * (a - 1), B * (b - 1), B, B); };
   // Off-pattern pairs first (before the inverse subset exists), then everything from it.
   Rng rng(5);
@@ -112,7 +113,8 @@ TEST(Marginals, RelativeAgreesWithMonteCarloOfTheLinearisedPosterior) {
   const auto s = test::synthetic_network<Pose2>(so);
   auto e = estimate(s.network);
   auto m = Marginals<Pose2>::compute(s.network, e.value());
-  const Eigen::MatrixXd P = dense_information(s.network, e->poses).inverse();
+  const Eigen::MatrixXd H = dense_information(s.network, e->poses);
+  const Eigen::MatrixXd P = H.llt().solve(Eigen::MatrixXd::Identity(H.rows(), H.cols()));
   const Eigen::MatrixXd L = P.llt().matrixL();
   Rng rng(8);
   const int a = 4, b = 25, N = 100000;

@@ -117,16 +117,42 @@ TEST(Solution, WrapsAnEstimateMadeElsewhereOnlyIfItFits) {
   EXPECT_FALSE(Solution2::of(net, short_estimate).ok());
 }
 
-TEST(Solution, AutoInitialisationFollowsTheLog) {
+TEST(Solution, AutoInitialisationTakesTheStartWithTheLowerChi2) {
   const std::string path = std::string(ATNET_DATA_DIR) + "/manhattan400.g2o";
   auto l = io::read_network<Pose2>(path);
   ASSERT_TRUE(l.ok()) << l.error().message;
-  EXPECT_EQ(resolve_initialisation(l->network, Initialisation::kAuto), Initialisation::kFile);
+  const std::vector<FrameId> ref = default_reference(l->network);
+  auto chi2_of = [&](const Network2& n, Initialisation how) {
+    auto p = initial_values(n, ref, how);
+    EXPECT_TRUE(p.ok());
+    return chi2(n, p.value());
+  };
+  // The file's odometry start against the chordal one: the lower χ² wins.
+  Initialisation used = Initialisation::kAuto;
+  auto start = initial_values(l->network, ref, Initialisation::kAuto, &used);
+  ASSERT_TRUE(start.ok());
+  const double file = chi2_of(l->network, Initialisation::kFile),
+               chordal = chi2_of(l->network, Initialisation::kChordal);
+  EXPECT_EQ(used, file < chordal ? Initialisation::kFile : Initialisation::kChordal);
+  EXPECT_DOUBLE_EQ(chi2(l->network, start.value()), std::min(file, chordal));
+  // An already optimised log keeps its poses.
+  auto e = estimate(l->network, {.initialisation = Initialisation::kChordal});
+  ASSERT_TRUE(e.ok());
+  auto optimised = l->network;
+  for (FrameId f = 0; f < optimised.frame_count(); ++f) optimised.frames()[f].initial = e->poses[f];
+  ASSERT_LT(chi2(optimised, e->poses), chi2_of(optimised, Initialisation::kChordal));
+  EXPECT_TRUE(initial_values(optimised, ref, Initialisation::kAuto, &used).ok());
+  EXPECT_EQ(used, Initialisation::kFile);
+  auto again = estimate(optimised);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->initialisation, Initialisation::kFile);
+  // A log of edges only has no file start; a named start is taken as it is.
   auto bare = l->network;
   for (auto& f : bare.frames()) f.initial.reset();
-  EXPECT_EQ(resolve_initialisation(bare, Initialisation::kAuto), Initialisation::kChordal);
-  EXPECT_EQ(resolve_initialisation(bare, Initialisation::kSpanningTree),
-            Initialisation::kSpanningTree);
+  EXPECT_TRUE(initial_values(bare, ref, Initialisation::kAuto, &used).ok());
+  EXPECT_EQ(used, Initialisation::kChordal);
+  EXPECT_TRUE(initial_values(bare, ref, Initialisation::kSpanningTree, &used).ok());
+  EXPECT_EQ(used, Initialisation::kSpanningTree);
 }
 
 TEST(TypedReader, RefusesTheOtherDimensionNamingTheFile) {

@@ -112,6 +112,7 @@ TEST(Trust, ALocalMinimumFromDeadReckoningIsFlagged) {
   const auto w = manhattan_world(mo);
   ASSERT_TRUE(w.ok());
   EstimateOptions o;
+  o.initialisation = Initialisation::kFile;
   auto from_file = estimate(w->network, o);
   ASSERT_TRUE(from_file.ok());
   EXPECT_TRUE(from_file->converged());  // "converged", yet not the optimum
@@ -123,6 +124,11 @@ TEST(Trust, ALocalMinimumFromDeadReckoningIsFlagged) {
   ASSERT_TRUE(chordal.ok());
   EXPECT_LT(chordal->chi2_final, 0.5 * from_file->chi2_final);
   EXPECT_TRUE(solution_warnings(w->network, *chordal).empty());
+  // The default start finds the chordal answer, not the file's local minimum.
+  auto by_default = estimate(w->network);
+  ASSERT_TRUE(by_default.ok());
+  EXPECT_EQ(by_default->initialisation, Initialisation::kChordal);
+  EXPECT_NEAR(by_default->chi2_final, chordal->chi2_final, 1e-9 * chordal->chi2_final);
 }
 
 }  // namespace

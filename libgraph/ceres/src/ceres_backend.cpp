@@ -89,8 +89,7 @@ Expected<graph::Estimate<Pose>> estimate(const graph::Network<Pose>& net,
   if (net.frame_count() == 0 || net.at_count() == 0) return Error{"the network is empty"};
   Estimate<Pose> est;
   est.reference = o.reference.empty() ? graph::default_reference(net) : o.reference;
-  est.initialisation = graph::resolve_initialisation(net, o.initialisation);
-  auto init = graph::initial_values(net, est.reference, est.initialisation);
+  auto init = graph::initial_values(net, est.reference, o.initialisation, &est.initialisation);
   if (!init) return init.error();
   est.poses = std::move(init).value();
   est.chi2_initial = graph::chi2(net, est.poses);

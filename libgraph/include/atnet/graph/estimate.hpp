@@ -26,7 +26,7 @@ namespace atnet::graph {
 
 enum class Algorithm { kGaussNewton, kLevenbergMarquardt };
 enum class Initialisation {
-  kAuto,          ///< resolve_initialisation: chordal for a log without initial estimates, else file
+  kAuto,          ///< the chordal start, or the file's where that has the lower χ² (initial_values)
   kFile,          ///< the file's initial estimates (frames without one: from the tree)
   kSpanningTree,  ///< compound the most certain ATs outward from the reference
   kChordal,       ///< chordal relaxation: rotations first (linear, projected), then translations
@@ -86,19 +86,18 @@ template <class Pose>
 Expected<Estimate<Pose>> estimate(const Network<Pose>& network,
                                   const EstimateOptions& options = {});
 
-/// What kAuto means for this network: kChordal when no frame has an initial estimate (a log of
-/// edges only), else kFile; any other choice is returned as it is.
-template <class Pose>
-Initialisation resolve_initialisation(const Network<Pose>& network, Initialisation how);
-
 /// "file", "tree", "chordal" or "auto".
 std::string initialisation_name(Initialisation how);
 
-/// The initial values alone (for tests and for tools that want to show them).
+/// The initial values alone (for tests and for tools that want to show them). kAuto takes the
+/// chordal relaxation's start, unless the file gives frames poses and those have the lower χ²
+/// (an already optimised log): on the 40 logs in ../shared/data the chordal start was never
+/// worse and reaches the best known optimum where the file's start does not (MIT, torus3D,
+/// M3500a–c). `used`, if given, says which start was taken (never kAuto).
 template <class Pose>
 Expected<std::vector<Pose>> initial_values(const Network<Pose>& network,
                                            const std::vector<FrameId>& reference,
-                                           Initialisation how);
+                                           Initialisation how, Initialisation* used = nullptr);
 
 /// χ² of the network at the given poses (g2o's definition; robust loss not applied).
 template <class Pose>

@@ -1,0 +1,271 @@
+// Batch solving against g2o, side by side, whole process: `atnet solve FILE` with default
+// options against g2o's command line at its best on the same log — Gauss-Newton with CSparse or
+// CHOLMOD (fixed-size blocks), from the file's start or from its spanning-tree guess (-guess),
+// stopping at a gain of 1e-6 (-i -1); of those, the fastest that reaches g2o's lowest χ² (1e-6
+// relative). Each of the two runs `--repeats` times (default 3), interleaved; the table gives
+// medians of the wall time and of the peak resident memory, the ratio g2o / atnet (above 1:
+// atnet is faster) and whether atnet's χ² is no higher than g2o's (1e-6 relative).
+//
+// usage: versus_g2o [DATA_DIR] [--g2o PATH] [--atnet PATH] [--logs a.g2o,b.g2o] [--repeats N]
+//                   [--json]
+// The g2o binary comes from --g2o or the environment variable ATNET_G2O (built outside the
+// project; its libraries found through LD_LIBRARY_PATH); without one the benchmark says so and
+// exits 0.
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "atnet/io/network_io.hpp"
+
+extern char** environ;
+
+namespace {
+
+struct Run {
+  double seconds = 0;
+  long peak_kb = 0;
+  int status = -1;
+  std::string output;  // stdout and stderr
+};
+
+// One child process; its wall time, peak memory (wait4) and output.
+Run run(const std::vector<std::string>& args) {
+  Run r;
+  char out_name[] = "/tmp/versus_g2o.XXXXXX";
+  const int fd = mkstemp(out_name);
+  if (fd < 0) return r;
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, fd, 1);
+  posix_spawn_file_actions_adddup2(&fa, fd, 2);
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const auto t0 = std::chrono::steady_clock::now();
+  pid_t pid = 0;
+  if (posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) == 0) {
+    int status = 0;
+    rusage u{};
+    wait4(pid, &status, 0, &u);
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.peak_kb = u.ru_maxrss;
+    r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  posix_spawn_file_actions_destroy(&fa);
+  close(fd);
+  std::ifstream in(out_name);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  r.output = ss.str();
+  std::remove(out_name);
+  return r;
+}
+
+// The last number after `key` in the text (NaN if none).
+double last_number_after(const std::string& text, const std::string& key) {
+  double v = std::numeric_limits<double>::quiet_NaN();
+  for (std::size_t at = text.find(key); at != std::string::npos;
+       at = text.find(key, at + key.size())) {
+    const char* s = text.c_str() + at + key.size();
+    while (*s == ' ') ++s;
+    char* end = nullptr;
+    const double x = std::strtod(s, &end);
+    if (end != s) v = x;
+  }
+  return v;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
+}
+
+struct G2oConfig {
+  std::string solver;
+  bool guess = false;
+  std::string name() const { return solver + (guess ? " -guess" : ""); }
+};
+
+struct Row {
+  std::string log, g2o_config;
+  int frames = 0, ats = 0;
+  double atnet_s = 0, g2o_s = 0, atnet_chi2 = 0, g2o_chi2 = 0, atnet_mb = 0, g2o_mb = 0;
+  bool ok = false;
+  std::string failure;
+};
+
+std::vector<std::string> g2o_args(const std::string& g2o, const G2oConfig& c,
+                                  const std::string& path) {
+  std::vector<std::string> a = {g2o, "-v", "-i", "-1", "-solver", c.solver};
+  if (c.guess) a.push_back("-guess");
+  a.push_back(path);
+  return a;
+}
+
+double g2o_chi2(const Run& r) {
+  const double v = last_number_after(r.output, "chi2=");
+  return std::isnan(v) ? last_number_after(r.output, "Initial chi2 =") : v;
+}
+
+Row measure(const std::string& atnet, const std::string& g2o, const std::string& dir,
+            const std::string& log, int repeats) {
+  Row row;
+  row.log = log;
+  const std::string path = dir + "/" + log;
+  auto net = atnet::io::read_network(path);
+  if (!net) {
+    row.failure = net.error().message;
+    return row;
+  }
+  const int dim = std::visit([](const auto& l) { return l.report.dimension; }, net.value());
+  std::visit(
+      [&](const auto& l) {
+        row.frames = l.network.frame_count();
+        row.ats = l.network.at_count();
+      },
+      net.value());
+  // atnet's own χ² at full precision (untimed), then g2o's four configurations once each.
+  const Run report = run({atnet, "solve", path, "--json"});
+  row.atnet_chi2 = last_number_after(report.output, "\"chi2_final\":");
+  const std::string blocks = dim == 2 ? "3_2" : "6_3";
+  std::vector<std::pair<G2oConfig, Run>> probes;
+  double best = std::numeric_limits<double>::infinity();
+  for (const std::string lib : {"csparse", "cholmod"}) {
+    for (bool guess : {false, true}) {
+      G2oConfig c{"gn_fix" + blocks + "_" + lib, guess};
+      std::fprintf(stderr, "versus_g2o: %s: probing g2o %s\n", log.c_str(), c.name().c_str());
+      Run r = run(g2o_args(g2o, c, path));
+      if (r.status != 0) continue;
+      best = std::min(best, g2o_chi2(r));
+      probes.push_back({c, std::move(r)});
+    }
+  }
+  if (probes.empty()) {
+    row.failure = "g2o failed on every configuration";
+    return row;
+  }
+  const G2oConfig* chosen = nullptr;
+  double fastest = std::numeric_limits<double>::infinity();
+  for (const auto& [c, r] : probes) {
+    if (g2o_chi2(r) <= best * (1 + 1e-6) && r.seconds < fastest) {
+      fastest = r.seconds;
+      chosen = &c;
+    }
+  }
+  row.g2o_config = chosen->name();
+  std::vector<double> at, gt, am, gm, gchi;
+  for (int k = 0; k < repeats; ++k) {
+    std::fprintf(stderr, "versus_g2o: %s: run %d of %d\n", log.c_str(), k + 1, repeats);
+    const Run a = run({atnet, "solve", path});
+    const Run g = run(g2o_args(g2o, *chosen, path));
+    if (a.status != 0 && a.status != 1) {
+      row.failure = "atnet exited " + std::to_string(a.status) + ": " + a.output;
+      return row;
+    }
+    at.push_back(a.seconds);
+    am.push_back(a.peak_kb / 1024.0);
+    gt.push_back(g.seconds);
+    gm.push_back(g.peak_kb / 1024.0);
+    gchi.push_back(g2o_chi2(g));
+  }
+  row.atnet_s = median(at);
+  row.g2o_s = median(gt);
+  row.atnet_mb = median(am);
+  row.g2o_mb = median(gm);
+  row.g2o_chi2 = median(gchi);
+  row.ok = true;
+  return row;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string dir = ATNET_SHARED_DATA_DIR, atnet = ATNET_BINARY;
+  std::string g2o = std::getenv("ATNET_G2O") ? std::getenv("ATNET_G2O") : "";
+  std::vector<std::string> logs = {"2d/intel.g2o",      "2d/M3500.g2o",         "2d/manhattanOlson3500.g2o",
+                                   "2d/FR079.g2o",      "2d/city10000.g2o",     "2d/MIT.g2o",
+                                   "3d/sphere2500.g2o", "3d/parking-garage.g2o", "3d/torus3D.g2o"};
+  int repeats = 3;
+  bool json = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--g2o" && i + 1 < argc) {
+      g2o = argv[++i];
+    } else if (a == "--atnet" && i + 1 < argc) {
+      atnet = argv[++i];
+    } else if (a == "--repeats" && i + 1 < argc) {
+      repeats = std::max(1, std::atoi(argv[++i]));
+    } else if (a == "--json") {
+      json = true;
+    } else if (a == "--logs" && i + 1 < argc) {
+      logs.clear();
+      std::stringstream ss(argv[++i]);
+      for (std::string s; std::getline(ss, s, ',');) logs.push_back(s);
+    } else {
+      dir = a;
+    }
+  }
+  if (g2o.empty() || !std::filesystem::exists(g2o)) {
+    std::printf("versus_g2o: no g2o binary (set ATNET_G2O or pass --g2o PATH): skipping\n");
+    return 0;
+  }
+  if (!std::filesystem::exists(dir)) {
+    std::printf("versus_g2o: %s not found: nothing to measure\n", dir.c_str());
+    return 0;
+  }
+  std::vector<Row> rows;
+  if (!json)
+    std::printf("%-26s %6s %6s | %8s %8s %7s | %14s %14s %5s | %7s %7s %4s | %s\n", "log", "frames",
+                "ATs", "atnet s", "g2o s", "g2o/at", "chi2 atnet", "chi2 g2o", "chi2", "MB at",
+                "MB g2o", "mem", "g2o configuration");
+  for (const auto& log : logs) {
+    if (!std::filesystem::exists(dir + "/" + log)) {
+      std::fprintf(stderr, "versus_g2o: %s/%s not found: skipped\n", dir.c_str(), log.c_str());
+      continue;
+    }
+    Row r = measure(atnet, g2o, dir, log, repeats);
+    rows.push_back(r);
+    if (json) continue;
+    if (!r.ok) {
+      std::printf("%-26s failed: %s\n", log.c_str(), r.failure.c_str());
+      continue;
+    }
+    std::printf("%-26s %6d %6d | %8.3f %8.3f %7.2f | %14.6f %14.6f %5s | %7.1f %7.1f %4s | %s\n",
+                log.c_str(), r.frames, r.ats, r.atnet_s, r.g2o_s, r.g2o_s / r.atnet_s, r.atnet_chi2,
+                r.g2o_chi2, r.atnet_chi2 <= r.g2o_chi2 * (1 + 1e-6) ? "ok" : "HIGH", r.atnet_mb,
+                r.g2o_mb, r.atnet_mb <= r.g2o_mb ? "ok" : "MORE", r.g2o_config.c_str());
+    std::fflush(stdout);
+  }
+  if (json) {
+    auto num = [](double v) {  // JSON has no NaN
+      return std::isfinite(v) ? std::to_string(v) : std::string("null");
+    };
+    std::printf("[");
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      const Row& r = rows[k];
+      std::printf(
+          "%s\n {\"log\":\"%s\",\"ok\":%s,\"frames\":%d,\"ats\":%d,\"atnet_s\":%.6f,\"g2o_s\":%.6f,"
+          "\"ratio\":%.4f,\"chi2_atnet\":%s,\"chi2_g2o\":%s,\"atnet_mb\":%.1f,\"g2o_mb\":%.1f,"
+          "\"g2o_configuration\":\"%s\"}",
+          k ? "," : "", r.log.c_str(), r.ok ? "true" : "false", r.frames, r.ats, r.atnet_s,
+          r.g2o_s, r.ok ? r.g2o_s / r.atnet_s : 0.0, num(r.atnet_chi2).c_str(),
+          num(r.g2o_chi2).c_str(), r.atnet_mb, r.g2o_mb, r.g2o_config.c_str());
+    }
+    std::printf("\n]\n");
+  }
+  return 0;
+}
