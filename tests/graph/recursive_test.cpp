@@ -111,7 +111,11 @@ void reaches_batch_optimum(double threshold, int interval = 50) {
   EXPECT_FALSE(rec->linear());
   auto it = rec->relinearise();
   ASSERT_TRUE(it.ok()) << it.error().message;
-  auto batch = estimate(rec->network());
+  // The batch optimum converged past the default stopping rule (relative χ² change 1e-7), so
+  // that poses can be compared to 1e-6.
+  EstimateOptions tight;
+  tight.relative_chi2_tolerance = 1e-13;
+  auto batch = estimate(rec->network(), tight);
   ASSERT_TRUE(batch.ok());
   const double c_rec = rec->chi2(), c_batch = batch->chi2_final;
   EXPECT_NEAR(c_rec, c_batch, 1e-6 * c_batch);

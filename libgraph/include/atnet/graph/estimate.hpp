@@ -54,7 +54,7 @@ struct EstimateOptions {
   std::vector<FrameId> reference;
   int max_iterations = 100;
   /// Converged when the relative decrease of χ² is below this ...
-  double relative_chi2_tolerance = 1e-10;
+  double relative_chi2_tolerance = 1e-7;
   /// ... or the largest step component is below this.
   double step_tolerance = 1e-10;
   RobustLoss loss = RobustLoss::kNone;
