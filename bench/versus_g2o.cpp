@@ -6,6 +6,12 @@
 // medians of the wall time and of the peak resident memory, the ratio g2o / atnet (above 1:
 // atnet is faster) and whether atnet's χ² is no higher than g2o's (1e-6 relative).
 //
+// In 3-D, g2o turns a measurement's quaternion into a rotation matrix without normalising it,
+// so on logs whose quaternions are stored to six digits (parking-garage, sphere2500, torus3D)
+// its cost differs from the one atnet minimises (unit quaternions) by a few parts per million.
+// The column "g2o unit q" is g2o's χ² on the same log rewritten with unit quaternions (atnet's
+// reading of it at full precision): the like-for-like figure, and the one "chi2" is judged by.
+//
 // usage: versus_g2o [DATA_DIR] [--g2o PATH] [--atnet PATH] [--logs a.g2o,b.g2o] [--repeats N]
 //                   [--json]
 // The g2o binary comes from --g2o or the environment variable ATNET_G2O (built outside the
@@ -104,6 +110,8 @@ struct Row {
   std::string log, g2o_config;
   int frames = 0, ats = 0;
   double atnet_s = 0, g2o_s = 0, atnet_chi2 = 0, g2o_chi2 = 0, atnet_mb = 0, g2o_mb = 0;
+  double g2o_unit_chi2 = std::numeric_limits<double>::quiet_NaN();  // 3-D: unit quaternions
+  double reference_chi2() const { return std::isnan(g2o_unit_chi2) ? g2o_chi2 : g2o_unit_chi2; }
   bool ok = false;
   std::string failure;
 };
@@ -182,6 +190,20 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
     gm.push_back(g.peak_kb / 1024.0);
     gchi.push_back(g2o_chi2(g));
   }
+  if (dim == 3) {
+    // The same log with unit quaternions, every number at full precision.
+    const auto& l = std::get<atnet::io::Loaded<atnet::Pose3>>(net.value());
+    auto text = atnet::io::write_network(l.network, atnet::io::Format::kG2o);
+    char name[] = "/tmp/versus_g2o_unit.XXXXXX";
+    const int fd = mkstemp(name);
+    if (text && fd >= 0) {
+      std::ofstream(name) << text.value();
+      close(fd);
+      const Run u = run(g2o_args(g2o, *chosen, name));
+      if (u.status == 0) row.g2o_unit_chi2 = g2o_chi2(u);
+      std::remove(name);
+    }
+  }
   row.atnet_s = median(at);
   row.g2o_s = median(gt);
   row.atnet_mb = median(am);
@@ -229,9 +251,9 @@ int main(int argc, char** argv) {
   }
   std::vector<Row> rows;
   if (!json)
-    std::printf("%-26s %6s %6s | %8s %8s %7s | %14s %14s %5s | %7s %7s %4s | %s\n", "log", "frames",
-                "ATs", "atnet s", "g2o s", "g2o/at", "chi2 atnet", "chi2 g2o", "chi2", "MB at",
-                "MB g2o", "mem", "g2o configuration");
+    std::printf("%-26s %6s %6s | %8s %8s %7s | %14s %14s %14s %5s | %7s %7s %4s | %s\n", "log",
+                "frames", "ATs", "atnet s", "g2o s", "g2o/at", "chi2 atnet", "chi2 g2o",
+                "g2o unit q", "chi2", "MB at", "MB g2o", "mem", "g2o configuration");
   for (const auto& log : logs) {
     if (!std::filesystem::exists(dir + "/" + log)) {
       std::fprintf(stderr, "versus_g2o: %s/%s not found: skipped\n", dir.c_str(), log.c_str());
@@ -244,10 +266,13 @@ int main(int argc, char** argv) {
       std::printf("%-26s failed: %s\n", log.c_str(), r.failure.c_str());
       continue;
     }
-    std::printf("%-26s %6d %6d | %8.3f %8.3f %7.2f | %14.6f %14.6f %5s | %7.1f %7.1f %4s | %s\n",
-                log.c_str(), r.frames, r.ats, r.atnet_s, r.g2o_s, r.g2o_s / r.atnet_s, r.atnet_chi2,
-                r.g2o_chi2, r.atnet_chi2 <= r.g2o_chi2 * (1 + 1e-6) ? "ok" : "HIGH", r.atnet_mb,
-                r.g2o_mb, r.atnet_mb <= r.g2o_mb ? "ok" : "MORE", r.g2o_config.c_str());
+    char unit[32] = "-";
+    if (!std::isnan(r.g2o_unit_chi2)) std::snprintf(unit, sizeof unit, "%.6f", r.g2o_unit_chi2);
+    std::printf(
+        "%-26s %6d %6d | %8.3f %8.3f %7.2f | %14.6f %14.6f %14s %5s | %7.1f %7.1f %4s | %s\n",
+        log.c_str(), r.frames, r.ats, r.atnet_s, r.g2o_s, r.g2o_s / r.atnet_s, r.atnet_chi2,
+        r.g2o_chi2, unit, r.atnet_chi2 <= r.reference_chi2() * (1 + 1e-6) ? "ok" : "HIGH",
+        r.atnet_mb, r.g2o_mb, r.atnet_mb <= r.g2o_mb ? "ok" : "MORE", r.g2o_config.c_str());
     std::fflush(stdout);
   }
   if (json) {
@@ -259,11 +284,12 @@ int main(int argc, char** argv) {
       const Row& r = rows[k];
       std::printf(
           "%s\n {\"log\":\"%s\",\"ok\":%s,\"frames\":%d,\"ats\":%d,\"atnet_s\":%.6f,\"g2o_s\":%.6f,"
-          "\"ratio\":%.4f,\"chi2_atnet\":%s,\"chi2_g2o\":%s,\"atnet_mb\":%.1f,\"g2o_mb\":%.1f,"
+          "\"ratio\":%.4f,\"chi2_atnet\":%s,\"chi2_g2o\":%s,\"chi2_g2o_unit_q\":%s,\"atnet_mb\":%.1f,\"g2o_mb\":%.1f,"
           "\"g2o_configuration\":\"%s\"}",
           k ? "," : "", r.log.c_str(), r.ok ? "true" : "false", r.frames, r.ats, r.atnet_s,
           r.g2o_s, r.ok ? r.g2o_s / r.atnet_s : 0.0, num(r.atnet_chi2).c_str(),
-          num(r.g2o_chi2).c_str(), r.atnet_mb, r.g2o_mb, r.g2o_config.c_str());
+          num(r.g2o_chi2).c_str(), num(r.g2o_unit_chi2).c_str(), r.atnet_mb, r.g2o_mb,
+          r.g2o_config.c_str());
     }
     std::printf("\n]\n");
   }

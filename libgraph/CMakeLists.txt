@@ -22,7 +22,7 @@ include(cmake/atnet-cholmod.cmake)
 if(NOT TARGET atnet::cholmod)
   message(FATAL_ERROR "SuiteSparse's CHOLMOD not found (cholmod.h, libcholmod): install libsuitesparse-dev")
 endif()
-target_link_libraries(graph PUBLIC atnet::at PRIVATE atnet::cholmod)
+target_link_libraries(graph PUBLIC atnet::at PRIVATE atnet::cholmod Threads::Threads)
 target_compile_options(graph PRIVATE ${ATNET_WARNINGS})
 
 # libgraph/io: the file formats (the only part of the libraries that touches files).

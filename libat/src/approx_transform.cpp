@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "atnet/covariance.hpp"
+#include "small_cholesky.hpp"
 
 namespace atnet {
 
@@ -139,10 +140,22 @@ Expected<ApproxTransform<Pose>> merge(const ApproxTransform<Pose>& a,
   const V diag = S.diagonal();
   bool regular = (diag.array() > 0.0).all();
   if (regular) {
-    Eigen::LLT<M> llt(S);
-    regular = llt.info() == Eigen::Success &&
-              (llt.matrixLLT().diagonal().cwiseAbs2().array() / diag.array()).minCoeff() > 1e-12;
-    if (regular) Kt = llt.solve(a.cov);
+    M L;
+    regular = detail::small_cholesky(S, L) &&
+              (L.diagonal().cwiseAbs2().array() / diag.array()).minCoeff() > 1e-12;
+    if (regular) {
+      // With S = L Lᵀ, Y = L⁻¹ C_a and z = L⁻¹ d: the step C_a S⁻¹ d is Yᵀ z and the merged
+      // covariance C_a − C_a S⁻¹ C_a is C_a − Yᵀ Y (half the work of forming the gain).
+      M Y = a.cov;
+      V z = d;
+      detail::small_forward_solve(L, Y);
+      detail::small_forward_solve(L, z);
+      ApproxTransform<Pose> r;
+      r.mean = plus(a.mean, V(Y.transpose() * z));  // Eq. (10)
+      r.cov = detail::small_downdate(a.cov, Y);  // Eq. (9)
+      if (!is_finite(r)) return finite_or_error(std::move(r), "merging");
+      return r;
+    }
   }
   if (!regular) {
     // Some direction is claimed exactly by both: use the pseudo-inverse on S's range and check

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <queue>
+#include <thread>
 
 #include "atnet/so3.hpp"
 #include "atnet/graph/fixed_block_cholesky.hpp"
@@ -321,6 +322,8 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
 
   detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value());
   FixedBlockCholesky<B>& chol = ne.chol;
+  chol.set_threads(o.threads > 0 ? o.threads
+                                 : std::max(1, static_cast<int>(std::thread::hardware_concurrency())));
   Eigen::VectorXd& g = ne.g;
 
   auto cost_at = [&](const std::vector<Pose>& poses, double* plain) {

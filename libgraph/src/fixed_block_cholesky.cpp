@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "atnet/graph/block_cholesky.hpp"
 
@@ -36,7 +37,9 @@ FixedBlockCholesky<B>::FixedBlockCholesky(int block_size, int blocks,
   for (const auto& c : cols) a_row_.insert(a_row_.end(), c.begin(), c.end());
 
   // The elimination tree (with path compression through `ancestor`).
-  std::vector<int> parent(n_, -1), ancestor(n_, -1);
+  parent_.assign(n_, -1);
+  std::vector<int>& parent = parent_;
+  std::vector<int> ancestor(n_, -1);
   for (int k = 0; k < n_; ++k) {
     for (int p = a_start_[k]; p < a_start_[k + 1]; ++p) {
       for (int i = a_row_[p], next; i != -1 && i < k; i = next) {
@@ -80,6 +83,11 @@ FixedBlockCholesky<B>::FixedBlockCholesky(int block_size, int blocks,
       r_pos_[q] = pos;
     }
   }
+  // The cost of each row in block products (one per earlier entry of each column it touches).
+  row_work_.assign(n_, 1.0);
+  for (int k = 0; k < n_; ++k)
+    for (int q = r_start_[k]; q < r_start_[k + 1]; ++q)
+      row_work_[k] += 1.0 + (r_pos_[q] - l_start_[r_col_[q]]);
   diag_.assign(n_, Block::Zero());
   a_.assign(a_row_.size(), Block::Zero());
   l_.assign(l_row_.size(), Block::Zero());
@@ -128,29 +136,132 @@ double FixedBlockCholesky<B>::diagonal(int k) const {
 }
 
 template <int B>
+void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
+  bins_.clear();
+  top_.clear();
+  double total = 0.0;
+  for (double w : row_work_) total += w;
+  if (threads <= 1 || n_ < 2 || total < min_work) return;
+  // Subtree weights (a parent comes after its children) and children lists.
+  std::vector<double> weight(row_work_);
+  std::vector<std::vector<int>> children(n_);
+  std::vector<int> roots;
+  for (int k = 0; k < n_; ++k) {
+    if (parent_[k] >= 0) {
+      weight[parent_[k]] += weight[k];
+      children[parent_[k]].push_back(k);
+    } else {
+      roots.push_back(k);
+    }
+  }
+  // Peel the heaviest subtree off into the rows done last, one at a time, and spread the
+  // remaining subtrees over the threads (largest first, onto the least loaded); keep the split
+  // with the smallest critical path (the rows done last plus the most loaded thread).
+  auto by_weight = [&](int a, int b) { return weight[a] < weight[b]; };
+  std::vector<int> heap = roots, peeled, best_peeled, best_heap;
+  std::make_heap(heap.begin(), heap.end(), by_weight);
+  double peeled_work = 0.0, best = total;
+  auto spread = [&](std::vector<int> subtrees, std::vector<std::vector<int>>* out) {
+    std::sort(subtrees.begin(), subtrees.end(), [&](int a, int b) { return weight[a] > weight[b]; });
+    std::vector<double> load(threads, 0.0);
+    if (out) out->assign(threads, {});
+    for (int s : subtrees) {
+      const int t = static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
+      load[t] += weight[s];
+      if (out) (*out)[t].push_back(s);
+    }
+    return *std::max_element(load.begin(), load.end());
+  };
+  for (int round = 0; round < 64 * threads && !heap.empty(); ++round) {
+    const double cost = peeled_work + spread(heap, nullptr);
+    if (cost < best) {
+      best = cost;
+      best_peeled = peeled;
+      best_heap = heap;
+    }
+    std::pop_heap(heap.begin(), heap.end(), by_weight);
+    const int s = heap.back();
+    heap.pop_back();
+    peeled.push_back(s);
+    peeled_work += row_work_[s];
+    for (int c : children[s]) {
+      heap.push_back(c);
+      std::push_heap(heap.begin(), heap.end(), by_weight);
+    }
+  }
+  if (best > 0.9 * total) return;  // not worth the threads
+  std::vector<std::vector<int>> roots_of_bins;
+  spread(best_heap, &roots_of_bins);
+  for (const auto& subtree_roots : roots_of_bins) {
+    std::vector<int> rows, stack(subtree_roots);
+    while (!stack.empty()) {
+      const int k = stack.back();
+      stack.pop_back();
+      rows.push_back(k);
+      stack.insert(stack.end(), children[k].begin(), children[k].end());
+    }
+    std::sort(rows.begin(), rows.end());
+    bins_.push_back(std::move(rows));
+  }
+  top_ = best_peeled;
+  std::sort(top_.begin(), top_.end());
+}
+
+template <int B>
+bool FixedBlockCholesky<B>::factor_row(int k) {
+  // Row k touches the work blocks of its own pattern only, which lies in k's subtree: rows of
+  // disjoint subtrees share nothing.
+  std::vector<Block>& x = work_;
+  for (int p = a_start_[k]; p < a_start_[k + 1]; ++p) x[a_row_[p]] = a_[p];
+  Block D = diag_[k].template selfadjointView<Eigen::Upper>();
+  for (int q = r_start_[k]; q < r_start_[k + 1]; ++q) {
+    const int i = r_col_[q];
+    // L_ii L_kiᵀ = x_i, where x_i is H(i, k) less what columns before i gave it.
+    const Block LkiT = l_diag_inv_[i] * x[i];
+    x[i].setZero();
+    for (int p = l_start_[i]; p < r_pos_[q]; ++p) x[l_row_[p]].noalias() -= l_[p] * LkiT;
+    D.noalias() -= LkiT.transpose() * LkiT;
+    l_[r_pos_[q]] = LkiT.transpose();
+  }
+  Eigen::LLT<Block> llt(D);
+  const Block L = llt.matrixL();
+  if (llt.info() != Eigen::Success || !L.allFinite() || L.diagonal().minCoeff() <= 0.0)
+    return false;  // (the work blocks are all zero again: row k is done)
+  l_diag_inv_[k] = L.template triangularView<Eigen::Lower>().solve(Block::Identity());
+  return true;
+}
+
+template <int B>
 Status FixedBlockCholesky<B>::factorize() {
   failed_block_ = -1;
-  std::vector<Block>& x = work_;
-  for (int k = 0; k < n_; ++k) {
-    for (int p = a_start_[k]; p < a_start_[k + 1]; ++p) x[a_row_[p]] = a_[p];
-    Block D = diag_[k].template selfadjointView<Eigen::Upper>();
-    for (int q = r_start_[k]; q < r_start_[k + 1]; ++q) {
-      const int i = r_col_[q];
-      // L_ii L_kiᵀ = x_i, where x_i is H(i, k) less what columns before i gave it.
-      const Block LkiT = l_diag_inv_[i] * x[i];
-      x[i].setZero();
-      for (int p = l_start_[i]; p < r_pos_[q]; ++p) x[l_row_[p]].noalias() -= l_[p] * LkiT;
-      D.noalias() -= LkiT.transpose() * LkiT;
-      l_[r_pos_[q]] = LkiT.transpose();
-    }
-    Eigen::LLT<Block> llt(D);
-    const Block L = llt.matrixL();
-    if (llt.info() != Eigen::Success || !L.allFinite() || L.diagonal().minCoeff() <= 0.0) {
-      failed_block_ = order_[k];  // (the work blocks are all zero again: row k is done)
-      return Error{"the normal equations are not positive definite at block " +
-                   std::to_string(failed_block_)};
-    }
-    l_diag_inv_[k] = L.template triangularView<Eigen::Lower>().solve(Block::Identity());
+  int failed = -1;  // the first row (in elimination order) whose pivot failed
+  if (bins_.empty()) {
+    for (int k = 0; k < n_ && failed < 0; ++k)
+      if (!factor_row(k)) failed = k;
+  } else {
+    // Each thread stops at its first failure; the earliest of those is the row one thread
+    // would have stopped at.
+    std::vector<int> first(bins_.size(), -1);
+    auto run = [&](std::size_t t) {
+      for (int k : bins_[t])
+        if (!factor_row(k)) {
+          first[t] = k;
+          return;
+        }
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t t = 1; t < bins_.size(); ++t) pool.emplace_back(run, t);
+    run(0);
+    for (auto& th : pool) th.join();
+    for (int f : first)
+      if (f >= 0 && (failed < 0 || f < failed)) failed = f;
+    for (std::size_t q = 0; q < top_.size() && failed < 0; ++q)
+      if (!factor_row(top_[q])) failed = top_[q];
+  }
+  if (failed >= 0) {
+    failed_block_ = order_[failed];
+    return Error{"the normal equations are not positive definite at block " +
+                 std::to_string(failed_block_)};
   }
   return {};
 }

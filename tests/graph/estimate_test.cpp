@@ -261,6 +261,36 @@ TEST(EstimateSharedData, ReachesG2osChi2) {
   }
 }
 
+// The factorisation's threads split the elimination tree, never an operation: one thread and two
+// give bitwise the same poses, with the default options, on real logs large enough for two.
+TEST(EstimateSharedData, OneOrTwoThreadsGiveBitwiseTheSameAnswer) {
+  if (test::shared_data_dir().empty())
+    GTEST_SKIP() << "../shared/data not found: skipping the thread check on real logs";
+  for (const char* file : {"2d/city10000.g2o", "3d/sphere2500.g2o"}) {
+    SCOPED_TRACE(file);
+    const std::string path = test::shared_file(file);
+    if (path.empty()) continue;
+    auto r = io::read_network(path);
+    ASSERT_TRUE(r.ok()) << r.error().message;
+    std::visit(
+        [&](const auto& l) {
+          EstimateOptions one, two;
+          one.threads = 1;
+          two.threads = 2;
+          auto a = estimate(l.network, one);
+          auto b = estimate(l.network, two);
+          ASSERT_TRUE(a.ok() && b.ok());
+          EXPECT_EQ(a->iterations, b->iterations);
+          EXPECT_EQ(a->chi2_final, b->chi2_final);
+          double gap = 0.0;
+          for (FrameId f = 0; f < l.network.frame_count(); ++f)
+            gap = std::max(gap, minus(a->poses[f], b->poses[f]).cwiseAbs().maxCoeff());
+          EXPECT_EQ(gap, 0.0);
+        },
+        r.value());
+  }
+}
+
 }  // namespace
 }  // namespace atnet::graph
 

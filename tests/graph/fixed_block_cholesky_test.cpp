@@ -19,11 +19,20 @@ struct Problem {
   std::vector<std::pair<int, int>> pairs;
   Eigen::MatrixXd dense;
 
-  Problem(int blocks, int loops, Rng& rng) : n(blocks), dense(Eigen::MatrixXd::Zero(B * n, B * n)) {
-    for (int i = 0; i + 1 < n; ++i) pairs.push_back({i, i + 1});
-    for (int l = 0; l < loops; ++l) {
-      const int i = static_cast<int>(rng.uniform() * n), j = static_cast<int>(rng.uniform() * n);
-      if (i != j) pairs.push_back({j, i});
+  // rooms > 1: that many chains with their own loop closures, joined by one pair each to the
+  // last block (an elimination tree with that many large subtrees).
+  Problem(int blocks, int loops, Rng& rng, int rooms = 1)
+      : n(blocks), dense(Eigen::MatrixXd::Zero(B * n, B * n)) {
+    const int size = n / rooms;
+    for (int r = 0; r < rooms; ++r) {
+      const int first = r * size, last = r + 1 == rooms ? n - 1 : first + size - 1;
+      for (int i = first; i < last; ++i) pairs.push_back({i, i + 1});
+      for (int l = 0; l < loops / rooms; ++l) {
+        const int i = first + static_cast<int>(rng.uniform() * (last - first + 1)),
+                  j = first + static_cast<int>(rng.uniform() * (last - first + 1));
+        if (i != j) pairs.push_back({j, i});
+      }
+      if (last != n - 1) pairs.push_back({last, n - 1});
     }
   }
   Block random_block(Rng& rng) {
@@ -82,6 +91,45 @@ TEST(FixedBlockCholesky, SolvesLikeDenseOnRandomPatterns) {
     solves_like_dense<3>(60, static_cast<int>(10 * seed), seed);
     solves_like_dense<6>(25, static_cast<int>(4 * seed), seed);
   }
+}
+
+// Two threads (disjoint subtrees of the elimination tree) give bitwise the factor of one.
+template <int B>
+void threads_change_nothing(int blocks, int loops, std::uint64_t seed) {
+  Rng rng(seed), rng2(seed);
+  Problem<B> p(blocks, loops, rng, 2), q(blocks, loops, rng2, 2);
+  FixedBlockCholesky<B> one(B, p.n, p.pairs), two(B, q.n, q.pairs);
+  two.set_threads(2, /*min_work=*/0.0);
+  EXPECT_EQ(two.threads(), 2);
+  p.assemble(one, rng);
+  q.assemble(two, rng2);
+  ASSERT_TRUE(one.factorize().ok());
+  ASSERT_TRUE(two.factorize().ok());
+  const Eigen::VectorXd rhs = Eigen::VectorXd::LinSpaced(B * p.n, -1.0, 1.0);
+  const Eigen::VectorXd x1 = one.solve(rhs), x2 = two.solve(rhs);
+  EXPECT_EQ((x1 - x2).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_LT((p.dense * x2 - rhs).norm(), 1e-10 * rhs.norm());
+  // The failing block is the one a single thread reports, wherever it sits in the tree.
+  for (int bad : {0, blocks / 3, blocks - 1}) {
+    one.add_diagonal(B * bad, -1e6);
+    two.add_diagonal(B * bad, -1e6);
+    EXPECT_FALSE(one.factorize().ok());
+    EXPECT_FALSE(two.factorize().ok());
+    EXPECT_EQ(one.failed_block(), two.failed_block());
+    one.add_diagonal(B * bad, 1e6);
+    two.add_diagonal(B * bad, 1e6);
+  }
+}
+
+TEST(FixedBlockCholesky, TwoThreadsGiveBitwiseTheFactorOfOne) {
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    threads_change_nothing<3>(300, 60, seed);
+    threads_change_nothing<6>(120, 30, seed);
+  }
+  // Too little work: one thread.
+  FixedBlockCholesky<3> small(3, 4, {{0, 1}, {1, 2}, {2, 3}});
+  small.set_threads(2);
+  EXPECT_EQ(small.threads(), 1);
 }
 
 TEST(FixedBlockCholesky, ReadsOnlyTheUpperTriangleOfDiagonalBlocks) {

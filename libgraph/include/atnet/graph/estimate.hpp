@@ -59,6 +59,9 @@ struct EstimateOptions {
   double step_tolerance = 1e-10;
   RobustLoss loss = RobustLoss::kNone;
   double loss_scale = 1.0;  ///< in units of the whitened error (Huber's δ, Cauchy's c)
+  /// Threads for factoring the normal equations; 0: as many as the machine has. The answer is
+  /// bitwise the same for every count (FixedBlockCholesky::set_threads).
+  int threads = 0;
   /// Called after every iteration (progress display); may be empty.
   std::function<void(const IterationReport&)> on_iteration;
 };

@@ -47,6 +47,13 @@ class FixedBlockCholesky {
   void add_diagonal(int k, double v);
   double diagonal(int k) const;
 
+  /// Factor with up to `threads` threads (default 1): disjoint subtrees of the elimination tree
+  /// go to different threads, the rows above them follow on one. Every row is computed by the
+  /// same operations in the same order whatever the count, so the factor is bitwise the same.
+  /// A matrix whose factorisation costs fewer than `min_work` block products stays on one.
+  void set_threads(int threads, double min_work = 2e4);
+  int threads() const { return static_cast<int>(bins_.size()) > 1 ? static_cast<int>(bins_.size()) : 1; }
+
   /// Numeric factorisation. An Error names the first block where positive definiteness failed
   /// (or a pivot was not finite); failed_block() gives it.
   Status factorize();
@@ -74,7 +81,14 @@ class FixedBlockCholesky {
   // Row k's pattern of L, in an order where every column comes after those it depends on:
   // r_start_[k] .. r_start_[k + 1] into r_col_ (the column) and r_pos_ (the entry of l_).
   std::vector<int> r_start_, r_col_, r_pos_;
+  std::vector<int> parent_;  // the elimination tree
+  std::vector<double> row_work_;
+  // The threads' rows (each ascending) and the rows after them; empty bins_: one thread.
+  std::vector<std::vector<int>> bins_;
+  std::vector<int> top_;
   mutable std::vector<Block> work_;
+
+  bool factor_row(int k);  // false: row k's pivot block is not positive definite
 };
 
 extern template class FixedBlockCholesky<2>;

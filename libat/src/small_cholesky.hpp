@@ -1,0 +1,54 @@
+// Internal to libat: the Cholesky factor of a small fixed-size symmetric matrix and triangular
+// solves with it, as plain loops the compiler unrolls (Eigen's general triangular solver packs
+// its operands as for large matrices, which costs more than the arithmetic at these sizes).
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+
+namespace atnet::detail {
+
+// S = L Lᵀ from S's lower triangle; false when a pivot is not positive (or not finite).
+template <int N>
+bool small_cholesky(const Eigen::Matrix<double, N, N>& S, Eigen::Matrix<double, N, N>& L) {
+  L.setZero();
+  for (int j = 0; j < N; ++j) {
+    double d = S(j, j);
+    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+    if (!(d > 0.0)) return false;
+    const double ljj = std::sqrt(d);
+    L(j, j) = ljj;
+    for (int i = j + 1; i < N; ++i) {
+      double s = S(i, j);
+      for (int k = 0; k < j; ++k) s -= L(i, k) * L(j, k);
+      L(i, j) = s / ljj;
+    }
+  }
+  return true;
+}
+
+// X ← L⁻¹ X for lower-triangular L.
+template <int N, int K>
+void small_forward_solve(const Eigen::Matrix<double, N, N>& L, Eigen::Matrix<double, N, K>& X) {
+  for (int i = 0; i < N; ++i) {
+    for (int k = 0; k < i; ++k) X.row(i) -= L(i, k) * X.row(k);
+    X.row(i) /= L(i, i);
+  }
+}
+
+// C − Yᵀ Y for symmetric C, from C's lower triangle, exactly symmetric.
+template <int N>
+Eigen::Matrix<double, N, N> small_downdate(const Eigen::Matrix<double, N, N>& C,
+                                           const Eigen::Matrix<double, N, N>& Y) {
+  Eigen::Matrix<double, N, N> R;
+  for (int j = 0; j < N; ++j) {
+    for (int i = j; i < N; ++i) {
+      double s = C(i, j);
+      for (int k = 0; k < N; ++k) s -= Y(k, i) * Y(k, j);
+      R(i, j) = R(j, i) = s;
+    }
+  }
+  return R;
+}
+
+}  // namespace atnet::detail
