@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "atnet/covariance.hpp"
-#include "small_cholesky.hpp"
+#include "atnet/detail/small_cholesky.hpp"
 
 namespace atnet {
 

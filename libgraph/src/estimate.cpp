@@ -106,10 +106,10 @@ void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
 // (cos, sin); 3-D: the 9 entries); solved in least squares, then projected back onto rotations.
 template <class Pose>
 Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w,
-                         std::vector<Pose>& poses) {
+                         std::vector<Pose>& poses, const detail::PatternPtr& pattern) {
   if constexpr (Pose::kDof == 3) {
     using M = Eigen::Matrix2d;
-    LinearSystem<2, 1, FixedBlockCholesky<2>> sys(ix.free, block_pairs(net, ix));
+    LinearSystem<2, 1, FixedBlockCholesky<2>> sys(ix.free, pattern);
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M Mz = e.at.mean.rotation();  // v_j = M_z v_i for v = (cos, sin)
@@ -135,7 +135,7 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
     // R_j = R_i R_z row by row: each row u = R(r, :)ᵀ obeys u_j = R_zᵀ u_i, so the three rows are
     // three right-hand sides of one system of 3 unknowns per frame (the weights are isotropic).
     using M = Eigen::Matrix3d;
-    LinearSystem<3, 3, FixedBlockCholesky<3>> sys(ix.free, block_pairs(net, ix));
+    LinearSystem<3, 3, FixedBlockCholesky<3>> sys(ix.free, pattern);
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M RzT = e.at.mean.rotation().transpose();
@@ -224,15 +224,16 @@ double chi2(const Network<Pose>& net, const std::vector<Pose>& poses) {
   return s;
 }
 
+namespace {
+
+// initial_values on the network's analysed block pattern (`pattern`: of index_frames(ref); the
+// estimator shares it with its normal equations).
 template <class Pose>
-Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
-                                           const std::vector<FrameId>& ref, Initialisation how,
-                                           Initialisation* used) {
-  for (FrameId f : ref) {
-    if (f < 0 || f >= net.frame_count()) return Error{"reference frame id out of range"};
-  }
-  auto w = weights_of(net);
-  if (!w) return w.error();
+Expected<std::vector<Pose>> start_values(const Network<Pose>& net,
+                                         const std::vector<FrameId>& ref, Initialisation how,
+                                         Initialisation* used, const Weights<Pose>& weights,
+                                         const detail::PatternPtr& pattern) {
+  const Weights<Pose>* w = &weights;
   const bool file_poses = std::any_of(net.frames().begin(), net.frames().end(),
                                       [](const auto& f) { return f.initial.has_value(); });
   auto start = [&](Initialisation which) -> Expected<std::vector<Pose>> {
@@ -247,8 +248,8 @@ Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
     for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
     if (which == Initialisation::kChordal) {
       const Index ix = index_frames(net.frame_count(), ref);
-      if (Status s = chordal_rotations(net, ix, w.value(), out); !s) return Error{s.message()};
-      if (Status s = solve_translations(net, ix, translation_information(net, w.value()), out);
+      if (Status s = chordal_rotations(net, ix, *w, out, pattern); !s) return Error{s.message()};
+      if (Status s = solve_translations(net, ix, translation_information(net, *w), out, pattern);
           !s) {
         return Error{s.message()};
       }
@@ -267,6 +268,22 @@ Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
   if (chordal && !(chi2(net, file.value()) < chi2(net, chordal.value()))) return chordal;
   if (used) *used = Initialisation::kFile;
   return file;
+}
+
+}  // namespace
+
+template <class Pose>
+Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
+                                           const std::vector<FrameId>& ref, Initialisation how,
+                                           Initialisation* used) {
+  for (FrameId f : ref) {
+    if (f < 0 || f >= net.frame_count()) return Error{"reference frame id out of range"};
+  }
+  auto w = weights_of(net);
+  if (!w) return w.error();
+  const Index ix = index_frames(net.frame_count(), ref);
+  return start_values(net, ref, how, used, w.value(),
+                      BlockPattern::analyse(ix.free, block_pairs(net, ix)));
 }
 
 template <class Pose>
@@ -316,11 +333,15 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     return est;
   }
 
-  auto init = initial_values(net, est.reference, o.initialisation, &est.initialisation);
+  // One symbolic analysis of the frames' block pattern for the chordal start's two linear
+  // systems and the normal equations.
+  const auto pattern = BlockPattern::analyse(ix.free, block_pairs(net, ix));
+  auto init = start_values(net, est.reference, o.initialisation, &est.initialisation, w.value(),
+                           pattern);
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
-  detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value());
+  detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value(), pattern);
   FixedBlockCholesky<B>& chol = ne.chol;
   chol.set_threads(o.threads > 0 ? o.threads
                                  : std::max(1, static_cast<int>(std::thread::hardware_concurrency())));

@@ -6,43 +6,45 @@
 #include <string>
 #include <thread>
 
+#include "atnet/detail/small_cholesky.hpp"
 #include "atnet/graph/block_cholesky.hpp"
 
 namespace atnet::graph {
 
-template <int B>
-FixedBlockCholesky<B>::FixedBlockCholesky(int block_size, int blocks,
-                                          const std::vector<std::pair<int, int>>& pairs)
-    : n_(blocks) {
-  if (block_size != B) throw std::logic_error("FixedBlockCholesky: wrong block size");
-  order_ = BlockCholesky::amd_order(n_, pairs);
-  pinv_.assign(n_, 0);
-  for (int k = 0; k < n_; ++k) pinv_[order_[k]] = k;
+std::shared_ptr<const BlockPattern> BlockPattern::analyse(
+    int blocks, const std::vector<std::pair<int, int>>& pairs) {
+  auto out = std::make_shared<BlockPattern>();
+  BlockPattern& p = *out;
+  const int n = blocks;
+  p.blocks = blocks;
+  p.order = BlockCholesky::amd_order(n, pairs);
+  p.pinv.assign(n, 0);
+  for (int k = 0; k < n; ++k) p.pinv[p.order[k]] = k;
 
   // The upper triangle of P H Pᵀ by column: sorted, unique rows above the diagonal.
-  std::vector<std::vector<int>> cols(n_);
+  std::vector<std::vector<int>> cols(n);
   for (auto [i, j] : pairs) {
     if (i == j) continue;
-    const int a = pinv_[i], b = pinv_[j];
+    const int a = p.pinv[i], b = p.pinv[j];
     cols[std::max(a, b)].push_back(std::min(a, b));
   }
-  a_start_.assign(n_ + 1, 0);
-  for (int k = 0; k < n_; ++k) {
+  p.a_start.assign(n + 1, 0);
+  for (int k = 0; k < n; ++k) {
     auto& c = cols[k];
     std::sort(c.begin(), c.end());
     c.erase(std::unique(c.begin(), c.end()), c.end());
-    a_start_[k + 1] = a_start_[k] + static_cast<int>(c.size());
+    p.a_start[k + 1] = p.a_start[k] + static_cast<int>(c.size());
   }
-  a_row_.reserve(a_start_[n_]);
-  for (const auto& c : cols) a_row_.insert(a_row_.end(), c.begin(), c.end());
+  p.a_row.reserve(p.a_start[n]);
+  for (const auto& c : cols) p.a_row.insert(p.a_row.end(), c.begin(), c.end());
 
   // The elimination tree (with path compression through `ancestor`).
-  parent_.assign(n_, -1);
-  std::vector<int>& parent = parent_;
-  std::vector<int> ancestor(n_, -1);
-  for (int k = 0; k < n_; ++k) {
-    for (int p = a_start_[k]; p < a_start_[k + 1]; ++p) {
-      for (int i = a_row_[p], next; i != -1 && i < k; i = next) {
+  p.parent.assign(n, -1);
+  std::vector<int>& parent = p.parent;
+  std::vector<int> ancestor(n, -1);
+  for (int k = 0; k < n; ++k) {
+    for (int e = p.a_start[k]; e < p.a_start[k + 1]; ++e) {
+      for (int i = p.a_row[e], next; i != -1 && i < k; i = next) {
         next = ancestor[i];
         ancestor[i] = k;
         if (next == -1) parent[i] = k;
@@ -52,45 +54,58 @@ FixedBlockCholesky<B>::FixedBlockCholesky(int block_size, int blocks,
 
   // Row k of L is the union of the tree paths from each row of H's column k up to k; listing
   // each path from its top down gives an order in which every column follows those it needs.
-  std::vector<int> mark(n_, -1), path(n_), stack(n_), count(n_, 0);
-  r_start_.assign(n_ + 1, 0);
-  for (int k = 0; k < n_; ++k) {
+  std::vector<int> mark(n, -1), path(n), stack(n), count(n, 0);
+  p.r_start.assign(n + 1, 0);
+  for (int k = 0; k < n; ++k) {
     mark[k] = k;
-    int top = n_;
-    for (int p = a_start_[k]; p < a_start_[k + 1]; ++p) {
+    int top = n;
+    for (int e = p.a_start[k]; e < p.a_start[k + 1]; ++e) {
       int len = 0;
-      for (int i = a_row_[p]; mark[i] != k; i = parent[i]) {
+      for (int i = p.a_row[e]; mark[i] != k; i = parent[i]) {
         path[len++] = i;
         mark[i] = k;
       }
       while (len > 0) stack[--top] = path[--len];
     }
-    for (int q = top; q < n_; ++q) {
-      r_col_.push_back(stack[q]);
+    for (int q = top; q < n; ++q) {
+      p.r_col.push_back(stack[q]);
       ++count[stack[q]];
     }
-    r_start_[k + 1] = static_cast<int>(r_col_.size());
+    p.r_start[k + 1] = static_cast<int>(p.r_col.size());
   }
-  l_start_.assign(n_ + 1, 0);
-  for (int i = 0; i < n_; ++i) l_start_[i + 1] = l_start_[i] + count[i];
-  l_row_.resize(l_start_[n_]);
-  r_pos_.resize(r_col_.size());
-  std::vector<int> next(l_start_.begin(), l_start_.end() - 1);
-  for (int k = 0; k < n_; ++k) {
-    for (int q = r_start_[k]; q < r_start_[k + 1]; ++q) {
-      const int pos = next[r_col_[q]]++;
-      l_row_[pos] = k;
-      r_pos_[q] = pos;
+  p.l_start.assign(n + 1, 0);
+  for (int i = 0; i < n; ++i) p.l_start[i + 1] = p.l_start[i] + count[i];
+  p.l_row.resize(p.l_start[n]);
+  p.r_pos.resize(p.r_col.size());
+  std::vector<int> next(p.l_start.begin(), p.l_start.end() - 1);
+  for (int k = 0; k < n; ++k) {
+    for (int q = p.r_start[k]; q < p.r_start[k + 1]; ++q) {
+      const int pos = next[p.r_col[q]]++;
+      p.l_row[pos] = k;
+      p.r_pos[q] = pos;
     }
   }
   // The cost of each row in block products (one per earlier entry of each column it touches).
-  row_work_.assign(n_, 1.0);
-  for (int k = 0; k < n_; ++k)
-    for (int q = r_start_[k]; q < r_start_[k + 1]; ++q)
-      row_work_[k] += 1.0 + (r_pos_[q] - l_start_[r_col_[q]]);
+  p.row_work.assign(n, 1.0);
+  for (int k = 0; k < n; ++k)
+    for (int q = p.r_start[k]; q < p.r_start[k + 1]; ++q)
+      p.row_work[k] += 1.0 + (p.r_pos[q] - p.l_start[p.r_col[q]]);
+  return out;
+}
+
+template <int B>
+FixedBlockCholesky<B>::FixedBlockCholesky(int block_size, int blocks,
+                                          const std::vector<std::pair<int, int>>& pairs)
+    : FixedBlockCholesky(block_size, BlockPattern::analyse(blocks, pairs)) {}
+
+template <int B>
+FixedBlockCholesky<B>::FixedBlockCholesky(int block_size,
+                                          std::shared_ptr<const BlockPattern> pattern)
+    : s_(std::move(pattern)), n_(s_->blocks) {
+  if (block_size != B) throw std::logic_error("FixedBlockCholesky: wrong block size");
   diag_.assign(n_, Block::Zero());
-  a_.assign(a_row_.size(), Block::Zero());
-  l_.assign(l_row_.size(), Block::Zero());
+  a_.assign(s_->a_row.size(), Block::Zero());
+  l_.assign(s_->l_row.size(), Block::Zero());
   l_diag_inv_.assign(n_, Block::Zero());
   work_.assign(n_, Block::Zero());
 }
@@ -98,14 +113,14 @@ FixedBlockCholesky<B>::FixedBlockCholesky(int block_size, int blocks,
 template <int B>
 typename FixedBlockCholesky<B>::Slot FixedBlockCholesky<B>::slot(int i, int j) const {
   if (i < 0 || j < 0 || i >= n_ || j >= n_) throw std::logic_error("block out of range");
-  const int a = pinv_[i], b = pinv_[j];
+  const int a = s_->pinv[i], b = s_->pinv[j];
   if (a == b) return {-1 - a, false};
   const int col = std::max(a, b), row = std::min(a, b);
-  const auto first = a_row_.begin() + a_start_[col], last = a_row_.begin() + a_start_[col + 1];
+  const auto first = s_->a_row.begin() + s_->a_start[col], last = s_->a_row.begin() + s_->a_start[col + 1];
   const auto it = std::lower_bound(first, last, row);
   if (it == last || *it != row) throw std::logic_error("block not in the pattern");
   // The stored block is (row, col) of P H Pᵀ: H(i, j) itself when i comes first.
-  return {static_cast<int>(it - a_row_.begin()), a > b};
+  return {static_cast<int>(it - s_->a_row.begin()), a > b};
 }
 
 template <int B>
@@ -127,12 +142,12 @@ void FixedBlockCholesky<B>::add(const Slot& s, const Block& M) {
 
 template <int B>
 void FixedBlockCholesky<B>::add_diagonal(int k, double v) {
-  diag_[pinv_[k / B]](k % B, k % B) += v;
+  diag_[s_->pinv[k / B]](k % B, k % B) += v;
 }
 
 template <int B>
 double FixedBlockCholesky<B>::diagonal(int k) const {
-  return diag_[pinv_[k / B]](k % B, k % B);
+  return diag_[s_->pinv[k / B]](k % B, k % B);
 }
 
 template <int B>
@@ -140,16 +155,16 @@ void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
   bins_.clear();
   top_.clear();
   double total = 0.0;
-  for (double w : row_work_) total += w;
+  for (double w : s_->row_work) total += w;
   if (threads <= 1 || n_ < 2 || total < min_work) return;
   // Subtree weights (a parent comes after its children) and children lists.
-  std::vector<double> weight(row_work_);
+  std::vector<double> weight(s_->row_work);
   std::vector<std::vector<int>> children(n_);
   std::vector<int> roots;
   for (int k = 0; k < n_; ++k) {
-    if (parent_[k] >= 0) {
-      weight[parent_[k]] += weight[k];
-      children[parent_[k]].push_back(k);
+    if (s_->parent[k] >= 0) {
+      weight[s_->parent[k]] += weight[k];
+      children[s_->parent[k]].push_back(k);
     } else {
       roots.push_back(k);
     }
@@ -183,7 +198,7 @@ void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
     const int s = heap.back();
     heap.pop_back();
     peeled.push_back(s);
-    peeled_work += row_work_[s];
+    peeled_work += s_->row_work[s];
     for (int c : children[s]) {
       heap.push_back(c);
       std::push_heap(heap.begin(), heap.end(), by_weight);
@@ -212,22 +227,21 @@ bool FixedBlockCholesky<B>::factor_row(int k) {
   // Row k touches the work blocks of its own pattern only, which lies in k's subtree: rows of
   // disjoint subtrees share nothing.
   std::vector<Block>& x = work_;
-  for (int p = a_start_[k]; p < a_start_[k + 1]; ++p) x[a_row_[p]] = a_[p];
+  for (int p = s_->a_start[k]; p < s_->a_start[k + 1]; ++p) x[s_->a_row[p]] = a_[p];
   Block D = diag_[k].template selfadjointView<Eigen::Upper>();
-  for (int q = r_start_[k]; q < r_start_[k + 1]; ++q) {
-    const int i = r_col_[q];
+  for (int q = s_->r_start[k]; q < s_->r_start[k + 1]; ++q) {
+    const int i = s_->r_col[q];
     // L_ii L_kiᵀ = x_i, where x_i is H(i, k) less what columns before i gave it.
     const Block LkiT = l_diag_inv_[i] * x[i];
     x[i].setZero();
-    for (int p = l_start_[i]; p < r_pos_[q]; ++p) x[l_row_[p]].noalias() -= l_[p] * LkiT;
+    for (int p = s_->l_start[i]; p < s_->r_pos[q]; ++p) x[s_->l_row[p]].noalias() -= l_[p] * LkiT;
     D.noalias() -= LkiT.transpose() * LkiT;
-    l_[r_pos_[q]] = LkiT.transpose();
+    l_[s_->r_pos[q]] = LkiT.transpose();
   }
-  Eigen::LLT<Block> llt(D);
-  const Block L = llt.matrixL();
-  if (llt.info() != Eigen::Success || !L.allFinite() || L.diagonal().minCoeff() <= 0.0)
+  Block L;
+  if (!detail::small_cholesky(D, L) || !L.allFinite())
     return false;  // (the work blocks are all zero again: row k is done)
-  l_diag_inv_[k] = L.template triangularView<Eigen::Lower>().solve(Block::Identity());
+  l_diag_inv_[k] = detail::small_lower_inverse(L);
   return true;
 }
 
@@ -259,7 +273,7 @@ Status FixedBlockCholesky<B>::factorize() {
       if (!factor_row(top_[q])) failed = top_[q];
   }
   if (failed >= 0) {
-    failed_block_ = order_[failed];
+    failed_block_ = s_->order[failed];
     return Error{"the normal equations are not positive definite at block " +
                  std::to_string(failed_block_)};
   }
@@ -272,18 +286,18 @@ Eigen::MatrixXd FixedBlockCholesky<B>::solve(const Eigen::MatrixXd& rhs) const {
   Eigen::MatrixXd out(rhs.rows(), rhs.cols());
   std::vector<Vec> y(n_);
   for (Eigen::Index c = 0; c < rhs.cols(); ++c) {
-    for (int k = 0; k < n_; ++k) y[k] = rhs.col(c).template segment<B>(B * order_[k]);
+    for (int k = 0; k < n_; ++k) y[k] = rhs.col(c).template segment<B>(B * s_->order[k]);
     for (int i = 0; i < n_; ++i) {  // L z = y, by columns
       y[i] = l_diag_inv_[i] * y[i];
-      for (int p = l_start_[i]; p < l_start_[i + 1]; ++p) y[l_row_[p]].noalias() -= l_[p] * y[i];
+      for (int p = s_->l_start[i]; p < s_->l_start[i + 1]; ++p) y[s_->l_row[p]].noalias() -= l_[p] * y[i];
     }
     for (int i = n_ - 1; i >= 0; --i) {  // Lᵀ w = z
       Vec v = y[i];
-      for (int p = l_start_[i]; p < l_start_[i + 1]; ++p)
-        v.noalias() -= l_[p].transpose() * y[l_row_[p]];
+      for (int p = s_->l_start[i]; p < s_->l_start[i + 1]; ++p)
+        v.noalias() -= l_[p].transpose() * y[s_->l_row[p]];
       y[i] = l_diag_inv_[i].transpose() * v;
     }
-    for (int k = 0; k < n_; ++k) out.col(c).template segment<B>(B * order_[k]) = y[k];
+    for (int k = 0; k < n_; ++k) out.col(c).template segment<B>(B * s_->order[k]) = y[k];
   }
   return out;
 }

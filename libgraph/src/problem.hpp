@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -162,6 +163,18 @@ inline double robust_cost(RobustLoss loss, double scale, double s) {
   return s;
 }
 
+// A factor of `blocks` blocks of size b on a pattern given as its pairs, or as a FixedBlockCholesky's
+// analysed pattern (shared by the systems of one network).
+using PatternPtr = std::shared_ptr<const BlockPattern>;
+template <class Factor>
+Factor make_factor(int b, int blocks, const std::vector<std::pair<int, int>>& pairs) {
+  return Factor(b, blocks, pairs);
+}
+template <class Factor>
+Factor make_factor(int b, int, const PatternPtr& pattern) {
+  return Factor(b, pattern);
+}
+
 // H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks, in a Factor
 // (BlockCholesky where CHOLMOD's factor is needed, FixedBlockCholesky<B> otherwise).
 template <class Pose, class Factor = BlockCholesky>
@@ -169,7 +182,13 @@ class NormalEquations {
  public:
   static constexpr int B = Pose::kDof;
   NormalEquations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w)
-      : net_(net), ix_(ix), w_(w), chol(B, ix.free, block_pairs(net, ix)), g(B * ix.free) {
+      : NormalEquations(net, ix, w, block_pairs(net, ix)) {}
+  // `pattern`: the pairs, or (FixedBlockCholesky) the analysed pattern of them.
+  template <class Pattern>
+  NormalEquations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w,
+                  const Pattern& pattern)
+      : net_(net), ix_(ix), w_(w), chol(make_factor<Factor>(B, ix.free, pattern)),
+        g(B * ix.free) {
     sii_.resize(net.at_count());
     sjj_.resize(net.at_count());
     sij_.resize(net.at_count());
@@ -227,8 +246,10 @@ class LinearSystem {
  public:
   using Vec = Eigen::Matrix<double, B, K>;
   using Mat = Eigen::Matrix<double, B, B>;
-  LinearSystem(int blocks, const std::vector<std::pair<int, int>>& pairs)
-      : chol_(B, blocks, pairs), g_(Eigen::MatrixXd::Zero(B * blocks, K)) {}
+  // `pattern`: the pairs, or (FixedBlockCholesky) the analysed pattern of them.
+  template <class Pattern>
+  LinearSystem(int blocks, const Pattern& pattern)
+      : chol_(make_factor<Factor>(B, blocks, pattern)), g_(Eigen::MatrixXd::Zero(B * blocks, K)) {}
   // Residual ρ = J_i x_i + J_j x_j − r (blocks −1 are fixed at zero contribution).
   void add(int i, int j, const Mat& Ji, const Mat& Jj, const Vec& r, const Mat& W) {
     if (i >= 0) {
@@ -285,12 +306,15 @@ void build_translation_system(const Network<Pose>& net, const Index& ix,
   }
 }
 
+// `pattern`: the analysed block pattern of the network's free frames (analysed here if null).
 template <class Pose>
 Status solve_translations(const Network<Pose>& net, const Index& ix,
-                          const TranslationInformation<Pose>& info_t, std::vector<Pose>& poses) {
+                          const TranslationInformation<Pose>& info_t, std::vector<Pose>& poses,
+                          PatternPtr pattern = nullptr) {
   constexpr int kT = Pose::kDof == 3 ? 2 : 3;
   using Vec = Eigen::Matrix<double, kT, 1>;
-  LinearSystem<kT, 1, FixedBlockCholesky<kT>> sys(ix.free, block_pairs(net, ix));
+  if (!pattern) pattern = BlockPattern::analyse(ix.free, block_pairs(net, ix));
+  LinearSystem<kT, 1, FixedBlockCholesky<kT>> sys(ix.free, pattern);
   build_translation_system(net, ix, info_t, poses, sys);
   auto x = sys.solve();
   if (!x) return Error{"translation solve: " + x.error().message};

@@ -12,12 +12,35 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <utility>
 #include <vector>
 
 #include "atnet/expected.hpp"
 
 namespace atnet::graph {
+
+/// The symbolic analysis of a block pattern, independent of the block size: the elimination
+/// order (AMD on the blocks), the upper triangle of the reordered matrix, the elimination tree
+/// and the whole pattern of L. Systems on the same pattern (the chordal relaxation's rotations
+/// and translations and the normal equations of one network) share one.
+struct BlockPattern {
+  /// `pairs` as for FixedBlockCholesky.
+  static std::shared_ptr<const BlockPattern> analyse(int blocks,
+                                                     const std::vector<std::pair<int, int>>& pairs);
+  int blocks = 0;
+  std::vector<int> order;  ///< order[k]: the block eliminated k-th
+  std::vector<int> pinv;   ///< pinv[b]: where block b is eliminated
+  /// Upper triangle of P H Pᵀ by column k: rows a_row[a_start[k] ..) (< k), sorted.
+  std::vector<int> a_start, a_row;
+  /// L by column i: rows l_row[l_start[i] .. l_start[i + 1]) below the diagonal, increasing.
+  std::vector<int> l_start, l_row;
+  /// Row k's pattern of L, each column after those it depends on: r_col[r_start[k] ..) and the
+  /// entry of L each is stored at (r_pos).
+  std::vector<int> r_start, r_col, r_pos;
+  std::vector<int> parent;        ///< the elimination tree (−1 at a root)
+  std::vector<double> row_work;   ///< each row's cost in block products
+};
 
 template <int B>
 class FixedBlockCholesky {
@@ -28,6 +51,9 @@ class FixedBlockCholesky {
   /// of `blocks` × `blocks` blocks; diagonal blocks always exist. `block_size` must be B (it
   /// keeps the constructor BlockCholesky's).
   FixedBlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs);
+  /// On an analysed pattern (shared, not copied).
+  FixedBlockCholesky(int block_size, std::shared_ptr<const BlockPattern> pattern);
+  const std::shared_ptr<const BlockPattern>& pattern() const { return s_; }
 
   int block_size() const { return B; }
   int blocks() const { return n_; }
@@ -65,24 +91,15 @@ class FixedBlockCholesky {
   double factor_nonzeros() const;
 
  private:
+  std::shared_ptr<const BlockPattern> s_;
   int n_;
   int failed_block_ = -1;
-  std::vector<int> order_;  // order_[k]: the block eliminated k-th
-  std::vector<int> pinv_;   // pinv_[b]: where block b is eliminated
-  // H, upper triangle of P H Pᵀ by column k: the diagonal block diag_[k] (full), then the
-  // off-diagonal blocks a_[a_start_[k] ..) with rows a_row_ (< k).
+  // H by column of P H Pᵀ: diagonal blocks (full; the upper triangle is read) and the
+  // off-diagonal blocks at the pattern's a_row positions.
   std::vector<Block> diag_;
-  std::vector<int> a_start_, a_row_;
   std::vector<Block> a_;
-  // L by column i (rows below the diagonal, increasing): l_start_[i] .. l_start_[i + 1] into
-  // l_row_ / l_; the inverse of each diagonal block in l_diag_inv_.
-  std::vector<int> l_start_, l_row_;
+  // L's blocks at the pattern's l_row positions, and the inverse of each diagonal block.
   std::vector<Block> l_, l_diag_inv_;
-  // Row k's pattern of L, in an order where every column comes after those it depends on:
-  // r_start_[k] .. r_start_[k + 1] into r_col_ (the column) and r_pos_ (the entry of l_).
-  std::vector<int> r_start_, r_col_, r_pos_;
-  std::vector<int> parent_;  // the elimination tree
-  std::vector<double> row_work_;
   // The threads' rows (each ascending) and the rows after them; empty bins_: one thread.
   std::vector<std::vector<int>> bins_;
   std::vector<int> top_;

@@ -1,6 +1,8 @@
-// Internal to libat: the Cholesky factor of a small fixed-size symmetric matrix and triangular
-// solves with it, as plain loops the compiler unrolls (Eigen's general triangular solver packs
-// its operands as for large matrices, which costs more than the arithmetic at these sizes).
+/// @file
+/// @brief Internal to the libraries (namespace detail): the Cholesky factor of a small
+/// fixed-size symmetric matrix and triangular solves with it, as plain loops the compiler
+/// unrolls. Eigen's general triangular solver packs its operands as for large matrices, which
+/// at these sizes (2 to 6) costs more than the arithmetic.
 #pragma once
 
 #include <Eigen/Core>
@@ -34,6 +36,14 @@ void small_forward_solve(const Eigen::Matrix<double, N, N>& L, Eigen::Matrix<dou
     for (int k = 0; k < i; ++k) X.row(i) -= L(i, k) * X.row(k);
     X.row(i) /= L(i, i);
   }
+}
+
+// L⁻¹ for lower-triangular L (lower-triangular).
+template <int N>
+Eigen::Matrix<double, N, N> small_lower_inverse(const Eigen::Matrix<double, N, N>& L) {
+  Eigen::Matrix<double, N, N> X = Eigen::Matrix<double, N, N>::Identity();
+  small_forward_solve(L, X);
+  return X;
 }
 
 // C − Yᵀ Y for symmetric C, from C's lower triangle, exactly symmetric.
