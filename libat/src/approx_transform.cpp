@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "atnet/covariance.hpp"
+#include "atnet/so3.hpp"
 #include "atnet/detail/small_cholesky.hpp"
 
 namespace atnet {
@@ -93,11 +94,34 @@ ApproxTransform<Pose> compound_chain(std::span<const ApproxTransform<Pose>> chai
 
 template <class Pose>
 ApproxTransform<Pose> reverse(const ApproxTransform<Pose>& a) {
-  typename Pose::Jacobian R;
-  ApproxTransform<Pose> r;
-  r.mean = inverse(a.mean, &R);
-  r.cov.noalias() = R * a.cov * R.transpose();  // Eq. (6)
-  return r;
+  if constexpr (Pose::kDof == 6) {
+    // Eq. (6) by blocks: the Jacobian is −[[A, A T], [0, A]] with A = Rᵀ and T = [t]×, so with
+    // C = [[P, Q], [Qᵀ, S]] and X = Q + T S, R C Rᵀ = [[A M Aᵀ, A X Aᵀ], [·, A S Aᵀ]] where
+    // M = P + T Qᵀ − X T (Tᵀ = −T): 3 × 3 products only, and no 6 × 6 Jacobian to fill. (The
+    // result is built whole: a default ApproxTransform would first be zeroed.)
+    using M3 = Eigen::Matrix3d;
+    const M3 A = a.mean.rotation().transpose();
+    const M3 T = so3::hat(a.mean.t);
+    const M3 P = a.cov.template topLeftCorner<3, 3>(), Q = a.cov.template topRightCorner<3, 3>(),
+             S = a.cov.template bottomRightCorner<3, 3>();
+    const M3 X = Q + T * S;
+    const M3 Mid = P + T * Q.transpose() - X * T;
+    typename Pose::Covariance C;
+    C.template topLeftCorner<3, 3>().noalias() = A * Mid * A.transpose();
+    C.template topRightCorner<3, 3>().noalias() = A * X * A.transpose();
+    C.template bottomLeftCorner<3, 3>() = C.template topRightCorner<3, 3>().transpose();
+    C.template bottomRightCorner<3, 3>().noalias() = A * S * A.transpose();
+    Pose3 mean;  // (the conjugate of a unit quaternion needs no normalising)
+    mean.t.noalias() = -A * a.mean.t;
+    mean.q = a.mean.q.conjugate();
+    return {mean, C};
+  } else {
+    typename Pose::Jacobian R;
+    const Pose mean = inverse(a.mean, &R);
+    typename Pose::Covariance C;
+    C.noalias() = R * a.cov * R.transpose();  // Eq. (6)
+    return {mean, C};
+  }
 }
 
 template <class Pose>
@@ -150,9 +174,8 @@ Expected<ApproxTransform<Pose>> merge(const ApproxTransform<Pose>& a,
       V z = d;
       detail::small_forward_solve(L, Y);
       detail::small_forward_solve(L, z);
-      ApproxTransform<Pose> r;
-      r.mean = plus(a.mean, V(Y.transpose() * z));  // Eq. (10)
-      r.cov = detail::small_downdate(a.cov, Y);  // Eq. (9)
+      ApproxTransform<Pose> r{plus(a.mean, V(Y.transpose() * z)),  // Eq. (10)
+                              detail::small_downdate(a.cov, Y)};    // Eq. (9)
       if (!is_finite(r)) return finite_or_error(std::move(r), "merging");
       return r;
     }
