@@ -46,6 +46,8 @@ const char* kSolveHelp =
     "  --algorithm A         gn (Gauss-Newton, default) or lm (Levenberg-Marquardt)\n"
     "  --robust L            huber or cauchy (default none); --robust-scale S (default 1)\n"
     "  --max-iterations N    default 100\n"
+    "  --threads N           threads for the factorisation (default: the machine's cores; the\n"
+    "                        answer is bitwise the same for every count)\n"
     "  --reference FRAME     the gauge (default: the file's FIX frames, else the first frame)\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
     "  --calibrate           calibrate the noise models first (atnet calibrate; --groups SPEC)\n"

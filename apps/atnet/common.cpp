@@ -79,8 +79,8 @@ bool read_common(Args& a, Common& c, std::string& error) {
 
 std::set<std::string> with_solve_options(std::set<std::string> s) {
   for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
-                        "reference", "relinearise-threshold", "relinearise-interval", "gate",
-                        "groups"}) {
+                        "threads", "reference", "relinearise-threshold", "relinearise-interval",
+                        "gate", "groups"}) {
     s.insert(n);
   }
   return s;
@@ -139,6 +139,12 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
       return error = "--max-iterations must be a whole number from 1 to 1000000", false;
     }
     e.max_iterations = static_cast<int>(*v);
+  }
+  if (auto v = a.number("threads")) {
+    if (!(*v >= 1 && *v <= 256) || *v != static_cast<int>(*v)) {
+      return error = "--threads must be a whole number from 1 to 256", false;
+    }
+    e.threads = static_cast<int>(*v);
   }
   if (auto r = a.option("reference")) s.reference_name = *r;
   if (auto v = a.number("relinearise-threshold")) {

@@ -524,7 +524,7 @@ TEST(Cli, SolveOptionsReachTheLibrary) {
     atnet::graph::EstimateOptions o;
     bool ceres = false;
   };
-  std::vector<Case> cases(5);
+  std::vector<Case> cases(6);
   cases[0].args = "";
   cases[1].args = "--init chordal";
   cases[1].o.initialisation = atnet::graph::Initialisation::kChordal;
@@ -536,6 +536,8 @@ TEST(Cli, SolveOptionsReachTheLibrary) {
   cases[3].o.reference = {*net.find_frame("200")};
   cases[4].args = "--backend ceres";
   cases[4].ceres = true;
+  cases[5].args = "--threads 1";
+  cases[5].o.threads = 1;
   for (const auto& c : cases) {
     SCOPED_TRACE(c.args);
     const Outcome r = atnet("solve " + file + " --json " + c.args);
@@ -555,6 +557,11 @@ TEST(Cli, SolveOptionsReachTheLibrary) {
     EXPECT_EQ(j["iterations"].number, e->iterations);
   }
   EXPECT_EQ(atnet("solve " + file + " --reference nowhere").code, 2);
+  for (const std::string bad : {"0", "1.5", "-2", "many"}) {
+    const Outcome r = atnet("solve " + file + " --threads " + bad);
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_NE(r.err.find("--threads"), std::string::npos) << r.err;
+  }
 }
 
 // 3-D answers in JSON: a 7-entry mean (x y z qx qy qz qw) and a 6×6 covariance over [δt; δφ].
