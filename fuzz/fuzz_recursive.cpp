@@ -14,12 +14,15 @@
 
 namespace {
 
+// A refused AT leaves the map as it was: the same ATs and linearisation point, the factor
+// rebuilt from them (a fresh elimination order), so the poses are equal to rounding.
 template <class Pose>
 bool same_pose(const Pose& a, const Pose& b) {
+  const auto d = minus(a, b);
   if constexpr (Pose::kDof == 3) {
-    return a.vector() == b.vector();
+    return d.norm() <= 1e-6 * (1.0 + a.vector().norm());
   } else {
-    return a.t == b.t && a.q.coeffs() == b.q.coeffs();
+    return d.norm() <= 1e-6 * (1.0 + a.t.norm());
   }
 }
 

@@ -96,6 +96,66 @@ struct RecursiveEstimator<Pose>::Impl {
 
   bool linear() const { return mode == 1; }
 
+  // What add() changes, to put back if any of its steps fails: the counts of frames, ATs and
+  // factors, the linearisation point (saved in full only when a re-linearisation moves it), the
+  // blocks and the bookkeeping. The factor itself is then rebuilt from those.
+  struct Checkpoint {
+    int frames = 0, ats = 0, blocks = 0, capacity = 0, mode = -1, bs = B, steps = 0;
+    std::size_t factors = 0;
+    double fill = 0.0;
+    bool had_factor = false;
+    RecursiveStatistics stats;
+    std::optional<std::vector<Pose>> x0;  // set by the first re-linearisation inside the step
+  };
+  std::optional<Checkpoint> checkpoint;
+
+  void begin_step() {
+    Checkpoint c;
+    c.frames = net.frame_count();
+    c.ats = net.at_count();
+    c.blocks = blocks;
+    c.capacity = capacity;
+    c.mode = mode;
+    c.bs = bs;
+    c.steps = steps_since_relinearisation;
+    c.factors = factors.size();
+    c.fill = fill_after_order;
+    c.had_factor = chol != nullptr;
+    c.stats = stats;
+    checkpoint = std::move(c);
+  }
+
+  // Undoes the step begun last: the map as it was, its estimate re-derived from the same factors
+  // at the same linearisation point. `why` is the failure, returned with the rollback said.
+  Error roll_back(const std::string& why) {
+    Checkpoint c = std::move(*checkpoint);
+    checkpoint.reset();
+    net.truncate(c.frames, c.ats);
+    factors.resize(c.factors);
+    block.resize(c.frames);
+    if (c.x0) x0 = std::move(*c.x0);
+    x0.resize(c.frames);
+    blocks = c.blocks;
+    mode = c.mode;
+    bs = c.bs;
+    steps_since_relinearisation = c.steps;
+    const RecursiveStatistics keep = stats;
+    stats = c.stats;
+    stats.seconds_modify = keep.seconds_modify;
+    stats.seconds_refactor = keep.seconds_refactor;
+    stats.seconds_solve = keep.seconds_solve;
+    delta_valid = false;
+    std::string said = why + " (the AT was not added: the map is as it was before it)";
+    if (!c.had_factor) {
+      chol.reset();
+      capacity = 0;
+    } else if (Status s = refactor(c.capacity); !s) {
+      said += "; rebuilding the previous factor failed too: " + s.message();
+    }
+    fill_after_order = c.fill;
+    return Error{said};
+  }
+
   // The union of the elimination-tree paths from the positions `starts` to the root, in
   // increasing order (the parent of column j is its first row below the diagonal).
   std::vector<int> etree_path(const BlockCholesky::LdlView& L,
@@ -291,6 +351,7 @@ struct RecursiveEstimator<Pose>::Impl {
   // Moves the linearisation point to the estimate and refactors.
   Status relinearise_once() {
     ensure_delta();
+    if (checkpoint && !checkpoint->x0) checkpoint->x0 = x0;
     for (FrameId f = 0; f < net.frame_count(); ++f) x0[f] = current(f);
     ++stats.relinearisations;
     return refactor(capacity);
@@ -536,6 +597,8 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
   if (mode == 1) {
     if (Status s = detail::translation_weighable(edge, from, to); !s) return Error{s.message()};
   }
+  // From here on the map changes: any failure puts it back as it was.
+  m.begin_step();
   if (m.mode < 0) {
     m.mode = mode;
     m.bs = mode == 1 ? kT : Impl::B;
@@ -553,19 +616,19 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
       const typename Pose::Tangent d = minus(pred, at.mean);
       const double gap = d.template tail<kR>().norm();
       if (gap > 1e-9) {
-        return Error{"AT '" + name + "' (" + from + " -> " + to +
-                     ") closes a loop of exactly known rotations with a rotation error of " +
-                     std::to_string(gap) + " rad"};
+        return m.roll_back("AT '" + name + "' (" + from + " -> " + to +
+                           ") closes a loop of exactly known rotations with a rotation error of " +
+                           std::to_string(gap) + " rad");
       }
     }
     m.factors.push_back(f);
-    if (Status s = m.measurement(m.factors.back()); !s) return Error{s.message()};
+    if (Status s = m.measurement(m.factors.back()); !s) return m.roll_back(s.message());
     rep.kind = StepKind::kMeasurement;
     ++m.stats.measurements;
   } else {
     const bool new_to = !fj.has_value();
     auto nf = m.net.add_frame(new_to ? to : from);
-    if (!nf) return nf.error();
+    if (!nf) return m.roll_back(nf.error().message);
     const FrameId n = nf.value();
     f.i = new_to ? *fi : n;
     f.j = new_to ? n : *fj;
@@ -573,11 +636,11 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
     m.x0.push_back(new_to ? compose(m.current(*fi), at.mean)
                           : compose(m.current(*fj), inverse(at.mean)));
     if (!m.chol) {
-      if (Status s = m.refactor(64); !s) return Error{s.message()};
+      if (Status s = m.refactor(64); !s) return m.roll_back(s.message());
     }
     // (the factor joins the list once the new frame has its block: a refactor for capacity
     // inside add_frame_through must not see it)
-    if (Status s = m.add_frame_through(f, n); !s) return Error{s.message()};
+    if (Status s = m.add_frame_through(f, n); !s) return m.roll_back(s.message());
     m.factors.push_back(f);
     rep.kind = StepKind::kMotion;
     rep.frame = n;
@@ -588,7 +651,8 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
     (void)m.net.add_at(name + "#" + std::to_string(m.net.at_count()), m.factors.back().i,
                        m.factors.back().j, at, noise);
   }
-  if (Status s = m.settle(rep); !s) return Error{s.message()};
+  if (Status s = m.settle(rep); !s) return m.roll_back(s.message());
+  m.checkpoint.reset();
   return rep;
 }
 

@@ -328,6 +328,65 @@ TEST(Recursive, BadInputIsAnErrorAndLeavesTheMapUnchanged) {
   EXPECT_FALSE(r.relative(0, 5).ok());
 }
 
+// Found by fuzz_recursive (this session's campaign, after 1.5 million inputs): a loop closure
+// contradicting its motions by two thousand kilometres is applied, the re-linearisation at the
+// exploded estimate fails (a singular information matrix), and the refused AT left the map's
+// poses moved by 1e7 m. A failing step now puts the map back: frames, ATs, linearisation point
+// and factor as before, and the next AT goes in as if the bad one had never come.
+TEST(Recursive, AStepThatFailsLeavesTheMapAsItWas) {
+  const std::string log =
+      "angles degrees\n"
+      "at B w v  3.78 -2074 -8   cov 0.030 0.004 0.0002  0.015 0.0001  0.0012\n"
+      "at C t v  1.2 -1.8 -35   cov 0.008 0.001 0.0000  0.006 0.0001  0.0004\n"
+      "at D t u  0.5 -2E6 -60   cov 0.012 0.003 0.0001  0.010 0.0000  0.0006\n"
+      "at E u v -0.30  1.05  32   cov 0.009 0.000 0.0001  0.010 0.0002  0.0005\n";
+  auto l = io::parse_network<Pose2>(log, "found.atn");
+  ASSERT_TRUE(l.ok()) << l.error().message;
+  const auto& net = l->network;
+  RecursiveOptions o;
+  o.relinearise_interval = 3;
+  o.relinearise_threshold = 0.05;
+  RecursiveEstimator<Pose2> map(o), twin(o);
+  ASSERT_TRUE(map.start("w").ok());
+  ASSERT_TRUE(twin.start("w").ok());
+  auto add = [&](RecursiveEstimator<Pose2>& m, AtId k) {
+    const auto& e = net.at(k);
+    return m.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
+  };
+  for (AtId k = 0; k < 3; ++k) {
+    ASSERT_TRUE(add(map, k).ok());
+    ASSERT_TRUE(add(twin, k).ok());
+  }
+  const auto before = map.poses();
+  const double chi2_before = map.chi2();
+  auto e = add(map, 3);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("the AT was not added: the map is as it was"), std::string::npos)
+      << e.error().message;
+  EXPECT_EQ(map.network().frame_count(), 4);
+  EXPECT_EQ(map.network().at_count(), 3);
+  const auto after = map.poses();
+  ASSERT_EQ(after.size(), before.size());
+  for (std::size_t f = 0; f < before.size(); ++f)
+    EXPECT_LT((before[f].vector() - after[f].vector()).norm(), 1e-9 * (1 + before[f].vector().norm()))
+        << f;
+  EXPECT_NEAR(map.chi2(), chi2_before, 1e-9 * (1 + chi2_before));
+  // The factor is rebuilt from the same ATs at the same linearisation point, in a fresh
+  // elimination order: equal to rounding, which this map (a frame 2,000 km out on a heading
+  // known to 2.7°: position variances of 5e9 m² beside 2e-3 rad²) amplifies to about 1e-3.
+  const auto cov_u = map.relative(0, 3), twin_u = twin.relative(0, 3);
+  ASSERT_TRUE(cov_u.ok() && twin_u.ok());
+  EXPECT_LT((cov_u->cov - twin_u->cov).norm(), 1e-3 * twin_u->cov.norm());
+  // The map goes on as the twin that never saw the bad AT.
+  AT2 odo{Pose2(1, 0, 0.1), Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal()};
+  ASSERT_TRUE(map.add("next", "u", "x", odo).ok());
+  ASSERT_TRUE(twin.add("next", "u", "x", odo).ok());
+  const auto a = map.relative(0, 4), b = twin.relative(0, 4);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_LT((a->mean.vector() - b->mean.vector()).norm(), 1e-9 * (1 + b->mean.vector().norm()));
+  EXPECT_LT((a->cov - b->cov).norm(), 1e-3 * b->cov.norm());
+}
+
 // Found by fuzz_recursive: a map with only its reference (every AT refused so far) has no factor
 // yet; every query must still answer (the reference's own pose, a zero relation).
 TEST(Recursive, AMapWithOnlyItsReferenceAnswers) {

@@ -108,6 +108,10 @@ class Network {
   int frame_count() const { return static_cast<int>(frames_.size()); }
   int at_count() const { return static_cast<int>(ats_.size()); }
 
+  /// Removes the ATs after the first `ats` and the frames after the first `frames` (the newest:
+  /// undoing additions). The remaining ATs must not refer to a removed frame.
+  void truncate(int frames, int ats);
+
   /// Reserves room for this many frames and ATs.
   void reserve(int frames, int ats) {
     frames_.reserve(frames);
