@@ -86,6 +86,24 @@ std::set<std::string> with_solve_options(std::set<std::string> s) {
   return s;
 }
 
+namespace {
+
+// The option --name, if given, into `out`: a whole number in [lo, hi], else false with the error
+// "--name must be <what>".
+bool read_whole(Args& a, const std::string& name, double lo, double hi, const char* what, int& out,
+                std::string& error) {
+  auto v = a.number(name);
+  if (!v) return true;
+  if (!(*v >= lo && *v <= hi) || *v != static_cast<int>(*v)) {
+    error = "--" + name + " must be " + what;
+    return false;
+  }
+  out = static_cast<int>(*v);
+  return true;
+}
+
+}  // namespace
+
 bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
   using namespace atnet::graph;
   auto& e = s.estimate;
@@ -134,27 +152,19 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
     if (!(*v > 0)) return error = "--robust-scale must be positive", false;
     e.loss_scale = *v;
   }
-  if (auto v = a.number("max-iterations")) {
-    if (!(*v >= 1 && *v <= 1e6) || *v != static_cast<int>(*v)) {
-      return error = "--max-iterations must be a whole number from 1 to 1000000", false;
-    }
-    e.max_iterations = static_cast<int>(*v);
-  }
-  if (auto v = a.number("threads")) {
-    if (!(*v >= 1 && *v <= 256) || *v != static_cast<int>(*v)) {
-      return error = "--threads must be a whole number from 1 to 256", false;
-    }
-    e.threads = static_cast<int>(*v);
+  if (!read_whole(a, "max-iterations", 1, 1e6, "a whole number from 1 to 1000000", e.max_iterations,
+                  error) ||
+      !read_whole(a, "threads", 1, 256, "a whole number from 1 to 256", e.threads, error)) {
+    return false;
   }
   if (auto r = a.option("reference")) s.reference_name = *r;
   if (auto v = a.number("relinearise-threshold")) {
     if (!(*v >= 0)) return error = "--relinearise-threshold must be >= 0", false;
     s.recursive.relinearise_threshold = *v;
   }
-  if (auto v = a.number("relinearise-interval")) {
-    if (!(*v >= 1 && *v <= 1e9) || *v != static_cast<int>(*v))
-      return error = "--relinearise-interval must be a whole number >= 1", false;
-    s.recursive.relinearise_interval = static_cast<int>(*v);
+  if (!read_whole(a, "relinearise-interval", 1, 1e9, "a whole number >= 1",
+                  s.recursive.relinearise_interval, error)) {
+    return false;
   }
   if (auto g = a.number("gate")) {
     if (!(*g > 0 && *g < 1)) return error = "--gate must be a probability in (0, 1)", false;

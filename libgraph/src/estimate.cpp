@@ -226,14 +226,13 @@ double chi2(const Network<Pose>& net, const std::vector<Pose>& poses) {
 
 namespace {
 
-// initial_values on the network's analysed block pattern (`pattern`: of index_frames(ref); the
-// estimator shares it with its normal equations).
+// initial_values on the free frames' index `ix` (of `ref`) and its analysed block pattern (the
+// estimator shares both with its normal equations).
 template <class Pose>
 Expected<std::vector<Pose>> start_values(const Network<Pose>& net,
                                          const std::vector<FrameId>& ref, Initialisation how,
-                                         Initialisation* used, const Weights<Pose>& weights,
-                                         const detail::PatternPtr& pattern) {
-  const Weights<Pose>* w = &weights;
+                                         Initialisation* used, const Weights<Pose>& w,
+                                         const Index& ix, const detail::PatternPtr& pattern) {
   const bool file_poses = std::any_of(net.frames().begin(), net.frames().end(),
                                       [](const auto& f) { return f.initial.has_value(); });
   auto start = [&](Initialisation which) -> Expected<std::vector<Pose>> {
@@ -247,9 +246,8 @@ Expected<std::vector<Pose>> start_values(const Network<Pose>& net,
     std::vector<Pose> out(net.frame_count());
     for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
     if (which == Initialisation::kChordal) {
-      const Index ix = index_frames(net.frame_count(), ref);
-      if (Status s = chordal_rotations(net, ix, *w, out, pattern); !s) return Error{s.message()};
-      if (Status s = solve_translations(net, ix, translation_information(net, *w), out, pattern);
+      if (Status s = chordal_rotations(net, ix, w, out, pattern); !s) return Error{s.message()};
+      if (Status s = solve_translations(net, ix, translation_information(net, w), out, pattern);
           !s) {
         return Error{s.message()};
       }
@@ -282,7 +280,7 @@ Expected<std::vector<Pose>> initial_values(const Network<Pose>& net,
   auto w = weights_of(net);
   if (!w) return w.error();
   const Index ix = index_frames(net.frame_count(), ref);
-  return start_values(net, ref, how, used, w.value(),
+  return start_values(net, ref, how, used, w.value(), ix,
                       BlockPattern::analyse(ix.free, block_pairs(net, ix)));
 }
 
@@ -337,14 +335,14 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
   // systems and the normal equations.
   const auto pattern = BlockPattern::analyse(ix.free, block_pairs(net, ix));
   auto init = start_values(net, est.reference, o.initialisation, &est.initialisation, w.value(),
-                           pattern);
+                           ix, pattern);
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
   detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value(), pattern);
   FixedBlockCholesky<B>& chol = ne.chol;
-  chol.set_threads(o.threads > 0 ? o.threads
-                                 : std::max(1, static_cast<int>(std::thread::hardware_concurrency())));
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  chol.set_threads(o.threads > 0 ? o.threads : cores);
   Eigen::VectorXd& g = ne.g;
 
   auto cost_at = [&](const std::vector<Pose>& poses, double* plain) {

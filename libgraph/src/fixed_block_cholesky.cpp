@@ -1,6 +1,5 @@
 #include "atnet/graph/fixed_block_cholesky.hpp"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <stdexcept>
 #include <string>
@@ -116,7 +115,8 @@ typename FixedBlockCholesky<B>::Slot FixedBlockCholesky<B>::slot(int i, int j) c
   const int a = s_->pinv[i], b = s_->pinv[j];
   if (a == b) return {-1 - a, false};
   const int col = std::max(a, b), row = std::min(a, b);
-  const auto first = s_->a_row.begin() + s_->a_start[col], last = s_->a_row.begin() + s_->a_start[col + 1];
+  const auto first = s_->a_row.begin() + s_->a_start[col],
+             last = s_->a_row.begin() + s_->a_start[col + 1];
   const auto it = std::lower_bound(first, last, row);
   if (it == last || *it != row) throw std::logic_error("block not in the pattern");
   // The stored block is (row, col) of P H Pᵀ: H(i, j) itself when i comes first.
@@ -177,7 +177,8 @@ void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
   std::make_heap(heap.begin(), heap.end(), by_weight);
   double peeled_work = 0.0, best = total;
   auto spread = [&](std::vector<int> subtrees, std::vector<std::vector<int>>* out) {
-    std::sort(subtrees.begin(), subtrees.end(), [&](int a, int b) { return weight[a] > weight[b]; });
+    std::sort(subtrees.begin(), subtrees.end(),
+              [&](int a, int b) { return weight[a] > weight[b]; });
     std::vector<double> load(threads, 0.0);
     if (out) out->assign(threads, {});
     for (int s : subtrees) {
@@ -289,7 +290,8 @@ Eigen::MatrixXd FixedBlockCholesky<B>::solve(const Eigen::MatrixXd& rhs) const {
     for (int k = 0; k < n_; ++k) y[k] = rhs.col(c).template segment<B>(B * s_->order[k]);
     for (int i = 0; i < n_; ++i) {  // L z = y, by columns
       y[i] = l_diag_inv_[i] * y[i];
-      for (int p = s_->l_start[i]; p < s_->l_start[i + 1]; ++p) y[s_->l_row[p]].noalias() -= l_[p] * y[i];
+      for (int p = s_->l_start[i]; p < s_->l_start[i + 1]; ++p)
+        y[s_->l_row[p]].noalias() -= l_[p] * y[i];
     }
     for (int i = n_ - 1; i >= 0; --i) {  // Lᵀ w = z
       Vec v = y[i];

@@ -17,8 +17,8 @@ Expected<FrameId> Network<Pose>::add_frame(const std::string& name, std::optiona
 template <class Pose>
 void Network<Pose>::truncate(int frames, int ats) {
   while (at_count() > ats) {
-    if (auto it = at_index_.find(ats_.back().name); it != at_index_.end() && it->second == at_count() - 1)
-      at_index_.erase(it);
+    auto it = at_index_.find(ats_.back().name);
+    if (it != at_index_.end() && it->second == at_count() - 1) at_index_.erase(it);
     ats_.pop_back();
   }
   while (frame_count() > frames) {

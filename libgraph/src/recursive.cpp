@@ -597,6 +597,17 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
   if (mode == 1) {
     if (Status s = detail::translation_weighable(edge, from, to); !s) return Error{s.message()};
   }
+  // A loop between known frames exists only once the map has a mode, and then it is `mode`.
+  if (fi && fj && mode == 1) {  // the loop must close exactly in rotation
+    const Pose pred = between(m.current(*fi), m.current(*fj));
+    const typename Pose::Tangent d = minus(pred, at.mean);
+    const double gap = d.template tail<kR>().norm();
+    if (gap > 1e-9) {
+      return Error{"AT '" + name + "' (" + from + " -> " + to +
+                   ") closes a loop of exactly known rotations with a rotation error of " +
+                   std::to_string(gap) + " rad"};
+    }
+  }
   // From here on the map changes: any failure puts it back as it was.
   m.begin_step();
   if (m.mode < 0) {
@@ -611,16 +622,6 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
   if (fi && fj) {
     f.i = *fi;
     f.j = *fj;
-    if (m.linear()) {  // the loop must close exactly in rotation
-      const Pose pred = between(m.current(f.i), m.current(f.j));
-      const typename Pose::Tangent d = minus(pred, at.mean);
-      const double gap = d.template tail<kR>().norm();
-      if (gap > 1e-9) {
-        return m.roll_back("AT '" + name + "' (" + from + " -> " + to +
-                           ") closes a loop of exactly known rotations with a rotation error of " +
-                           std::to_string(gap) + " rad");
-      }
-    }
     m.factors.push_back(f);
     if (Status s = m.measurement(m.factors.back()); !s) return m.roll_back(s.message());
     rep.kind = StepKind::kMeasurement;

@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 
 #include "atnet/monte_carlo.hpp"
+#include "support/random_normal_equations.hpp"
 
 namespace atnet::graph {
 namespace {
@@ -20,27 +21,7 @@ TEST(BlockCholesky, SolvesAndMatchesDense) {
   BlockCholesky c(B, n, pairs);
   Rng rng(1);
   Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(B * n, B * n);
-  auto rand_block = [&]() {
-    Eigen::MatrixXd M(B, B);
-    for (int r = 0; r < B; ++r)
-      for (int s = 0; s < B; ++s) M(r, s) = rng.normal();
-    return M;
-  };
-  for (auto [i, j] : pairs) {
-    // Add Jᵀ J for J = [A  Bm] over blocks i, j: SPD contributions.
-    const Eigen::MatrixXd A = rand_block(), Bm = rand_block();
-    c.add(c.slot(i, i), A.transpose() * A);
-    c.add(c.slot(j, j), Bm.transpose() * Bm);
-    c.add(c.slot(i, j), A.transpose() * Bm);
-    dense.block(B * i, B * i, B, B) += A.transpose() * A;
-    dense.block(B * j, B * j, B, B) += Bm.transpose() * Bm;
-    dense.block(B * i, B * j, B, B) += A.transpose() * Bm;
-    dense.block(B * j, B * i, B, B) += Bm.transpose() * A;
-  }
-  for (int k = 0; k < B * n; ++k) {
-    c.add_diagonal(k, 0.5);
-    dense(k, k) += 0.5;
-  }
+  test::add_random_normal_equations(c, B, pairs, 0.5, rng, dense);
   EXPECT_LT((c.dense() - dense).norm(), 1e-12 * dense.norm());
   ASSERT_TRUE(c.factorize().ok());
   Eigen::VectorXd rhs(B * n);

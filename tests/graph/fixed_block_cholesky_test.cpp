@@ -6,6 +6,7 @@
 #include <string>
 
 #include "atnet/monte_carlo.hpp"
+#include "support/random_normal_equations.hpp"
 
 namespace atnet::graph {
 namespace {
@@ -14,7 +15,6 @@ namespace {
 // assembled as Σ Jᵀ J block by block into the factor and into a dense copy.
 template <int B>
 struct Problem {
-  using Block = Eigen::Matrix<double, B, B>;
   int n;
   std::vector<std::pair<int, int>> pairs;
   Eigen::MatrixXd dense;
@@ -35,27 +35,8 @@ struct Problem {
       if (last != n - 1) pairs.push_back({last, n - 1});
     }
   }
-  Block random_block(Rng& rng) {
-    Block M;
-    for (int r = 0; r < B; ++r)
-      for (int s = 0; s < B; ++s) M(r, s) = rng.normal();
-    return M;
-  }
   void assemble(FixedBlockCholesky<B>& c, Rng& rng) {
-    for (auto [i, j] : pairs) {
-      const Block A = random_block(rng), Bm = random_block(rng);
-      c.add(c.slot(i, i), A.transpose() * A);
-      c.add(c.slot(j, j), Bm.transpose() * Bm);
-      c.add(c.slot(i, j), A.transpose() * Bm);
-      dense.block(B * i, B * i, B, B) += A.transpose() * A;
-      dense.block(B * j, B * j, B, B) += Bm.transpose() * Bm;
-      dense.block(B * i, B * j, B, B) += A.transpose() * Bm;
-      dense.block(B * j, B * i, B, B) += Bm.transpose() * A;
-    }
-    for (int k = 0; k < B * n; ++k) {
-      c.add_diagonal(k, 0.1);
-      dense(k, k) += 0.1;
-    }
+    test::add_random_normal_equations(c, B, pairs, 0.1, rng, dense);
   }
 };
 

@@ -4,10 +4,10 @@
 ///
 /// The batch estimator's normal equations have one block per frame (B = 3 in 2-D, 6 in 3-D) and
 /// one off-diagonal block per AT, so every scalar column of a block shares its pattern: working
-/// on whole fixed-size blocks needs no BLAS calls, no threads and no per-factorisation
-/// permutation of the matrix. The ordering (AMD on the blocks), the elimination tree and the
-/// whole pattern of L, row by row, are computed once at construction; factorize() is numeric
-/// only. The interface is BlockCholesky's (slots, add, factorize, solve), without the factor
+/// on whole fixed-size blocks needs no BLAS calls and no per-factorisation permutation of the
+/// matrix. The ordering (AMD on the blocks), the elimination tree and the whole pattern of L,
+/// row by row, are a BlockPattern, analysed once (and shareable); factorize() is numeric only.
+/// The interface is BlockCholesky's (slots, add, factorize, solve), without the factor
 /// modifications, which need CHOLMOD.
 #pragma once
 
@@ -38,8 +38,8 @@ struct BlockPattern {
   /// Row k's pattern of L, each column after those it depends on: r_col[r_start[k] ..) and the
   /// entry of L each is stored at (r_pos).
   std::vector<int> r_start, r_col, r_pos;
-  std::vector<int> parent;        ///< the elimination tree (−1 at a root)
-  std::vector<double> row_work;   ///< each row's cost in block products
+  std::vector<int> parent;       ///< the elimination tree (−1 at a root)
+  std::vector<double> row_work;  ///< each row's cost in block products
 };
 
 template <int B>
@@ -78,7 +78,9 @@ class FixedBlockCholesky {
   /// same operations in the same order whatever the count, so the factor is bitwise the same.
   /// A matrix whose factorisation costs fewer than `min_work` block products stays on one.
   void set_threads(int threads, double min_work = 2e4);
-  int threads() const { return static_cast<int>(bins_.size()) > 1 ? static_cast<int>(bins_.size()) : 1; }
+  int threads() const {
+    return static_cast<int>(bins_.size()) > 1 ? static_cast<int>(bins_.size()) : 1;
+  }
 
   /// Numeric factorisation. An Error names the first block where positive definiteness failed
   /// (or a pivot was not finite); failed_block() gives it.
@@ -103,7 +105,7 @@ class FixedBlockCholesky {
   // The threads' rows (each ascending) and the rows after them; empty bins_: one thread.
   std::vector<std::vector<int>> bins_;
   std::vector<int> top_;
-  mutable std::vector<Block> work_;
+  std::vector<Block> work_;  // zero between rows
 
   bool factor_row(int k);  // false: row k's pivot block is not positive definite
 };
