@@ -20,7 +20,57 @@ target_include_directories(atnet_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/atnet)
 target_link_libraries(atnet_cli PUBLIC atnet::graph_io atnet::graph_ceres Threads::Threads)
 target_compile_options(atnet_cli PRIVATE ${ATNET_WARNINGS})
 
-add_executable(atnet atnet/main.cpp)
-target_link_libraries(atnet PRIVATE atnet_cli)
-target_compile_options(atnet PRIVATE ${ATNET_WARNINGS})
+# The program. Its numerical libraries (Ceres, glog, gflags, SuiteSparse, LAPACK/BLAS on ATLAS and
+# the Fortran runtime) are linked from their static archives where the system has them all:
+# loading the 26 shared libraries they bring took 8 of the 10.7 ms that `atnet --version` took on
+# this project's machine (kernel mappings and symbol lookup), a third of a whole solve of a small log
+# (bench/versus_g2o). The libraries, the Python module and the tests link them as shared libraries.
+option(ATNET_STATIC_NUMERICS "Link the atnet program with static numerical libraries where available" ON)
+add_library(atnet_main OBJECT atnet/main.cpp)
+target_link_libraries(atnet_main PRIVATE atnet_cli)  # (its usage requirements: headers)
+target_compile_options(atnet_main PRIVATE ${ATNET_WARNINGS})
+add_executable(atnet $<TARGET_OBJECTS:atnet_main>)
+set(atnet_static_archives)
+if(ATNET_STATIC_NUMERICS)
+  # In link order: each archive before the ones it needs.
+  foreach(name ceres glog gflags cholmod amd camd ccolamd colamd suitesparseconfig cxsparse lapack
+               f77blas cblas atlas)
+    find_library(ATNET_STATIC_${name} NAMES lib${name}.a)
+    if(NOT ATNET_STATIC_${name})
+      set(atnet_static_archives)
+      message(STATUS "atnet: no static lib${name}.a: the atnet program links shared libraries")
+      break()
+    endif()
+    list(APPEND atnet_static_archives ${ATNET_STATIC_${name}})
+  endforeach()
+  foreach(name gfortran quadmath gomp)
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=lib${name}.a
+                    OUTPUT_VARIABLE archive OUTPUT_STRIP_TRAILING_WHITESPACE)
+    if(atnet_static_archives AND IS_ABSOLUTE "${archive}" AND EXISTS "${archive}")
+      list(APPEND atnet_static_archives ${archive})
+    elseif(atnet_static_archives)
+      message(STATUS "atnet: no static lib${name}.a: the atnet program links shared libraries")
+      set(atnet_static_archives)
+    endif()
+  endforeach()
+  # No static archive of METIS, and glog's unwinder is built without PIC: shared, both.
+  find_library(ATNET_SHARED_metis NAMES metis libmetis.so.5)
+  find_library(ATNET_SHARED_unwind NAMES unwind libunwind.so.8)
+  if(atnet_static_archives AND (NOT ATNET_SHARED_metis OR NOT ATNET_SHARED_unwind))
+    message(STATUS "atnet: METIS or libunwind not found: the atnet program links shared libraries")
+    set(atnet_static_archives)
+  endif()
+endif()
+if(atnet_static_archives)
+  message(STATUS "atnet: the atnet program links static numerical libraries")
+  # The project's own libraries by file, in dependency order, then the archives: CMake's
+  # transitive linking would put the shared CHOLMOD, LAPACK and glog first.
+  target_link_libraries(atnet PRIVATE
+    $<TARGET_FILE:atnet_cli> $<TARGET_FILE:graph_io> $<TARGET_FILE:graph_ceres> $<TARGET_FILE:graph>
+    $<TARGET_FILE:at> ${atnet_static_archives} ${ATNET_SHARED_metis} ${ATNET_SHARED_unwind}
+    Threads::Threads ${CMAKE_DL_LIBS} rt m)
+  add_dependencies(atnet atnet_cli graph_io graph_ceres graph at)
+else()
+  target_link_libraries(atnet PRIVATE atnet_cli)
+endif()
 install(TARGETS atnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
