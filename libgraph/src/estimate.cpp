@@ -242,7 +242,10 @@ Expected<std::vector<Pose>> start_values(const Network<Pose>& net,
       for (FrameId f = 0; f < net.frame_count(); ++f)
         if (net.frame(f).initial) pose[f] = net.frame(f).initial;
     }
-    grow_tree(net, ref, pose);
+    // The chordal relaxation reads only the reference frames' poses and sets every other one
+    // whole; the file's start needs the tree only for frames the file gives no pose.
+    const bool placed = std::all_of(pose.begin(), pose.end(), [](const auto& p) { return p; });
+    if (which != Initialisation::kChordal && !placed) grow_tree(net, ref, pose);
     std::vector<Pose> out(net.frame_count());
     for (FrameId f = 0; f < net.frame_count(); ++f) out[f] = pose[f].value_or(Pose());
     if (which == Initialisation::kChordal) {

@@ -104,8 +104,9 @@ FixedBlockCholesky<B>::FixedBlockCholesky(int block_size,
   if (block_size != B) throw std::logic_error("FixedBlockCholesky: wrong block size");
   diag_.assign(n_, Block::Zero());
   a_.assign(s_->a_row.size(), Block::Zero());
-  l_.assign(s_->l_row.size(), Block::Zero());
-  l_diag_inv_.assign(n_, Block::Zero());
+  // (factorize() writes every block of L before reading it: no zeros first)
+  l_.resize(s_->l_row.size());
+  l_diag_inv_.resize(n_);
   work_.assign(n_, Block::Zero());
 }
 
