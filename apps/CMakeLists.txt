@@ -70,6 +70,9 @@ if(atnet_static_archives)
     $<TARGET_FILE:at> ${atnet_static_archives} ${ATNET_SHARED_metis} ${ATNET_SHARED_unwind}
     Threads::Threads ${CMAKE_DL_LIBS} rt m)
   add_dependencies(atnet atnet_cli graph_io graph_ceres graph at)
+  # The C++ runtime too: resolving the program's thousands of libstdc++ symbols was most of
+  # the dynamic loader's share of a start.
+  target_link_options(atnet PRIVATE -static-libstdc++ -static-libgcc)
 else()
   target_link_libraries(atnet PRIVATE atnet_cli)
 endif()

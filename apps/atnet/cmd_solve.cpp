@@ -335,9 +335,13 @@ int run_solve(const std::vector<std::string>& argv) {
       if (bar) std::fprintf(stderr, "\r[%zu/%zu] %s\033[K", n, files.size(), files[k].c_str());
     }
   };
+  const int workers = std::min<int>(jobs, static_cast<int>(files.size()));
   std::vector<std::thread> pool;
-  for (int t = 0; t < std::min<int>(jobs, static_cast<int>(files.size())); ++t)
-    pool.emplace_back(worker);
+  if (workers <= 1) {
+    worker();  // one file, or --jobs 1: no thread to start (nor its own allocator arena)
+  } else {
+    for (int t = 0; t < workers; ++t) pool.emplace_back(worker);
+  }
   for (auto& t : pool) t.join();
   if (bar) std::fprintf(stderr, "\r\033[K");
   int code = kExitOk;
