@@ -3,6 +3,7 @@ add_library(at
   src/pose2.cpp
   src/pose3.cpp
   src/approx_transform.cpp
+  src/at_kernels.cpp
   src/covariance.cpp
   src/gaussian.cpp
   src/polar.cpp

@@ -7,7 +7,7 @@
 
 #include "atnet/covariance.hpp"
 #include "atnet/so3.hpp"
-#include "atnet/detail/small_cholesky.hpp"
+#include "at_kernels.hpp"
 
 namespace atnet {
 
@@ -95,26 +95,15 @@ ApproxTransform<Pose> compound_chain(std::span<const ApproxTransform<Pose>> chai
 template <class Pose>
 ApproxTransform<Pose> reverse(const ApproxTransform<Pose>& a) {
   if constexpr (Pose::kDof == 6) {
-    // Eq. (6) by blocks: the Jacobian is −[[A, A T], [0, A]] with A = Rᵀ and T = [t]×, so with
-    // C = [[P, Q], [Qᵀ, S]] and X = Q + T S, R C Rᵀ = [[A M Aᵀ, A X Aᵀ], [·, A S Aᵀ]] where
-    // M = P + T Qᵀ − X T (Tᵀ = −T): 3 × 3 products only, and no 6 × 6 Jacobian to fill. (The
-    // result is built whole: a default ApproxTransform would first be zeroed.)
-    using M3 = Eigen::Matrix3d;
-    const M3 A = a.mean.rotation().transpose();
-    const M3 T = so3::hat(a.mean.t);
-    const M3 P = a.cov.template topLeftCorner<3, 3>(), Q = a.cov.template topRightCorner<3, 3>(),
-             S = a.cov.template bottomRightCorner<3, 3>();
-    const M3 X = Q + T * S;
-    const M3 Mid = P + T * Q.transpose() - X * T;
-    typename Pose::Covariance C;
-    C.template topLeftCorner<3, 3>().noalias() = A * Mid * A.transpose();
-    C.template topRightCorner<3, 3>().noalias() = A * X * A.transpose();
-    C.template bottomLeftCorner<3, 3>() = C.template topRightCorner<3, 3>().transpose();
-    C.template bottomRightCorner<3, 3>().noalias() = A * S * A.transpose();
-    Pose3 mean;  // (the conjugate of a unit quaternion needs no normalising)
-    mean.t.noalias() = -A * a.mean.t;
-    mean.q = a.mean.q.conjugate();
-    return {mean, C};
+    // Eq. (6) by blocks of the Jacobian −[[A, A T], [0, A]] (A = Rᵀ, T = [t]×): see
+    // at_kernels.cpp. (The result is built whole: a default ApproxTransform would be zeroed.)
+    const Eigen::Matrix3d R = a.mean.rotation();
+    // (the covariance left unset, then written in place by the kernel: no zeros, no copy)
+    ApproxTransform<Pose> r{Pose3(), typename Pose::Covariance()};
+    detail::reverse3_covariance(R.data(), a.mean.t.data(), a.cov.data(), r.cov.data());
+    r.mean.t.noalias() = -R.transpose() * a.mean.t;
+    r.mean.q = a.mean.q.conjugate();  // (a unit quaternion's conjugate needs no normalising)
+    return r;
   } else {
     typename Pose::Jacobian R;
     const Pose mean = inverse(a.mean, &R);
@@ -153,57 +142,46 @@ Expected<ApproxTransform<Pose>> merge(const ApproxTransform<Pose>& a,
                                       const ApproxTransform<Pose>& b, double exact_tolerance) {
   using M = typename Pose::Jacobian;
   using V = typename Pose::Tangent;
-  const M S = a.cov + b.cov;
   const V d = minus(b.mean, a.mean);  // the innovation, angle wrapped
-  M Kt;                               // Kᵀ = S⁻¹ C_a (S and C_a symmetric)
 
   // Regular unless S is singular after scaling it to a unit diagonal (Jacobi scaling), so that
   // components of very different units or magnitudes (metres of σ 1e3 beside radians of σ 1e-4)
   // are not mistaken for exactly known ones. The scaled matrix D S D (D = diag(S)^(-1/2)) has the
-  // Cholesky factor D L, so its pivots are L_ii² / S_ii: S itself is factored and solved.
-  const V diag = S.diagonal();
-  bool regular = (diag.array() > 0.0).all();
+  // Cholesky factor D L, so its pivots are L_ii² / S_ii: S itself is factored and solved. With
+  // S = L Lᵀ, Y = L⁻¹ C_a and z = L⁻¹ d, the step C_a S⁻¹ d is Yᵀ z and the merged covariance
+  // C_a − C_a S⁻¹ C_a is C_a − Yᵀ Y (half the work of forming the gain): at_kernels.cpp.
+  V step;
+  M Cm;
+  constexpr auto kernel = Pose::kDof == 3 ? detail::merge_kernel3 : detail::merge_kernel6;
+  const bool regular = kernel(a.cov.data(), b.cov.data(), d.data(), step.data(), Cm.data());
   if (regular) {
-    M L;
-    regular = detail::small_cholesky(S, L) &&
-              (L.diagonal().cwiseAbs2().array() / diag.array()).minCoeff() > 1e-12;
-    if (regular) {
-      // With S = L Lᵀ, Y = L⁻¹ C_a and z = L⁻¹ d: the step C_a S⁻¹ d is Yᵀ z and the merged
-      // covariance C_a − C_a S⁻¹ C_a is C_a − Yᵀ Y (half the work of forming the gain).
-      M Y = a.cov;
-      V z = d;
-      detail::small_forward_solve(L, Y);
-      detail::small_forward_solve(L, z);
-      ApproxTransform<Pose> r{plus(a.mean, V(Y.transpose() * z)),  // Eq. (10)
-                              detail::small_downdate(a.cov, Y)};    // Eq. (9)
-      if (!is_finite(r)) return finite_or_error(std::move(r), "merging");
-      return r;
+    ApproxTransform<Pose> r{plus(a.mean, step), Cm};  // Eqs. (10) and (9)
+    if (!is_finite(r)) return finite_or_error(std::move(r), "merging");
+    return r;
+  }
+  // Some direction is claimed exactly by both: use the pseudo-inverse on S's range and check
+  // that the two means agree along its null space.
+  const M S = a.cov + b.cov;
+  Eigen::SelfAdjointEigenSolver<M> es(S);
+  const V lambda = es.eigenvalues();
+  const M& U = es.eigenvectors();
+  const double lmax = std::max(lambda.maxCoeff(), 0.0);
+  V inv = V::Zero();
+  for (int i = 0; i < Pose::kDof; ++i) {
+    if (lambda(i) > 1e-12 * lmax && lambda(i) > 0.0) {
+      inv(i) = 1.0 / lambda(i);
+      continue;
+    }
+    const double gap = U.col(i).dot(d);
+    if (std::abs(gap) > exact_tolerance) {
+      std::ostringstream os;
+      os << "merge: both ATs claim to know the component along " << format_vector(U.col(i))
+         << " exactly, but their means differ by " << gap << " in it (tolerance "
+         << exact_tolerance << ")";
+      return Error{os.str()};
     }
   }
-  if (!regular) {
-    // Some direction is claimed exactly by both: use the pseudo-inverse on S's range and check
-    // that the two means agree along its null space.
-    Eigen::SelfAdjointEigenSolver<M> es(S);
-    const V lambda = es.eigenvalues();
-    const M& U = es.eigenvectors();
-    const double lmax = std::max(lambda.maxCoeff(), 0.0);
-    V inv = V::Zero();
-    for (int i = 0; i < Pose::kDof; ++i) {
-      if (lambda(i) > 1e-12 * lmax && lambda(i) > 0.0) {
-        inv(i) = 1.0 / lambda(i);
-        continue;
-      }
-      const double gap = U.col(i).dot(d);
-      if (std::abs(gap) > exact_tolerance) {
-        std::ostringstream os;
-        os << "merge: both ATs claim to know the component along " << format_vector(U.col(i))
-           << " exactly, but their means differ by " << gap << " in it (tolerance "
-           << exact_tolerance << ")";
-        return Error{os.str()};
-      }
-    }
-    Kt = U * inv.asDiagonal() * U.transpose() * a.cov;
-  }
+  const M Kt = U * inv.asDiagonal() * U.transpose() * a.cov;  // Kᵀ = S⁺ C_a
   ApproxTransform<Pose> r;
   r.mean = plus(a.mean, V(Kt.transpose() * d));            // Eq. (10)
   r.cov = symmetrized(M(a.cov - Kt.transpose() * a.cov));  // Eq. (9)

@@ -46,19 +46,4 @@ Eigen::Matrix<double, N, N> small_lower_inverse(const Eigen::Matrix<double, N, N
   return X;
 }
 
-// C − Yᵀ Y for symmetric C, from C's lower triangle, exactly symmetric.
-template <int N>
-Eigen::Matrix<double, N, N> small_downdate(const Eigen::Matrix<double, N, N>& C,
-                                           const Eigen::Matrix<double, N, N>& Y) {
-  Eigen::Matrix<double, N, N> R;
-  for (int j = 0; j < N; ++j) {
-    for (int i = j; i < N; ++i) {
-      double s = C(i, j);
-      for (int k = 0; k < N; ++k) s -= Y(k, i) * Y(k, j);
-      R(i, j) = R(j, i) = s;
-    }
-  }
-  return R;
-}
-
 }  // namespace atnet::detail

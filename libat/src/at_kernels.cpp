@@ -1,0 +1,202 @@
+#include "at_kernels.hpp"
+
+#include <cmath>
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
+// Each entry point is cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline, and the
+// loader's resolver picks one per process (GNU ifunc). Elsewhere: one plain version.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define ATNET_CLONED __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define ATNET_CLONED
+#endif
+
+namespace atnet::detail {
+namespace {
+
+template <int N>
+[[gnu::always_inline]] inline bool merge_body(const double* Ca, const double* Cb, const double* d,
+                                              double* step, double* Cm) {
+  double S[N * N];
+  for (int k = 0; k < N * N; ++k) S[k] = Ca[k] + Cb[k];
+  // S = L Lᵀ with the reciprocals of L's diagonal kept (one division per pivot).
+  double L[N][N] = {};
+  double inv[N];
+  for (int j = 0; j < N; ++j) {
+    const double sjj = S[j * N + j];
+    double p = sjj;
+    for (int k = 0; k < j; ++k) p -= L[j][k] * L[j][k];
+    if (!(sjj > 0.0) || !(p > 1e-12 * sjj) || !std::isfinite(p)) return false;
+    const double ljj = std::sqrt(p);
+    L[j][j] = ljj;
+    inv[j] = 1.0 / ljj;
+    for (int i = j + 1; i < N; ++i) {
+      double s = S[j * N + i];
+      for (int k = 0; k < j; ++k) s -= L[i][k] * L[j][k];
+      L[i][j] = s * inv[j];
+    }
+  }
+  // Y = L⁻¹ Ca (row i of Y from the rows above it), z = L⁻¹ d.
+  double Y[N][N], z[N];
+  for (int i = 0; i < N; ++i) {
+    double zi = d[i];
+    for (int c = 0; c < N; ++c) Y[i][c] = Ca[c * N + i];
+    for (int k = 0; k < i; ++k) {
+      const double l = L[i][k];
+      zi -= l * z[k];
+      for (int c = 0; c < N; ++c) Y[i][c] -= l * Y[k][c];
+    }
+    z[i] = zi * inv[i];
+    for (int c = 0; c < N; ++c) Y[i][c] *= inv[i];
+  }
+  for (int c = 0; c < N; ++c) {
+    double s = 0.0;
+    for (int k = 0; k < N; ++k) s += Y[k][c] * z[k];
+    step[c] = s;
+  }
+  for (int j = 0; j < N; ++j) {
+    for (int i = j; i < N; ++i) {
+      double s = Ca[j * N + i];
+      for (int k = 0; k < N; ++k) s -= Y[k][i] * Y[k][j];
+      Cm[j * N + i] = s;
+      Cm[i * N + j] = s;
+    }
+  }
+  return true;
+}
+
+// The reversal's covariance (see reverse3_covariance below), with A = Rᵀ given by rows, u = A t
+// and the columns of C read through the pointer: the portable version.
+void reverse3_plain(const double A[3][3], const double u[3], const double* C, double* out) {
+  auto cong = [&A](const double* Cb, double M[3][3]) {  // A M Aᵀ of the block at Cb
+    double AM[3][3];
+    for (int r = 0; r < 3; ++r)
+      for (int l = 0; l < 3; ++l)
+        AM[r][l] = A[r][0] * Cb[l * 6] + A[r][1] * Cb[l * 6 + 1] + A[r][2] * Cb[l * 6 + 2];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) M[r][c] = AM[r][0] * A[c][0] + AM[r][1] * A[c][1] + AM[r][2] * A[c][2];
+  };
+  double P[3][3], Q[3][3], S[3][3], X[3][3];
+  cong(C, P);
+  cong(C + 18, Q);
+  cong(C + 21, S);
+  for (int r = 0; r < 3; ++r) {
+    const int r1 = (r + 1) % 3, r2 = (r + 2) % 3;
+    for (int c = 0; c < 3; ++c) X[r][c] = Q[r][c] + u[r1] * S[r2][c] - u[r2] * S[r1][c];
+  }
+  for (int r = 0; r < 3; ++r) {
+    const int r1 = (r + 1) % 3, r2 = (r + 2) % 3;
+    for (int c = 0; c < 3; ++c) {
+      const int c1 = (c + 1) % 3, c2 = (c + 2) % 3;
+      out[c * 6 + r] = P[r][c] + (u[r1] * Q[c][r2] - u[r2] * Q[c][r1]) +
+                       (u[c1] * X[r][c2] - u[c2] * X[r][c1]);
+      out[(c + 3) * 6 + r] = X[r][c];
+      out[r * 6 + c + 3] = X[r][c];
+      out[(c + 3) * 6 + r + 3] = S[r][c];
+    }
+  }
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#define ATNET_HAVE_AVX2_KERNEL 1
+// The same with AVX2 and FMA: a column of a 3 × 3 block in lanes 0–2 of a register, every
+// scalar factor broadcast from memory.
+// (A M Aᵀ) column c = Σ_l (A M)_l A(c, l), (A M) column l = Σ_k a_k M(k, l), for the block M of
+// C at Cb (a_k: column k of A).
+__attribute__((target("avx2,fma"))) inline void congruence_avx2(__m256d a0, __m256d a1,
+                                                                __m256d a2, const double A[3][3],
+                                                                const double* Cb, __m256d M[3]) {
+  __m256d am[3];
+  for (int l = 0; l < 3; ++l) {
+    __m256d v = _mm256_mul_pd(a0, _mm256_broadcast_sd(Cb + l * 6));
+    v = _mm256_fmadd_pd(a1, _mm256_broadcast_sd(Cb + l * 6 + 1), v);
+    am[l] = _mm256_fmadd_pd(a2, _mm256_broadcast_sd(Cb + l * 6 + 2), v);
+  }
+  for (int c = 0; c < 3; ++c) {
+    __m256d v = _mm256_mul_pd(am[0], _mm256_broadcast_sd(&A[c][0]));
+    v = _mm256_fmadd_pd(am[1], _mm256_broadcast_sd(&A[c][1]), v);
+    M[c] = _mm256_fmadd_pd(am[2], _mm256_broadcast_sd(&A[c][2]), v);
+  }
+}
+
+__attribute__((target("avx2,fma"))) void reverse3_avx2(const double A[3][3], const double u[3],
+                                                       const double* C, double* out) {
+  const __m256d a0 = _mm256_setr_pd(A[0][0], A[1][0], A[2][0], 0.0);
+  const __m256d a1 = _mm256_setr_pd(A[0][1], A[1][1], A[2][1], 0.0);
+  const __m256d a2 = _mm256_setr_pd(A[0][2], A[1][2], A[2][2], 0.0);
+  __m256d P[3], Q[3], S[3], X[3];
+  congruence_avx2(a0, a1, a2, A, C, P);
+  congruence_avx2(a0, a1, a2, A, C + 18, Q);
+  congruence_avx2(a0, a1, a2, A, C + 21, S);
+  alignas(32) double q[3][4], sm[3][4], x[3][4];
+  for (int c = 0; c < 3; ++c) {
+    _mm256_store_pd(q[c], Q[c]);
+    _mm256_store_pd(sm[c], S[c]);
+  }
+  // Columns of [u]×: (0, u2, −u1), (−u2, 0, u0), (u1, −u0, 0); its rows for X [u]×ᵀ.
+  const __m256d w0 = _mm256_setr_pd(0.0, u[2], -u[1], 0.0);
+  const __m256d w1 = _mm256_setr_pd(-u[2], 0.0, u[0], 0.0);
+  const __m256d w2 = _mm256_setr_pd(u[1], -u[0], 0.0, 0.0);
+  const double ux[3][3] = {{0.0, -u[2], u[1]}, {u[2], 0.0, -u[0]}, {-u[1], u[0], 0.0}};
+  for (int c = 0; c < 3; ++c) {  // X = Q̃ + [u]× S̃
+    __m256d v = _mm256_fmadd_pd(w0, _mm256_broadcast_sd(&sm[c][0]), Q[c]);
+    v = _mm256_fmadd_pd(w1, _mm256_broadcast_sd(&sm[c][1]), v);
+    X[c] = _mm256_fmadd_pd(w2, _mm256_broadcast_sd(&sm[c][2]), v);
+    _mm256_store_pd(x[c], X[c]);
+  }
+  for (int c = 0; c < 3; ++c) {  // P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, column c
+    __m256d v = _mm256_fmadd_pd(w0, _mm256_broadcast_sd(&q[0][c]), P[c]);
+    v = _mm256_fmadd_pd(w1, _mm256_broadcast_sd(&q[1][c]), v);
+    v = _mm256_fmadd_pd(w2, _mm256_broadcast_sd(&q[2][c]), v);
+    v = _mm256_fmadd_pd(X[0], _mm256_broadcast_sd(&ux[c][0]), v);
+    v = _mm256_fmadd_pd(X[1], _mm256_broadcast_sd(&ux[c][1]), v);
+    v = _mm256_fmadd_pd(X[2], _mm256_broadcast_sd(&ux[c][2]), v);
+    alignas(32) double tl[4];
+    _mm256_store_pd(tl, v);
+    for (int r = 0; r < 3; ++r) {
+      out[c * 6 + r] = tl[r];
+      out[c * 6 + 3 + r] = x[r][c];  // Xᵀ
+      out[(c + 3) * 6 + r] = x[c][r];
+      out[(c + 3) * 6 + 3 + r] = sm[c][r];
+    }
+  }
+}
+#endif
+
+}  // namespace
+
+ATNET_CLONED bool merge_kernel3(const double* Ca, const double* Cb, const double* d, double* step,
+                                double* Cm) {
+  return merge_body<3>(Ca, Cb, d, step, Cm);
+}
+
+ATNET_CLONED bool merge_kernel6(const double* Ca, const double* Cb, const double* d, double* step,
+                                double* Cm) {
+  return merge_body<6>(Ca, Cb, d, step, Cm);
+}
+
+// Rotating first: with A T Aᵀ = [u]× for u = A t, J C Jᵀ = G (Ã C Ãᵀ) Gᵀ where Ã = diag(A, A)
+// and G = [[I, [u]×], [0, I]]. So with P̃, Q̃, S̃ the rotated blocks of C and X = Q̃ + [u]× S̃:
+// the result is [[P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, X], [Xᵀ, S̃]] — three congruences and cross products.
+// Rotating first: with A T Aᵀ = [u]× for u = A t, J C Jᵀ = G (Ã C Ãᵀ) Gᵀ where Ã = diag(A, A)
+// and G = [[I, [u]×], [0, I]]. With P̃, Q̃, S̃ the rotated blocks of C and X = Q̃ + [u]× S̃, the
+// result is [[P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, X], [Xᵀ, S̃]]: three congruences and products with the
+// skew matrix. The AVX2 version where the processor has it (decided once).
+void reverse3_covariance(const double* R, const double* t, const double* C, double* out) {
+  double A[3][3];  // A = Rᵀ: A[r][c] = R(c, r), R stored by column
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A[r][c] = R[r * 3 + c];
+  const double u[3] = {A[0][0] * t[0] + A[0][1] * t[1] + A[0][2] * t[2],
+                       A[1][0] * t[0] + A[1][1] * t[1] + A[1][2] * t[2],
+                       A[2][0] * t[0] + A[2][1] * t[1] + A[2][2] * t[2]};
+#ifdef ATNET_HAVE_AVX2_KERNEL
+  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2) return reverse3_avx2(A, u, C, out);
+#endif
+  reverse3_plain(A, u, C, out);
+}
+
+}  // namespace atnet::detail

@@ -1,0 +1,21 @@
+// Internal to libat: the arithmetic of merging (Eqs. 8–10) and of the 3-D reversal's covariance
+// (Eq. 6) on plain arrays of doubles, so that each is compiled twice — for the baseline x86-64
+// and for processors with AVX2 and FMA (x86-64-v3), chosen once at load time — without giving
+// Eigen's types a second, incompatible alignment. Matrices are N × N, stored by column as Eigen
+// stores them; symmetric inputs are read whole.
+#pragma once
+
+namespace atnet::detail {
+
+/// With S = Ca + Cb = L Lᵀ, Y = L⁻¹ Ca and z = L⁻¹ d: step = Yᵀ z (the gain times the
+/// innovation d) and Cm = Ca − Yᵀ Y (exactly symmetric). False, with nothing written, when S is
+/// not positive definite after scaling to a unit diagonal (a pivot L_jj² ≤ 1e-12 S_jj: a
+/// component both ATs claim to know exactly) or not finite.
+bool merge_kernel3(const double* Ca, const double* Cb, const double* d, double* step, double* Cm);
+bool merge_kernel6(const double* Ca, const double* Cb, const double* d, double* step, double* Cm);
+
+/// The covariance of a reversed 3-D AT: J C Jᵀ with J = −[[A, A T], [0, A]], A = Rᵀ (R given
+/// by column) and T = [t]×, for C (6 × 6) in (translation, rotation) order.
+void reverse3_covariance(const double* R, const double* t, const double* C, double* out);
+
+}  // namespace atnet::detail
