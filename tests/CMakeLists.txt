@@ -26,6 +26,7 @@ add_executable(at_tests
   at/sensing_test.cpp
   at/first_order_test_test.cpp
   at/unscented_test.cpp
+  at/at_kernels_test.cpp
 )
 target_link_libraries(at_tests PRIVATE atnet_test_support GTest::gtest_main)
 gtest_discover_tests(at_tests DISCOVERY_TIMEOUT 60)

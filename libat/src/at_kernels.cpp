@@ -6,8 +6,9 @@
 #include <immintrin.h>
 #endif
 
-// Each entry point is cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline, and the
-// loader's resolver picks one per process (GNU ifunc). Elsewhere: one plain version.
+// The merging kernels are cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline, and
+// the loader's resolver picks one per process (GNU ifunc); elsewhere one plain version. The
+// reversal has a hand-vectorised AVX2 version, chosen at run time.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define ATNET_CLONED __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
@@ -68,9 +69,12 @@ template <int N>
   return true;
 }
 
-// The reversal's covariance (see reverse3_covariance below), with A = Rᵀ given by rows, u = A t
-// and the columns of C read through the pointer: the portable version.
-void reverse3_plain(const double A[3][3], const double u[3], const double* C, double* out) {
+// The reversal's covariance J C Jᵀ, J = −[[A, A T], [0, A]], rotating first: with A T Aᵀ = [u]×
+// for u = A t, J C Jᵀ = G (Ã C Ãᵀ) Gᵀ where Ã = diag(A, A) and G = [[I, [u]×], [0, I]]. With P̃,
+// Q̃, S̃ the rotated blocks of C and X = Q̃ + [u]× S̃, the result is
+// [[P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, X], [Xᵀ, S̃]]: three congruences and products with the skew matrix.
+// A = Rᵀ by rows, u = A t; the portable version.
+void reverse3_plain_rotated(const double A[3][3], const double u[3], const double* C, double* out) {
   auto cong = [&A](const double* Cb, double M[3][3]) {  // A M Aᵀ of the block at Cb
     double AM[3][3];
     for (int r = 0; r < 3; ++r)
@@ -102,8 +106,6 @@ void reverse3_plain(const double A[3][3], const double u[3], const double* C, do
 
 #if defined(__GNUC__) && defined(__x86_64__)
 #define ATNET_HAVE_AVX2_KERNEL 1
-// The same with AVX2 and FMA: a column of a 3 × 3 block in lanes 0–2 of a register, every
-// scalar factor broadcast from memory.
 // (A M Aᵀ) column c = Σ_l (A M)_l A(c, l), (A M) column l = Σ_k a_k M(k, l), for the block M of
 // C at Cb (a_k: column k of A).
 __attribute__((target("avx2,fma"))) inline void congruence_avx2(__m256d a0, __m256d a1,
@@ -122,8 +124,11 @@ __attribute__((target("avx2,fma"))) inline void congruence_avx2(__m256d a0, __m2
   }
 }
 
-__attribute__((target("avx2,fma"))) void reverse3_avx2(const double A[3][3], const double u[3],
-                                                       const double* C, double* out) {
+// The same with AVX2 and FMA: a column of a 3 × 3 block in lanes 0–2 of a register, every
+// scalar factor broadcast from memory.
+__attribute__((target("avx2,fma"))) void reverse3_avx2_rotated(const double A[3][3],
+                                                               const double u[3], const double* C,
+                                                               double* out) {
   const __m256d a0 = _mm256_setr_pd(A[0][0], A[1][0], A[2][0], 0.0);
   const __m256d a1 = _mm256_setr_pd(A[0][1], A[1][1], A[2][1], 0.0);
   const __m256d a2 = _mm256_setr_pd(A[0][2], A[1][2], A[2][2], 0.0);
@@ -178,25 +183,39 @@ ATNET_CLONED bool merge_kernel6(const double* Ca, const double* Cb, const double
   return merge_body<6>(Ca, Cb, d, step, Cm);
 }
 
-// Rotating first: with A T Aᵀ = [u]× for u = A t, J C Jᵀ = G (Ã C Ãᵀ) Gᵀ where Ã = diag(A, A)
-// and G = [[I, [u]×], [0, I]]. So with P̃, Q̃, S̃ the rotated blocks of C and X = Q̃ + [u]× S̃:
-// the result is [[P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, X], [Xᵀ, S̃]] — three congruences and cross products.
-// Rotating first: with A T Aᵀ = [u]× for u = A t, J C Jᵀ = G (Ã C Ãᵀ) Gᵀ where Ã = diag(A, A)
-// and G = [[I, [u]×], [0, I]]. With P̃, Q̃, S̃ the rotated blocks of C and X = Q̃ + [u]× S̃, the
-// result is [[P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, X], [Xᵀ, S̃]]: three congruences and products with the
-// skew matrix. The AVX2 version where the processor has it (decided once).
-void reverse3_covariance(const double* R, const double* t, const double* C, double* out) {
-  double A[3][3];  // A = Rᵀ: A[r][c] = R(c, r), R stored by column
+namespace {
+
+// A = Rᵀ by rows (R stored by column) and u = A t.
+void rotated_inputs(const double* R, const double* t, double A[3][3], double u[3]) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) A[r][c] = R[r * 3 + c];
-  const double u[3] = {A[0][0] * t[0] + A[0][1] * t[1] + A[0][2] * t[2],
-                       A[1][0] * t[0] + A[1][1] * t[1] + A[1][2] * t[2],
-                       A[2][0] * t[0] + A[2][1] * t[1] + A[2][2] * t[2]};
+  for (int r = 0; r < 3; ++r) u[r] = A[r][0] * t[0] + A[r][1] * t[1] + A[r][2] * t[2];
+}
+
+}  // namespace
+
+void reverse3_covariance_plain(const double* R, const double* t, const double* C, double* out) {
+  double A[3][3], u[3];
+  rotated_inputs(R, t, A, u);
+  reverse3_plain_rotated(A, u, C, out);
+}
+
+bool reverse3_covariance_avx2(const double* R, const double* t, const double* C, double* out) {
 #ifdef ATNET_HAVE_AVX2_KERNEL
   static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  if (avx2) return reverse3_avx2(A, u, C, out);
+  if (avx2) {
+    double A[3][3], u[3];
+    rotated_inputs(R, t, A, u);
+    reverse3_avx2_rotated(A, u, C, out);
+    return true;
+  }
 #endif
-  reverse3_plain(A, u, C, out);
+  (void)R, (void)t, (void)C, (void)out;
+  return false;
+}
+
+void reverse3_covariance(const double* R, const double* t, const double* C, double* out) {
+  if (!reverse3_covariance_avx2(R, t, C, out)) reverse3_covariance_plain(R, t, C, out);
 }
 
 }  // namespace atnet::detail
