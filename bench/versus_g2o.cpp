@@ -48,31 +48,104 @@ struct Run {
   std::string output;  // stdout and stderr
 };
 
-// One child process; its wall time, peak memory (wait4) and output.
+// Children are started by a small process forked when the benchmark starts: a child's peak
+// resident memory (wait4's ru_maxrss) counts the memory of the process it was forked from, so
+// children of the benchmark itself, after it has read a large log, would all show at least its
+// size. The spawner reads a request (the output file, then the arguments, each ended by a NUL,
+// and an empty one), runs it and writes back the seconds, the peak in KB and the exit status.
+struct Spawner {
+  int to = -1, from = -1;
+};
+Spawner g_spawner;
+
+bool read_all(int fd, void* p, std::size_t n) {
+  auto* c = static_cast<char*>(p);
+  while (n > 0) {
+    const ssize_t k = read(fd, c, n);
+    if (k <= 0) return false;
+    c += k, n -= static_cast<std::size_t>(k);
+  }
+  return true;
+}
+
+struct Reply {
+  double seconds = 0;
+  long peak_kb = 0;
+  int status = -1;
+};
+
+[[noreturn]] void serve(int in, int out) {
+  for (;;) {
+    std::vector<std::string> fields;
+    std::string cur;
+    char ch = 0;
+    while (read_all(in, &ch, 1)) {
+      if (ch != 0) {
+        cur += ch;
+        continue;
+      }
+      if (cur.empty()) break;
+      fields.push_back(cur);
+      cur.clear();
+    }
+    if (fields.size() < 2) _exit(0);  // the benchmark is done (or gone)
+    const int fd = open(fields[0].c_str(), O_WRONLY | O_TRUNC);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, fd, 1);
+    posix_spawn_file_actions_adddup2(&fa, fd, 2);
+    std::vector<char*> argv;
+    for (std::size_t k = 1; k < fields.size(); ++k) argv.push_back(fields[k].data());
+    argv.push_back(nullptr);
+    Reply r;
+    const auto t0 = std::chrono::steady_clock::now();
+    pid_t pid = 0;
+    if (fd >= 0 && posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) == 0) {
+      int status = 0;
+      rusage u{};
+      wait4(pid, &status, 0, &u);
+      r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      r.peak_kb = u.ru_maxrss;
+      r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    }
+    posix_spawn_file_actions_destroy(&fa);
+    if (fd >= 0) close(fd);
+    if (write(out, &r, sizeof r) != static_cast<ssize_t>(sizeof r)) _exit(1);
+  }
+}
+
+void start_spawner() {
+  int down[2], up[2];
+  if (pipe(down) != 0 || pipe(up) != 0) return;
+  const pid_t pid = fork();
+  if (pid == 0) {
+    close(down[1]);
+    close(up[0]);
+    serve(down[0], up[1]);
+  }
+  close(down[0]);
+  close(up[1]);
+  if (pid > 0) g_spawner = {down[1], up[0]};
+}
+
+// One child process; its wall time, peak memory and output.
 Run run(const std::vector<std::string>& args) {
   Run r;
   char out_name[] = "/tmp/versus_g2o.XXXXXX";
   const int fd = mkstemp(out_name);
-  if (fd < 0) return r;
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_adddup2(&fa, fd, 1);
-  posix_spawn_file_actions_adddup2(&fa, fd, 2);
-  std::vector<char*> argv;
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  const auto t0 = std::chrono::steady_clock::now();
-  pid_t pid = 0;
-  if (posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) == 0) {
-    int status = 0;
-    rusage u{};
-    wait4(pid, &status, 0, &u);
-    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    r.peak_kb = u.ru_maxrss;
-    r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  }
-  posix_spawn_file_actions_destroy(&fa);
+  if (fd < 0 || g_spawner.to < 0) return r;
   close(fd);
+  std::string request = std::string(out_name) + '\0';
+  for (const auto& a : args) request += a + '\0';
+  request += '\0';
+  Reply reply;
+  if (write(g_spawner.to, request.data(), request.size()) ==
+          static_cast<ssize_t>(request.size()) &&
+      read_all(g_spawner.from, &reply, sizeof reply)) {
+    r.seconds = reply.seconds;
+    r.peak_kb = reply.peak_kb;
+    r.status = reply.status;
+  }
   std::ifstream in(out_name);
   std::stringstream ss;
   ss << in.rdbuf();
@@ -216,6 +289,7 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
 }  // namespace
 
 int main(int argc, char** argv) {
+  start_spawner();  // first, while this process is small
   std::string dir = ATNET_SHARED_DATA_DIR, atnet = ATNET_BINARY;
   std::string g2o = std::getenv("ATNET_G2O") ? std::getenv("ATNET_G2O") : "";
   std::vector<std::string> logs = {"2d/intel.g2o",      "2d/M3500.g2o",         "2d/manhattanOlson3500.g2o",
