@@ -9,6 +9,8 @@ add_library(graph
   src/estimate.cpp
   src/marginals.cpp
   src/recursive.cpp
+  src/sensing_procedure.cpp
+  src/replay.cpp
   src/simulate.cpp
   src/trust.cpp
   src/network_monte_carlo.cpp

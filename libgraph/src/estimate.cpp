@@ -57,11 +57,8 @@ Status check_connected(const Network<Pose>& net, const std::vector<FrameId>& ref
     if (++count <= 10) lost.push_back(net.frame(f).name);
   }
   if (count == 0) return {};
-  std::string msg = std::to_string(count) + " frame(s) are not connected to the reference frame '" +
-                    net.frame(ref.front()).name + "' by any chain of ATs:";
-  for (const auto& n : lost) msg += " " + n;
-  if (count > 10) msg += " ...";
-  return Error{msg};
+  return Error{detail::not_connected_message(count, "frame(s) are", net.frame(ref.front()).name,
+                                             lost)};
 }
 
 // Prim's algorithm outward from the reference frames over the most certain ATs (smallest
@@ -313,13 +310,11 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     est.poses.resize(net.frame_count());
     for (FrameId f = 0; f < net.frame_count(); ++f) est.poses[f] = pose[f].value_or(Pose());
     for (const auto& e : net.ats()) {
-      const Pose pred = between(est.poses[e.from], est.poses[e.to]);
-      const Vec d = minus(pred, e.at.mean);
-      if (d.template tail<B - (B == 3 ? 2 : 3)>().norm() > 1e-9) {
-        return Error{"AT '" + e.name +
-                     "' closes a loop of exactly known rotations with a "
-                     "rotation error of " +
-                     std::to_string(d.template tail<B - (B == 3 ? 2 : 3)>().norm()) + " rad"};
+      if (Status s = detail::check_exact_rotation_loop(
+              "AT '" + e.name + "' (" + net.frame(e.from).name + " -> " + net.frame(e.to).name + ")",
+              est.poses[e.from], est.poses[e.to], e.at.mean);
+          !s) {
+        return Error{s.message()};
       }
     }
     est.chi2_initial = chi2(net, est.poses);

@@ -380,14 +380,9 @@ std::vector<Expected<ApproxTransform<Pose>>> Marginals<Pose>::relative(
                           "' are in different components: no chain of ATs relates them"});
       continue;
     }
-    typename Pose::Jacobian Ja, Jb;
-    ApproxTransform<Pose> r;
-    r.mean = between(m.poses[a], m.poses[b], &Ja, &Jb);
-    const Cross Saa = m.block_cov(a, a, cache), Sbb = m.block_cov(b, b, cache);
-    const Cross Sab = m.block_cov(a, b, cache);
-    const Cross JaSabJb = Ja * Sab * Jb.transpose();
-    r.cov = symmetrized(Cross(Ja * Saa * Ja.transpose() + Jb * Sbb * Jb.transpose() + JaSabJb +
-                              JaSabJb.transpose()));
+    ApproxTransform<Pose> r = detail::relative_from_joint(
+        m.poses[a], m.poses[b], m.block_cov(a, a, cache), m.block_cov(a, b, cache),
+        m.block_cov(b, b, cache));
     out.push_back(finite_or_error(std::move(r), "forming the AT of '" + m.names[b] +
                                                     "' relative to '" + m.names[a] + "'"));
   }

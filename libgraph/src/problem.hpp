@@ -1,5 +1,7 @@
-// Internal to libgraph: the pieces of the least-squares problem shared by the batch estimator
-// and the marginals (weights of the ATs, the block index of the frames, the normal equations).
+// Internal to libgraph: the pieces of the least-squares problem shared by the batch estimator,
+// the marginals and the recursive estimator (weights of the ATs, the block index of the frames,
+// the normal equations and their terms, the translation-only model, the relative AT from a joint
+// covariance, the messages they share).
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -9,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "atnet/covariance.hpp"
 #include "atnet/expected.hpp"
 #include "atnet/graph/block_cholesky.hpp"
 #include "atnet/graph/estimate.hpp"
@@ -111,12 +114,56 @@ struct Index {
   int free = 0;
 };
 
-// The name of the frame whose block is `b` ("?" if none).
+// The name of the frame whose block is `b` ("?" if none), given each frame's block.
+template <class Pose>
+std::string frame_of_block(const Network<Pose>& net, const std::vector<int>& block, int b) {
+  for (FrameId f = 0; f < net.frame_count() && f < static_cast<FrameId>(block.size()); ++f)
+    if (block[f] == b) return net.frame(f).name;
+  return "?";
+}
 template <class Pose>
 std::string frame_of_block(const Network<Pose>& net, const Index& ix, int b) {
-  for (FrameId f = 0; f < net.frame_count(); ++f)
-    if (ix.block[f] == b) return net.frame(f).name;
-  return "?";
+  return frame_of_block(net, ix.block, b);
+}
+
+// "N frame(s) are not connected to the reference frame 'r' by any chain of ATs: a, b, ..." for
+// `count` items of which `listed` are named (callers list the first few).
+inline std::string not_connected_message(int count, const std::string& items,
+                                         const std::string& reference,
+                                         const std::vector<std::string>& listed) {
+  std::string msg = std::to_string(count) + " " + items +
+                    " not connected to the reference frame '" + reference +
+                    "' by any chain of ATs: ";
+  for (std::size_t k = 0; k < listed.size(); ++k) msg += (k ? ", " : "") + listed[k];
+  if (count > static_cast<int>(listed.size())) msg += ", ...";
+  return msg;
+}
+
+// An AT z between poses xi and xj where every rotation is exactly known closes its loop only if
+// the rotations agree (to 1e-9 rad); `what` names the AT in the message.
+template <class Pose>
+Status check_exact_rotation_loop(const std::string& what, const Pose& xi, const Pose& xj,
+                                 const Pose& z) {
+  constexpr int kR = Pose::kDof == 3 ? 1 : 3;
+  const double gap = minus(between(xi, xj), z).template tail<kR>().norm();
+  if (gap > 1e-9) {
+    return Error{what + " closes a loop of exactly known rotations with a rotation error of " +
+                 std::to_string(gap) + " rad"};
+  }
+  return {};
+}
+
+// The AT of frame b relative to frame a from their global poses and the joint covariance of the
+// poses' perturbations (blocks Σ_aa, Σ_ab, Σ_bb): J Σ Jᵀ with J = [J_a J_b] of between().
+template <class Pose, class Block>
+ApproxTransform<Pose> relative_from_joint(const Pose& xa, const Pose& xb, const Block& Saa,
+                                          const Block& Sab, const Block& Sbb) {
+  using Cov = typename Pose::Covariance;
+  typename Pose::Jacobian Ja, Jb;
+  const Pose mean = between(xa, xb, &Ja, &Jb);
+  const Cov JaSabJb = Ja * Cov(Sab) * Jb.transpose();
+  return {mean, symmetrized(Cov(Ja * Cov(Saa) * Ja.transpose() + Jb * Cov(Sbb) * Jb.transpose() +
+                                JaSabJb + JaSabJb.transpose()))};
 }
 
 inline Index index_frames(int frames, const std::vector<FrameId>& ref) {
@@ -279,7 +326,20 @@ class LinearSystem {
 };
 
 // Translations given fixed rotations: the translation part of g2o's error,
-// e_t = R_zᵀ (R_iᵀ (t_j − t_i) − t_z), is linear in the translations.
+// e_t = R_zᵀ (R_iᵀ (t_j − t_i) − t_z) = A (t_j − t_i) − b with A = R_zᵀ R_iᵀ and b = R_zᵀ t_z,
+// is linear in the translations (the model of a network without angular error).
+template <class Pose>
+struct TranslationModel {
+  static constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  Eigen::Matrix<double, kT, kT> A;
+  Eigen::Matrix<double, kT, 1> b;
+};
+template <class Pose>
+TranslationModel<Pose> translation_model(const Pose& z, const Pose& xi) {
+  using M = Eigen::Matrix<double, TranslationModel<Pose>::kT, TranslationModel<Pose>::kT>;
+  const M RzT = M(z.rotation()).transpose();
+  return {RzT * M(xi.rotation()).transpose(), RzT * z.translation()};
+}
 template <class Pose>
 using TranslationInformation =
     std::vector<Eigen::Matrix<double, Pose::kDof == 3 ? 2 : 3, Pose::kDof == 3 ? 2 : 3>>;
@@ -289,20 +349,15 @@ template <class Pose, class System>
 void build_translation_system(const Network<Pose>& net, const Index& ix,
                               const TranslationInformation<Pose>& info_t,
                               const std::vector<Pose>& poses, System& sys) {
-  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
-  using Mat = Eigen::Matrix<double, kT, kT>;
-  using Vec = Eigen::Matrix<double, kT, 1>;
-  auto rot = [](const Pose& p) -> Mat { return p.rotation(); };
-  auto trans = [](const Pose& p) -> Vec { return p.translation(); };
   for (AtId k = 0; k < net.at_count(); ++k) {
     const auto& e = net.at(k);
-    const Mat A = rot(e.at.mean).transpose() * rot(poses[e.from]).transpose();
+    const auto m = translation_model(e.at.mean, poses[e.from]);
     const int i = ix.block[e.from], j = ix.block[e.to];
-    // Residual ρ = A t_j − A t_i − R_zᵀ t_z, with the fixed frames' terms moved into r.
-    Vec r = rot(e.at.mean).transpose() * trans(e.at.mean);
-    if (i < 0) r += A * trans(poses[e.from]);
-    if (j < 0) r -= A * trans(poses[e.to]);
-    sys.add(i, j, -A, A, r, info_t[k]);
+    // Residual ρ = A t_j − A t_i − b, with the fixed frames' terms moved into r.
+    auto r = m.b;
+    if (i < 0) r += m.A * poses[e.from].translation();
+    if (j < 0) r -= m.A * poses[e.to].translation();
+    sys.add(i, j, -m.A, m.A, r, info_t[k]);
   }
 }
 

@@ -789,7 +789,7 @@ TEST(CliCorpus, DisconnectedNetworksAndUnrelatedFrames) {
   const Outcome s = atnet("solve " + p);
   EXPECT_EQ(s.code, 1);
   EXPECT_NE(s.err.find("not connected to the reference frame 'a'"), std::string::npos) << s.err;
-  EXPECT_NE(s.err.find(" c d"), std::string::npos) << s.err;
+  EXPECT_NE(s.err.find("ATs: c, d"), std::string::npos) << s.err;  // the frames named
   // Querying frames in different components: a clear error, either method.
   const Outcome r = atnet("query " + p + " a c --method reduce");
   EXPECT_EQ(r.code, 1);

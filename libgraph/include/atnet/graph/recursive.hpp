@@ -144,8 +144,9 @@ class RecursiveEstimator {
   /// One AT in log order: `from` or `to` may be a new frame (a motion), or both known (a
   /// measurement). Errors: both frames unknown, a self-loop, a bad covariance, an AT with angular
   /// error in a map without (or the reverse), a rotation that contradicts exactly known ones.
-  /// These are found before anything changes, so they leave the map unchanged (a numerical
-  /// failure inside CHOLMOD would not).
+  /// These are found before anything changes; a numerical failure on the way (in the factor's
+  /// modification, a re-linearisation or a reordering) puts the map back as it was before the
+  /// AT and says so.
   Expected<StepReport> add(const std::string& name, const std::string& from, const std::string& to,
                            const ApproxTransform<Pose>& at,
                            const std::optional<FileNoise<Pose>>& noise = {});
@@ -185,6 +186,13 @@ class RecursiveEstimator {
   std::vector<Pose> poses() const;
   /// The AT of b relative to a with its covariance (cross-covariance included).
   Expected<ApproxTransform<Pose>> relative(FrameId a, FrameId b) const;
+  /// The joint covariance of the frames' global poses (Pose::kDof rows per frame, in the order
+  /// given; zero for the reference frame and, in a map without angular error, for rotations).
+  Expected<Eigen::MatrixXd> joint_marginal(std::span<const FrameId> frames) const;
+  /// A range-bearing sensing of `to` from `from` as a measurement through the nonlinear model
+  /// (Appendix B), without a gate (sense_polar() gates). Like add(), a failing step leaves the
+  /// map as it was; a map without angular error refuses it.
+  Expected<StepReport> add_polar(FrameId from, FrameId to, const PolarSensing& sensing);
   /// χ² of all updates at the current estimate (g2o's error definition, as the batch's).
   double chi2() const;
   /// Re-linearises and solves until χ² stops decreasing (relative change below `tolerance`) —
@@ -196,6 +204,8 @@ class RecursiveEstimator {
   RecursiveStatistics statistics() const;
 
  private:
+  void count_rejected();  // the sensing procedure's tally of gated-out sensings
+  int next_sensing();     // 1, 2, ...: the names of the sensings taken as ATs
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

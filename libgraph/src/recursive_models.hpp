@@ -1,0 +1,72 @@
+// Internal to libgraph: the recursive estimator's measurement models — an AT (g2o's error), an
+// AT in a map without angular error (the translation-only model shared with the batch
+// estimator), and a range-bearing sensing (Appendix B's polar mapping) — each a term of the least
+// squares problem with its information W = U Uᵀ, linearised at given poses.
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <vector>
+
+#include "atnet/angle.hpp"
+#include "atnet/polar.hpp"
+#include "atnet/graph/network.hpp"
+#include "atnet/graph/residual.hpp"
+#include "problem.hpp"
+
+namespace atnet::graph::detail {
+
+// One term: an AT (or, in a map without angular error, its translation part) or a polar
+// sensing, with its information W = U Uᵀ.
+template <class Pose>
+struct Factor {
+  bool polar = false;
+  FrameId i = -1, j = -1;
+  Pose z;                  // AT
+  Eigen::VectorXd p;       // polar observation
+  Eigen::MatrixXd W, U;
+};
+
+// Polar differences: the angles (every component but the range) wrapped.
+inline Eigen::VectorXd polar_difference(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  Eigen::VectorXd d = a - b;
+  for (int k = 1; k < d.size(); ++k) d(k) = wrap_angle(d(k));
+  return d;
+}
+
+inline Eigen::MatrixXd lower_cholesky(const Eigen::MatrixXd& W) {
+  return Eigen::MatrixXd(W.llt().matrixL());
+}
+
+// e, ∂e/∂δi, ∂e/∂δj of a factor at poses xs (per frame); `linear`: the map has no angular error
+// and the state holds translations only.
+template <class Pose>
+void linearise(const Factor<Pose>& f, const std::vector<Pose>& xs, bool linear, Eigen::VectorXd& e,
+               Eigen::MatrixXd& Ji, Eigen::MatrixXd& Jj) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  const Pose& xi = xs[f.i];
+  const Pose& xj = xs[f.j];
+  if (f.polar) {
+    typename Pose::Jacobian Da, Db;
+    const Pose d = between(xi, xj, &Da, &Db);
+    Eigen::MatrixXd H;
+    const Eigen::VectorXd h = polar_of(Eigen::VectorXd(d.translation()), &H);
+    e = polar_difference(h, f.p);
+    Ji = H * Da.template topRows<kT>();
+    Jj = H * Db.template topRows<kT>();
+    return;
+  }
+  if (linear) {
+    const auto m = translation_model(f.z, xi);
+    e = m.A * (xj.translation() - xi.translation()) - m.b;
+    Ji = -m.A;
+    Jj = m.A;
+    return;
+  }
+  typename Pose::Jacobian A, C;
+  e = measurement_error(f.z, xi, xj, &A, &C);
+  Ji = A;
+  Jj = C;
+}
+
+}  // namespace atnet::graph::detail
