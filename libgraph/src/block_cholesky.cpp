@@ -3,10 +3,31 @@
 #include <cholmod.h>
 
 #include <algorithm>
+#include <atomic>
 #include <numeric>
 #include <stdexcept>
 
 namespace atnet::graph {
+namespace {
+
+// The test seam: calls of factorize(), to_ldl(), add_row() and update() left before the one that
+// fails (−1: none fails).
+std::atomic<int> g_calls_before_failure{-1};
+
+// Whether this call is the one to fail (it has done its work: the factor is left modified, as
+// a CHOLMOD failure midway would leave it).
+bool injected_failure() {
+  int left = g_calls_before_failure.load();
+  while (left >= 0 && !g_calls_before_failure.compare_exchange_weak(left, left - 1)) {
+  }
+  return left == 0;
+}
+
+const char* kInjected = "injected failure (BlockCholesky test seam)";
+
+}  // namespace
+
+void BlockCholesky::fail_after_for_testing(int calls) { g_calls_before_failure = calls; }
 
 struct BlockCholesky::Impl {
   cholmod_common common;
@@ -208,6 +229,7 @@ Status BlockCholesky::factorize() {
   }
   if (m.common.status < CHOLMOD_OK)
     return Error{"CHOLMOD failed with status " + std::to_string(m.common.status)};
+  if (injected_failure()) return Error{kInjected};
   return {};
 }
 
@@ -249,6 +271,7 @@ Status BlockCholesky::to_ldl() {
                  ")"};
   }
   m.simplicial = true;
+  if (injected_failure()) return Error{kInjected};
   return {};
 }
 
@@ -297,6 +320,7 @@ Status BlockCholesky::add_row(int k, const std::vector<int>& rows,
   cholmod_free_sparse(&R, &m.common);
   if (!ok || m.common.status != CHOLMOD_OK)
     return Error{"row addition failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
+  if (injected_failure()) return Error{kInjected};
   return {};
 }
 
@@ -333,6 +357,7 @@ Status BlockCholesky::update(const std::vector<SparseColumn>& C, bool downdate,
   cholmod_free_sparse(&S, &m.common);
   if (!ok || m.common.status != CHOLMOD_OK)
     return Error{"factor update failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
+  if (injected_failure()) return Error{kInjected};
   return {};
 }
 

@@ -268,6 +268,7 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     for (int k = bs * blocks; k < bs * capacity; ++k) chol->add_diagonal(k, 1.0);
     if (Status s = chol->factorize(); !s) {
+      if (chol->failed_block() < 0) return s;  // CHOLMOD itself failed
       return Error{"the information matrix is singular at frame '" +
                    detail::frame_of_block(net, block, chol->failed_block()) +
                    "': its pose is not determined by the ATs"};

@@ -11,6 +11,7 @@
 #include "atnet/graph/simulate.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "atnet/polar.hpp"
+#include "atnet/graph/block_cholesky.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
@@ -385,6 +386,111 @@ TEST(Recursive, AStepThatFailsLeavesTheMapAsItWas) {
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_LT((a->mean.vector() - b->mean.vector()).norm(), 1e-9 * (1 + b->mean.vector().norm()));
   EXPECT_LT((a->cov - b->cov).norm(), 1e-3 * b->cov.norm());
+}
+
+// A failure inside the factor's modifications, re-linearisations or reorderings (injected through
+// BlockCholesky's test seam after the operation has changed the factor, as a failure midway
+// through CHOLMOD would) at every step of a log with loops, 2-D and 3-D, with angular error and
+// without: the step is refused and says so, the map is as it was (the frames, ATs, poses and χ²
+// of a twin that stopped before the step), and adding the same AT again then carries on to the
+// answer of a map that never failed.
+template <class Pose>
+void injected_failures_leave_the_map(bool angular_error, const RecursiveOptions& o) {
+  const auto s = synthetic<Pose>(14, 6, angular_error);
+  const auto& net = s.network;
+  auto add = [&](RecursiveEstimator<Pose>& m, AtId k) {
+    const auto& e = net.at(k);
+    return m.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
+  };
+  auto fresh = [&](AtId steps) {
+    RecursiveEstimator<Pose> m(o);
+    EXPECT_TRUE(m.start(net.frame(0).name).ok());
+    for (AtId k = 0; k < steps; ++k) EXPECT_TRUE(add(m, k).ok()) << k;
+    return m;
+  };
+  auto same_map = [&](const RecursiveEstimator<Pose>& a, const RecursiveEstimator<Pose>& b,
+                      const std::string& where) {
+    ASSERT_EQ(a.network().frame_count(), b.network().frame_count()) << where;
+    ASSERT_EQ(a.network().at_count(), b.network().at_count()) << where;
+    const auto pa = a.poses(), pb = b.poses();
+    for (std::size_t f = 0; f < pa.size(); ++f)
+      EXPECT_LT(pose_gap(pa[f], pb[f]), 1e-9) << where << ", frame " << f;
+    EXPECT_NEAR(a.chi2(), b.chi2(), 1e-9 * (1.0 + b.chi2())) << where;
+  };
+  const RecursiveEstimator<Pose> clean = fresh(net.at_count());
+  int injected = 0;
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    for (int calls = 0;; ++calls) {
+      RecursiveEstimator<Pose> map = fresh(k);
+      const RecursiveEstimator<Pose> twin = fresh(k);
+      BlockCholesky::fail_after_for_testing(calls);
+      auto r = add(map, k);
+      BlockCholesky::fail_after_for_testing(-1);
+      if (r.ok()) break;  // the step made no more than `calls` calls: the next AT
+      ++injected;
+      const std::string where = "AT " + std::to_string(k) + ", call " + std::to_string(calls);
+      EXPECT_NE(r.error().message.find("injected failure"), std::string::npos) << where << ": " << r.error().message;
+      EXPECT_NE(r.error().message.find("the map is as it was"), std::string::npos) << where;
+      same_map(map, twin, where);
+      for (AtId j = k; j < net.at_count(); ++j) ASSERT_TRUE(add(map, j).ok()) << where;
+      same_map(map, clean, where + ", then to the end");
+    }
+  }
+  EXPECT_GT(injected, net.at_count());  // every step has at least one call to fail
+}
+
+TEST(Recursive, InjectedFactorFailuresLeaveTheMapAsItWas2d) {
+  injected_failures_leave_the_map<Pose2>(true, RecursiveOptions{});
+}
+TEST(Recursive, InjectedFactorFailuresLeaveTheMapAsItWas3d) {
+  injected_failures_leave_the_map<Pose3>(true, RecursiveOptions{});
+}
+TEST(Recursive, InjectedFactorFailuresLeaveTheMapAsItWasWithoutAngularError) {
+  injected_failures_leave_the_map<Pose2>(false, RecursiveOptions{});
+}
+TEST(Recursive, InjectedFailuresInReLinearisationsLeaveTheMapAsItWas) {
+  RecursiveOptions o;  // re-linearise after every AT: failures inside the refactorisations
+  o.relinearise_threshold = 0.0;
+  o.relinearise_interval = 1;
+  injected_failures_leave_the_map<Pose2>(true, o);
+}
+
+// A polar sensing that fails inside the factor's update leaves the map as it was too.
+TEST(Recursive, AnInjectedFailureInAPolarUpdateLeavesTheMapAsItWas) {
+  const auto s = synthetic<Pose2>(8, 2, true);
+  const auto& net = s.network;
+  auto run = [&]() {
+    RecursiveEstimator<Pose2> m;
+    EXPECT_TRUE(m.start(net.frame(0).name).ok());
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      const auto& e = net.at(k);
+      EXPECT_TRUE(m.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at).ok());
+    }
+    return m;
+  };
+  RecursiveEstimator<Pose2> map = run();
+  const RecursiveEstimator<Pose2> twin = run();
+  const auto rel = map.relative(0, 5);
+  ASSERT_TRUE(rel.ok());
+  Eigen::MatrixXd H;
+  const Eigen::VectorXd z = polar_of(Eigen::VectorXd(rel->mean.translation()), &H);
+  const PolarSensing sensing{z, Eigen::Vector2d(0.01, 1e-4).asDiagonal()};
+  int injected = 0;
+  for (int calls = 0;; ++calls) {
+    BlockCholesky::fail_after_for_testing(calls);
+    auto r = map.add_polar(0, 5, sensing);
+    BlockCholesky::fail_after_for_testing(-1);
+    if (r.ok()) break;
+    ++injected;
+    EXPECT_NE(r.error().message.find("injected failure"), std::string::npos) << r.error().message;
+    EXPECT_NE(r.error().message.find("the map is as it was"), std::string::npos);
+    const auto a = map.poses(), b = twin.poses();
+    for (std::size_t f = 0; f < a.size(); ++f) EXPECT_LT(pose_gap(a[f], b[f]), 1e-9) << f;
+    EXPECT_NEAR(map.chi2(), twin.chi2(), 1e-9 * (1.0 + twin.chi2()));
+    EXPECT_EQ(map.statistics().measurements, twin.statistics().measurements);
+  }
+  EXPECT_GE(injected, 1);
+  EXPECT_EQ(map.statistics().measurements, twin.statistics().measurements + 1);  // then applied
 }
 
 // Found by fuzz_recursive: a map with only its reference (every AT refused so far) has no factor

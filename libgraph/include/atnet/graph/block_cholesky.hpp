@@ -115,6 +115,12 @@ class BlockCholesky {
   /// The upper triangle as a dense matrix (tests only).
   Eigen::MatrixXd dense() const;
 
+  /// Test seam (process-wide, for tests of what fails inside CHOLMOD): after `calls` more
+  /// successful calls of factorize(), to_ldl(), add_row() or update() on any BlockCholesky, the
+  /// next one does its work and then returns an Error, leaving the factor modified as a failure
+  /// midway through CHOLMOD would. −1 (the default) turns it off; it turns itself off once used.
+  static void fail_after_for_testing(int calls);
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
