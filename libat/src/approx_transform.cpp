@@ -100,8 +100,8 @@ ApproxTransform<Pose> reverse(const ApproxTransform<Pose>& a) {
     const Eigen::Matrix3d R = a.mean.rotation();
     // (the covariance left unset, then written in place by the kernel: no zeros, no copy)
     ApproxTransform<Pose> r{Pose3(), typename Pose::Covariance()};
-    detail::reverse3_covariance(R.data(), a.mean.t.data(), a.cov.data(), r.cov.data());
-    r.mean.t.noalias() = -R.transpose() * a.mean.t;
+    detail::reverse3_covariance(R.data(), a.mean.t.data(), a.cov.data(), r.cov.data(),
+                                r.mean.t.data());
     r.mean.q = a.mean.q.conjugate();  // (a unit quaternion's conjugate needs no normalising)
     return r;
   } else {

@@ -152,6 +152,9 @@ __attribute__((target("avx2,fma"))) void reverse3_avx2_rotated(const double A[3]
     X[c] = _mm256_fmadd_pd(w2, _mm256_broadcast_sd(&sm[c][2]), v);
     _mm256_store_pd(x[c], X[c]);
   }
+  // Column c of the (symmetric) result is [TL_c; row c of X] for c < 3 and [X_c; S̃_c] after:
+  // twelve stores of four lanes in increasing address order, each one's spare lane overwritten
+  // by the next (the last, at the end of the matrix, masked).
   for (int c = 0; c < 3; ++c) {  // P̃ + [u]× Q̃ᵀ + X [u]×ᵀ, column c
     __m256d v = _mm256_fmadd_pd(w0, _mm256_broadcast_sd(&q[0][c]), P[c]);
     v = _mm256_fmadd_pd(w1, _mm256_broadcast_sd(&q[1][c]), v);
@@ -159,13 +162,15 @@ __attribute__((target("avx2,fma"))) void reverse3_avx2_rotated(const double A[3]
     v = _mm256_fmadd_pd(X[0], _mm256_broadcast_sd(&ux[c][0]), v);
     v = _mm256_fmadd_pd(X[1], _mm256_broadcast_sd(&ux[c][1]), v);
     v = _mm256_fmadd_pd(X[2], _mm256_broadcast_sd(&ux[c][2]), v);
-    alignas(32) double tl[4];
-    _mm256_store_pd(tl, v);
-    for (int r = 0; r < 3; ++r) {
-      out[c * 6 + r] = tl[r];
-      out[c * 6 + 3 + r] = x[r][c];  // Xᵀ
-      out[(c + 3) * 6 + r] = x[c][r];
-      out[(c + 3) * 6 + 3 + r] = sm[c][r];
+    _mm256_storeu_pd(out + c * 6, v);
+    _mm256_storeu_pd(out + c * 6 + 3, _mm256_setr_pd(x[0][c], x[1][c], x[2][c], 0.0));
+  }
+  for (int c = 0; c < 3; ++c) {
+    _mm256_storeu_pd(out + (c + 3) * 6, X[c]);
+    if (c < 2) {
+      _mm256_storeu_pd(out + (c + 3) * 6 + 3, S[c]);
+    } else {
+      _mm256_maskstore_pd(out + 33, _mm256_setr_epi64x(-1, -1, -1, 0), S[c]);
     }
   }
 }
@@ -200,10 +205,15 @@ void reverse3_covariance_plain(const double* R, const double* t, const double* C
   reverse3_plain_rotated(A, u, C, out);
 }
 
+#ifdef ATNET_HAVE_AVX2_KERNEL
+const bool g_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#else
+const bool g_avx2 = false;
+#endif
+
 bool reverse3_covariance_avx2(const double* R, const double* t, const double* C, double* out) {
 #ifdef ATNET_HAVE_AVX2_KERNEL
-  static const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  if (avx2) {
+  if (g_avx2) {
     double A[3][3], u[3];
     rotated_inputs(R, t, A, u);
     reverse3_avx2_rotated(A, u, C, out);
@@ -214,8 +224,15 @@ bool reverse3_covariance_avx2(const double* R, const double* t, const double* C,
   return false;
 }
 
-void reverse3_covariance(const double* R, const double* t, const double* C, double* out) {
-  if (!reverse3_covariance_avx2(R, t, C, out)) reverse3_covariance_plain(R, t, C, out);
+void reverse3_covariance(const double* R, const double* t, const double* C, double* out,
+                         double* reversed_t) {
+  double A[3][3], u[3];
+  rotated_inputs(R, t, A, u);
+  for (int k = 0; k < 3; ++k) reversed_t[k] = -u[k];  // the reversed AT's translation −Rᵀ t
+#ifdef ATNET_HAVE_AVX2_KERNEL
+  if (g_avx2) return reverse3_avx2_rotated(A, u, C, out);
+#endif
+  reverse3_plain_rotated(A, u, C, out);
 }
 
 }  // namespace atnet::detail

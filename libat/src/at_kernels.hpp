@@ -16,8 +16,10 @@ bool merge_kernel6(const double* Ca, const double* Cb, const double* d, double* 
 
 /// The covariance of a reversed 3-D AT: J C Jᵀ with J = −[[A, A T], [0, A]], A = Rᵀ (R given
 /// by column) and T = [t]×, for C (6 × 6) in (translation, rotation) order.
-/// The AVX2/FMA version where the processor has it, else the portable one.
-void reverse3_covariance(const double* R, const double* t, const double* C, double* out);
+/// The AVX2/FMA version where the processor has it, else the portable one; also the reversed
+/// AT's translation −Rᵀ t (`reversed_t`).
+void reverse3_covariance(const double* R, const double* t, const double* C, double* out,
+                         double* reversed_t);
 /// Each version by itself (tests): the AVX2 one returns false, writing nothing, without AVX2.
 void reverse3_covariance_plain(const double* R, const double* t, const double* C, double* out);
 bool reverse3_covariance_avx2(const double* R, const double* t, const double* C, double* out);
