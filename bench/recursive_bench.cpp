@@ -5,9 +5,13 @@
 // to a batch solve of the same log measured in the same run (its time is the peer ratio).
 //
 // usage: recursive_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--threshold T] [--interval N]
-//                        [--max-relinearisations N]
+//                        [--max-relinearisations N] [--json]
+// --json prints a JSON list instead, one object per log: log, frames, ats, online_s, batch_s,
+// chi2_online, chi2_final, chi2_batch, step_median_ms, step_p99_ms, step_max_ms,
+// relinearisations (and reorders, final_relinearisation_s, final_iterations).
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -34,12 +38,26 @@ double percentile(std::vector<double> v, double p) {
   return v[k];
 }
 
+struct Result {
+  std::string log;
+  int frames = 0, ats = 0, relinearisations = 0, reorders = 0, final_iterations = -1;
+  double online_s = 0, batch_s = 0, final_s = 0, chi2_online = 0, chi2_final = 0, chi2_batch = -1;
+  double step_median_ms = 0, step_p99_ms = 0, step_max_ms = 0;
+  graph::RecursiveStatistics stats;
+  double query_s = 0;
+  std::string error;
+};
+
 template <class Pose>
-void run(const std::string& name, const graph::Network<Pose>& net,
-         const graph::RecursiveOptions& o) {
+Result run(const std::string& name, const graph::Network<Pose>& net,
+           const graph::RecursiveOptions& o) {
+  Result out;
+  out.log = name;
+  out.frames = net.frame_count();
+  out.ats = net.at_count();
   std::vector<double> steps;
   steps.reserve(net.at_count());
-  double query_sink = 0.0, query_s = 0.0;
+  double query_sink = 0.0;
   auto last = Clock::now();
   const auto t0 = last;
   auto rec = graph::replay<Pose>(
@@ -47,41 +65,74 @@ void run(const std::string& name, const graph::Network<Pose>& net,
         const graph::FrameId newest = r.network().frame_count() - 1;
         const auto tq = Clock::now();
         auto q = r.relative(r.reference(), newest);
-        query_s += since(tq);
+        out.query_s += since(tq);
         if (q) query_sink += q->cov.trace();
         const auto now = Clock::now();
         steps.push_back(std::chrono::duration<double>(now - last).count());
         last = now;
       });
-  const double online = since(t0);
+  out.online_s = since(t0);
   if (!rec) {
-    std::printf("| %s | failed: %s |\n", name.c_str(), rec.error().message.c_str());
-    return;
+    out.error = rec.error().message;
+    return out;
   }
-  const double chi2_online = rec->chi2();
+  out.chi2_online = rec->chi2();
   const auto t1 = Clock::now();
   auto fin = rec->relinearise();
-  const double final_s = since(t1);
-  const double chi2_rec = rec->chi2();
+  out.final_s = since(t1);
+  out.final_iterations = fin ? fin.value() : -1;
+  out.chi2_final = rec->chi2();
   const auto t2 = Clock::now();
   graph::EstimateOptions bo;
   auto batch = graph::estimate(net, bo);
-  const double batch_s = since(t2);
-  const auto st = rec->statistics();
+  out.batch_s = since(t2);
+  if (batch) out.chi2_batch = batch->chi2_final;
+  out.stats = rec->statistics();
+  out.relinearisations = out.stats.relinearisations;
+  out.reorders = out.stats.reorders;
+  out.step_median_ms = 1e3 * percentile(steps, 0.5);
+  out.step_p99_ms = 1e3 * percentile(steps, 0.99);
+  out.step_max_ms = steps.empty() ? 0.0 : 1e3 * *std::max_element(steps.begin(), steps.end());
+  if (query_sink < 0) std::printf("(unreachable)\n");
+  return out;
+}
+
+void print_row(const Result& r) {
+  if (!r.error.empty()) {
+    std::printf("| %s | failed: %s |\n", r.log.c_str(), r.error.c_str());
+    return;
+  }
   std::printf(
       "| %s | %d | %d | %.3f | %.3f | %.3f | %.2f | %d | %d | %.6g | %.3f (%d) | %.6f | %.6f | "
       "%.2e | %.3f | %.2f |\n",
-      name.c_str(), net.frame_count(), net.at_count(), online, 1e3 * percentile(steps, 0.5),
-      1e3 * percentile(steps, 0.99), 1e3 * *std::max_element(steps.begin(), steps.end()),
-      st.relinearisations, st.reorders, chi2_online, final_s, fin ? fin.value() : -1, chi2_rec,
-      batch ? batch->chi2_final : -1.0,
-      batch ? std::abs(chi2_rec - batch->chi2_final) / batch->chi2_final : -1.0, batch_s,
-      online / batch_s);
+      r.log.c_str(), r.frames, r.ats, r.online_s, r.step_median_ms, r.step_p99_ms, r.step_max_ms,
+      r.relinearisations, r.reorders, r.chi2_online, r.final_s, r.final_iterations, r.chi2_final,
+      r.chi2_batch, std::abs(r.chi2_final - r.chi2_batch) / r.chi2_batch, r.batch_s,
+      r.online_s / r.batch_s);
   std::printf(
       "|   | time split: refactor %.3f s, modify %.3f s, solve %.3f s, queries %.3f s; factor "
       "%.0f nonzeros |\n",
-      st.seconds_refactor, st.seconds_modify, st.seconds_solve, query_s, st.factor_nonzeros);
-  if (query_sink < 0) std::printf("(unreachable)\n");
+      r.stats.seconds_refactor, r.stats.seconds_modify, r.stats.seconds_solve, r.query_s,
+      r.stats.factor_nonzeros);
+}
+
+std::string json_of(const Result& r) {
+  char buf[1024];
+  if (!r.error.empty()) {
+    std::string e;
+    for (char c : r.error) e += (c == '"' || c == '\\') ? std::string("\\") + c : std::string(1, c);
+    return "{\"log\": \"" + r.log + "\", \"error\": \"" + e + "\"}";
+  }
+  std::snprintf(buf, sizeof buf,
+                "{\"log\": \"%s\", \"frames\": %d, \"ats\": %d, \"online_s\": %.6f, "
+                "\"batch_s\": %.6f, \"chi2_online\": %.9g, \"chi2_final\": %.12g, "
+                "\"chi2_batch\": %.12g, \"step_median_ms\": %.6f, \"step_p99_ms\": %.6f, "
+                "\"step_max_ms\": %.6f, \"relinearisations\": %d, \"reorders\": %d, "
+                "\"final_relinearisation_s\": %.6f, \"final_iterations\": %d}",
+                r.log.c_str(), r.frames, r.ats, r.online_s, r.batch_s, r.chi2_online,
+                r.chi2_final, r.chi2_batch, r.step_median_ms, r.step_p99_ms, r.step_max_ms,
+                r.relinearisations, r.reorders, r.final_s, r.final_iterations);
+  return buf;
 }
 
 }  // namespace
@@ -90,6 +141,7 @@ int main(int argc, char** argv) {
   std::string dir = ATNET_SHARED_DATA_DIR;
   std::vector<std::string> logs = {"2d/intel.g2o", "2d/M3500.g2o", "2d/city10000.g2o"};
   graph::RecursiveOptions o;
+  bool json = false;
   for (int k = 1; k < argc; ++k) {
     if (!std::strcmp(argv[k], "--logs") && k + 1 < argc) {
       logs.clear();
@@ -101,35 +153,53 @@ int main(int argc, char** argv) {
       o.max_relinearisations = std::atoi(argv[++k]);
     } else if (!std::strcmp(argv[k], "--interval") && k + 1 < argc) {
       o.relinearise_interval = std::atoi(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--json")) {
+      json = true;
     } else {
       dir = argv[k];
     }
   }
   if (!std::filesystem::exists(dir)) {
-    std::printf("recursive_bench: no data folder %s (shared data absent); nothing to measure\n",
-                dir.c_str());
+    if (json) {
+      std::printf("[]\n");
+    } else {
+      std::printf("recursive_bench: no data folder %s (shared data absent); nothing to measure\n",
+                  dir.c_str());
+    }
     return 0;
   }
-  std::printf("re-linearisation threshold %g, at most every %d ATs, at most %d in a row\n\n",
-              o.relinearise_threshold, o.relinearise_interval, o.max_relinearisations);
-  std::printf(
-      "| log | frames | ATs | online s | step median ms | step p99 ms | step max ms | "
-      "relins | reorders | χ² online | final relin s (its) | χ² final | χ² batch | rel. gap | "
-      "batch s | online/batch |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-      "\n");
+  if (!json) {
+    std::printf("re-linearisation threshold %g, at most every %d ATs, at most %d in a row\n\n",
+                o.relinearise_threshold, o.relinearise_interval, o.max_relinearisations);
+    std::printf(
+        "| log | frames | ATs | online s | step median ms | step p99 ms | step max ms | "
+        "relins | reorders | χ² online | final relin s (its) | χ² final | χ² batch | rel. gap | "
+        "batch s | online/batch |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "\n");
+  }
+  std::vector<std::string> objects;
   for (const auto& log : logs) {
     const auto path = std::filesystem::path(dir) / log;
+    Result r;
+    r.log = std::filesystem::path(log).stem().string();
     if (!std::filesystem::exists(path)) {
-      std::printf("| %s | missing |\n", log.c_str());
-      continue;
+      r.error = "missing";
+    } else if (auto any = io::read_network(path.string()); !any) {
+      r.error = any.error().message;
+    } else {
+      std::visit([&](const auto& l) { r = run(r.log, l.network, o); }, any.value());
     }
-    auto any = io::read_network(path.string());
-    if (!any) {
-      std::printf("| %s | %s |\n", log.c_str(), any.error().message.c_str());
-      continue;
+    if (json) {
+      objects.push_back(json_of(r));
+    } else {
+      print_row(r);
+      std::fflush(stdout);
     }
-    const std::string name = path.stem().string();
-    std::visit([&](const auto& l) { run(name, l.network, o); }, any.value());
-    std::fflush(stdout);
+  }
+  if (json) {
+    std::printf("[\n");
+    for (std::size_t k = 0; k < objects.size(); ++k)
+      std::printf("  %s%s\n", objects[k].c_str(), k + 1 < objects.size() ? "," : "");
+    std::printf("]\n");
   }
 }

@@ -70,6 +70,7 @@ struct RecursiveEstimator<Pose>::Impl {
   mutable RecursiveStatistics stats;
   int sensings = 0;
   int steps_since_relinearisation = 0;
+  int steps_since_fill_check = 0;
   mutable std::vector<double> wide;
   mutable std::vector<char> mark;
 
@@ -79,7 +80,7 @@ struct RecursiveEstimator<Pose>::Impl {
   // factors, the linearisation point (saved in full only when a re-linearisation moves it), the
   // blocks and the bookkeeping. The factor itself is then rebuilt from those.
   struct Checkpoint {
-    int frames = 0, ats = 0, blocks = 0, capacity = 0, mode = -1, bs = B, steps = 0;
+    int frames = 0, ats = 0, blocks = 0, capacity = 0, mode = -1, bs = B, steps = 0, fill_steps = 0;
     std::size_t factors = 0;
     double fill = 0.0;
     bool had_factor = false;
@@ -97,6 +98,7 @@ struct RecursiveEstimator<Pose>::Impl {
     c.mode = mode;
     c.bs = bs;
     c.steps = steps_since_relinearisation;
+    c.fill_steps = steps_since_fill_check;
     c.factors = factors.size();
     c.fill = fill_after_order;
     c.had_factor = chol != nullptr;
@@ -118,6 +120,7 @@ struct RecursiveEstimator<Pose>::Impl {
     mode = c.mode;
     bs = c.bs;
     steps_since_relinearisation = c.steps;
+    steps_since_fill_check = c.fill_steps;
     const RecursiveStatistics keep = stats;
     stats = c.stats;
     stats.seconds_modify = keep.seconds_modify;
@@ -319,7 +322,10 @@ struct RecursiveEstimator<Pose>::Impl {
       }
       if (Status s = check_finite(); !s) return s;
     }
-    if (!rep.reordered && factor_nonzeros() > o.reorder_fill_ratio * fill_after_order + 1000.0) {
+    // (the fill is a sum over the factor's columns: looked at every 16th step, not every one)
+    if (!rep.reordered && ++steps_since_fill_check >= 16) {
+      steps_since_fill_check = 0;
+      if (factor_nonzeros() <= o.reorder_fill_ratio * fill_after_order + 1000.0) return {};
       if (Status s = refactor(capacity); !s) return s;
       rep.reordered = true;
     }
