@@ -146,8 +146,9 @@ const char* kCompareHelp =
     "  --mc-seconds T    Monte Carlo for about T seconds (default 3; progress on a terminal)\n"
     "  --samples N       exactly N Monte Carlo draws instead (0 skips Monte Carlo)\n"
     "  --seed S          random seed (default 1)\n"
-    "  --strategy S --minimise C,...  the reducer's (see 'atnet reduce --help'); with the\n"
-    "                    default strategy, every strategy that answers differently is a row\n"
+    "  --strategy S --minimise C,... --delta-y-means M  the reducer's (see 'atnet reduce\n"
+    "                    --help'); with the default strategy, every strategy that answers\n"
+    "                    differently is a row, and where Delta-Y was used, the other means too\n"
     "  --calibrate       calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --degrees --json --skip-bad, and the estimator's options of 'atnet solve'\n";
 
@@ -341,6 +342,13 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
       reduced->kind != atnet::graph::ReductionKind::kSeriesParallel) {
     // Auto used Delta-Y: deletion alone differs. Auto deleted: Delta-Y alone may or may not apply.
     if (reduced->delta_y_steps > 0) rows.push_back(row_of("reduce (delete)", run_strategy(ReduceStrategy::kDelete)));
+    // Delta-Y was used: the other kind of Delta-Y sides, merged or consistent.
+    if (reduced->delta_y_steps > 0) {
+      atnet::graph::ReduceOptions o = ro.value();
+      o.consistent_delta_y = !o.consistent_delta_y;
+      rows.push_back(row_of(o.consistent_delta_y ? "reduce (consistent Delta-Y)" : "reduce (merged Delta-Y)",
+                            atnet::graph::reduce(net, *a, *b, o)));
+    }
     if (!reduced->deleted.empty()) {
       auto dy = run_strategy(ReduceStrategy::kDeltaY);
       rows.push_back(dy ? row_of("reduce (delta-y)", dy)

@@ -166,13 +166,16 @@ const char* kReduceHelp =
     "                    cannot finish) or delete (no Delta-Y; the paper's cruder fallback)\n"
     "  --minimise C,...  components a deletion minimises (x y theta; 3-D x y z rx ry rz);\n"
     "                    default the position block\n"
+    "  --delta-y-means M merged (default: the one-pass merged sides of Fig. 4) or consistent\n"
+    "                    (the sides iterated until they fit together, A' + C' = B': the\n"
+    "                    triangle's least squares; the same without angular error)\n"
     "  --verbose         list every step and the whole expression\n"
     "  --confidence P    probability of the printed ellipse (default 0.9)\n"
     "  --degrees         print angles in degrees\n"
     "  --skip-bad        skip bad ATs in the file (each reported) instead of failing\n"
     "  --json            print one JSON object (keys: file from to method mean covariance sigma\n"
-    "                    ellipse expression expression_ascii kind strategy steps deleted used\n"
-    "                    pruned, and with --verbose step_log)\n";
+    "                    ellipse expression expression_ascii kind strategy delta_y_means steps\n"
+    "                    deleted used pruned, and with --verbose step_log)\n";
 
 template <class Pose>
 int reduce(const Network<Pose>& net, const std::string& file, const std::string& from,
@@ -197,7 +200,7 @@ int reduce(const Network<Pose>& net, const std::string& file, const std::string&
     json_at(j, red.at, c.print);
     j.key("expression").value(red.expression);
     j.key("expression_ascii").value(red.expression_ascii);
-    json_reduction(j, red, ra.strategy);
+    json_reduction(j, red, ra.strategy, ra.consistent_delta_y);
     if (ra.verbose) {
       j.key("step_log").begin_array();
       for (const auto& st : red.steps) j.value(st);
@@ -210,7 +213,8 @@ int reduce(const Network<Pose>& net, const std::string& file, const std::string&
   std::string s = to + " relative to " + from + " = " + shown_expression(red.expression, ra.verbose) +
                   "\n";
   s += "kind: " + atnet::graph::reduction_kind_name(red.kind) + " (strategy " +
-       atnet::graph::reduce_strategy_name(ra.strategy) + ")\n";
+       atnet::graph::reduce_strategy_name(ra.strategy) +
+       (ra.consistent_delta_y ? ", Delta-Y with consistent means" : "") + ")\n";
   s += "steps: " + reduction_summary(red, ra.verbose) + "\n";
   if (!red.pruned.empty())
     s += "pruned (on no path between the frames): " + std::to_string(red.pruned.size()) + " ATs\n";

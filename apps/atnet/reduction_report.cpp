@@ -5,6 +5,7 @@ namespace atnet::cli {
 std::set<std::string> with_reduce_options(std::set<std::string> s) {
   s.insert("strategy");
   s.insert("minimise");
+  s.insert("delta-y-means");
   return s;
 }
 
@@ -20,6 +21,14 @@ bool read_reduce_args(Args& a, ReduceArgs& r, std::string& error) {
       r.strategy = ReduceStrategy::kDelete;
     else
       return error = "--strategy must be auto, delta-y or delete", false;
+  }
+  if (auto m = a.option("delta-y-means")) {
+    if (*m == "merged")
+      r.consistent_delta_y = false;
+    else if (*m == "consistent")
+      r.consistent_delta_y = true;
+    else
+      return error = "--delta-y-means must be merged or consistent", false;
   }
   if (auto m = a.option("minimise")) {
     r.minimise.clear();
@@ -41,6 +50,7 @@ atnet::Expected<atnet::graph::ReduceOptions> reduce_options(const ReduceArgs& r)
   atnet::graph::ReduceOptions o;
   o.strategy = r.strategy;
   o.record_steps = r.verbose;
+  o.consistent_delta_y = r.consistent_delta_y;
   if (!r.minimise.empty()) {
     auto c = atnet::graph::components_named<Pose>(r.minimise);
     if (!c) return atnet::Error{"--minimise: " + c.error().message};
@@ -74,6 +84,10 @@ std::string reduction_summary(const atnet::graph::Reduction<Pose>& red, bool all
                   std::to_string(red.delta_y_steps) + " Delta-Y and " +
                   std::to_string(red.deleted.size()) + " deletion steps";
   if (red.clipped) s += " (" + std::to_string(red.clipped) + " Delta-Y half-sums clipped to PSD)";
+  if (red.delta_y_one_pass) {
+    s += " (" + std::to_string(red.delta_y_one_pass) +
+         " Delta-Y triangles kept their one-pass sides: a singular covariance or no convergence)";
+  }
   if (!red.deleted.empty()) {
     s += "; deleted:";
     const std::size_t n = all ? red.deleted.size() : std::min<std::size_t>(10, red.deleted.size());
@@ -89,14 +103,16 @@ std::string reduction_summary(const atnet::graph::Reduction<Pose>& red, bool all
 
 template <class Pose>
 void json_reduction(Json& j, const atnet::graph::Reduction<Pose>& red,
-                    atnet::graph::ReduceStrategy strategy) {
+                    atnet::graph::ReduceStrategy strategy, bool consistent_delta_y) {
   j.key("kind").value(atnet::graph::reduction_kind_name(red.kind));
   j.key("strategy").value(atnet::graph::reduce_strategy_name(strategy));
+  j.key("delta_y_means").value(consistent_delta_y ? "consistent" : "merged");
   j.key("steps").begin_object();
   j.key("series").value(red.series_steps).key("parallel").value(red.parallel_steps);
   j.key("delta_y").value(red.delta_y_steps);
   j.key("deletions").value(static_cast<int>(red.deleted.size()));
   j.key("deletion_rounds").value(red.deletion_rounds).key("clipped").value(red.clipped);
+  j.key("delta_y_one_pass").value(red.delta_y_one_pass);
   j.end_object();
   j.key("deleted").begin_array();
   for (const auto& d : red.deleted) j.value(d);
@@ -112,7 +128,7 @@ void json_reduction(Json& j, const atnet::graph::Reduction<Pose>& red,
   template atnet::Expected<atnet::graph::ReduceOptions> reduce_options<Pose>(const ReduceArgs&); \
   template std::string reduction_summary(const atnet::graph::Reduction<Pose>&, bool);          \
   template void json_reduction(Json&, const atnet::graph::Reduction<Pose>&,                    \
-                               atnet::graph::ReduceStrategy);
+                               atnet::graph::ReduceStrategy, bool);
 ATNET_INSTANTIATE(atnet::Pose2)
 ATNET_INSTANTIATE(atnet::Pose3)
 #undef ATNET_INSTANTIATE

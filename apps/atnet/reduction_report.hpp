@@ -17,9 +17,10 @@ struct ReduceArgs {
   atnet::graph::ReduceStrategy strategy = atnet::graph::ReduceStrategy::kAuto;
   std::vector<std::string> minimise;  ///< component names, checked per dimension
   bool verbose = false;
+  bool consistent_delta_y = false;  ///< --delta-y-means consistent
 };
 
-/// `s` plus --strategy and --minimise (and the flag --verbose goes with the flags).
+/// `s` plus --strategy, --minimise and --delta-y-means (the flag --verbose goes with the flags).
 std::set<std::string> with_reduce_options(std::set<std::string> s);
 bool read_reduce_args(Args& a, ReduceArgs& r, std::string& error);
 
@@ -35,10 +36,10 @@ std::string shown_expression(const std::string& expression, bool verbose);
 template <class Pose>
 std::string reduction_summary(const atnet::graph::Reduction<Pose>& red, bool all);
 
-/// Keys kind, strategy, steps {series parallel delta_y deletions deletion_rounds clipped},
-/// deleted, used, pruned.
+/// Keys kind, strategy, delta_y_means, steps {series parallel delta_y deletions deletion_rounds
+/// clipped delta_y_one_pass}, deleted, used, pruned.
 template <class Pose>
 void json_reduction(Json& j, const atnet::graph::Reduction<Pose>& red,
-                    atnet::graph::ReduceStrategy strategy);
+                    atnet::graph::ReduceStrategy strategy, bool consistent_delta_y);
 
 }  // namespace atnet::cli

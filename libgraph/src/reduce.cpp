@@ -1,7 +1,10 @@
 #include "atnet/graph/reduce.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
+#include <optional>
 #include <limits>
 #include <memory>
 #include <numeric>
@@ -368,7 +371,7 @@ class Reducer {
     const auto [A, eA] = oriented(p, q);
     const auto [B, eB] = oriented(p, r);
     const auto [C, eC] = oriented(q, r);
-    auto dy = delta_y_transform(A, B, C, options_.exact_tolerance);
+    auto dy = delta_y_transform(A, B, C, options_.exact_tolerance, options_.consistent_delta_y);
     if (!dy) {
       return Error{"Delta-Y: the triangle " + ex_->render(eA, false, 200) + ", " +
                    ex_->render(eB, false, 200) + ", " + ex_->render(eC, false, 200) + ": " +
@@ -376,6 +379,7 @@ class Reducer {
     }
     ++delta_y_count_;
     clipped_ += dy->clipped;
+    one_pass_ += options_.consistent_delta_y && dy->iterations == 0;
     const std::string label = "Y" + std::to_string(delta_y_count_);
     const int X = static_cast<int>(inc_.size());
     inc_.emplace_back();
@@ -425,6 +429,7 @@ class Reducer {
   int series_count() const { return series_; }
   int parallel_count() const { return parallel_; }
   int clipped_count() const { return clipped_; }
+  int one_pass_count() const { return one_pass_; }
   const Expressions& expressions() const { return *ex_; }
 
  private:
@@ -483,7 +488,7 @@ class Reducer {
   std::set<int> triangle_work_;  // frames to scan for Delta-Y triangles, in id order
   int s_, t_;
   int alive_ = 0;
-  int delta_y_count_ = 0, series_ = 0, parallel_ = 0, clipped_ = 0;
+  int delta_y_count_ = 0, series_ = 0, parallel_ = 0, clipped_ = 0, one_pass_ = 0;
   const ReduceOptions& options_;
   std::vector<std::string>* steps_;  // null: no step log
 };
@@ -599,10 +604,81 @@ Status finish(Reducer<Pose>& red, Tally& tally, const ReduceOptions& o, bool exh
 
 }  // namespace
 
+namespace {
+
+// The triangle's consistent sides (delta_y_transform's `consistent`): Gauss-Newton on the corners
+// q and r relative to p from the starts given. Empty where a covariance is singular or the
+// iteration does not converge in 50 steps.
+template <class Pose>
+std::optional<std::array<ApproxTransform<Pose>, 3>> consistent_sides(
+    const ApproxTransform<Pose>& A, const ApproxTransform<Pose>& B,
+    const ApproxTransform<Pose>& C, Pose xq, Pose xr, int* iterations) {
+  constexpr int D = Pose::kDof;
+  using Cov = typename Pose::Covariance;
+  using Vec = typename Pose::Tangent;
+  using Big = Eigen::Matrix<double, 2 * D, 2 * D>;
+  using BigVec = Eigen::Matrix<double, 2 * D, 1>;
+  std::array<Cov, 3> W;
+  for (int k = 0; k < 3; ++k) {
+    const Cov& S = (k == 0 ? A : k == 1 ? B : C).cov;
+    const Eigen::LLT<Cov> llt(S);
+    if (llt.info() != Eigen::Success || !(llt.matrixL().toDenseMatrix().diagonal().array() >
+                                          1e-12 * S.diagonal().cwiseSqrt().array())
+                                             .all())
+      return std::nullopt;
+    W[k] = llt.solve(Cov::Identity());
+  }
+  Big H;
+  for (int it = 1; it <= 50; ++it) {
+    typename Pose::Jacobian Jq, Jr;
+    const Pose qr = between(xq, xr, &Jq, &Jr);
+    const Vec ra = minus(xq, A.mean), rb = minus(xr, B.mean), rc = minus(qr, C.mean);
+    // J = [[I, 0], [0, I], [Jq, Jr]] over (δq, δr); H = Jᵀ W J, g = Jᵀ W r.
+    H.setZero();
+    H.template topLeftCorner<D, D>() = W[0] + Jq.transpose() * W[2] * Jq;
+    H.template bottomRightCorner<D, D>() = W[1] + Jr.transpose() * W[2] * Jr;
+    H.template topRightCorner<D, D>() = Jq.transpose() * W[2] * Jr;
+    H.template bottomLeftCorner<D, D>() = H.template topRightCorner<D, D>().transpose();
+    BigVec g;
+    g.template head<D>() = W[0] * ra + Jq.transpose() * W[2] * rc;
+    g.template tail<D>() = W[1] * rb + Jr.transpose() * W[2] * rc;
+    const Eigen::LDLT<Big> ldlt(H);
+    if (ldlt.info() != Eigen::Success) return std::nullopt;
+    const BigVec step = -ldlt.solve(g);
+    if (!step.allFinite()) return std::nullopt;
+    xq = plus(xq, Vec(step.template head<D>()));
+    xr = plus(xr, Vec(step.template tail<D>()));
+    if (step.cwiseAbs().maxCoeff() < 1e-12) {
+      // The corners' joint covariance at the optimum, and the sides from it.
+      typename Pose::Jacobian Jq2, Jr2;
+      const Pose side_c = between(xq, xr, &Jq2, &Jr2);
+      H.setZero();
+      H.template topLeftCorner<D, D>() = W[0] + Jq2.transpose() * W[2] * Jq2;
+      H.template bottomRightCorner<D, D>() = W[1] + Jr2.transpose() * W[2] * Jr2;
+      H.template topRightCorner<D, D>() = Jq2.transpose() * W[2] * Jr2;
+      H.template bottomLeftCorner<D, D>() = H.template topRightCorner<D, D>().transpose();
+      const Eigen::LLT<Big> llt(H);
+      if (llt.info() != Eigen::Success) return std::nullopt;
+      const Big S = llt.solve(Big::Identity());
+      Eigen::Matrix<double, D, 2 * D> Jc;
+      Jc << Jq2, Jr2;
+      *iterations = it;
+      return std::array<ApproxTransform<Pose>, 3>{
+          ApproxTransform<Pose>{xq, symmetrized(Cov(S.template topLeftCorner<D, D>()))},
+          ApproxTransform<Pose>{xr, symmetrized(Cov(S.template bottomRightCorner<D, D>()))},
+          ApproxTransform<Pose>{side_c, symmetrized(Cov(Jc * S * Jc.transpose()))}};
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
 template <class Pose>
 Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& A,
                                          const ApproxTransform<Pose>& B,
-                                         const ApproxTransform<Pose>& C, double tol) {
+                                         const ApproxTransform<Pose>& C, double tol,
+                                         bool consistent) {
   auto A1 = merge(A, compound(B, reverse(C)), tol);
   if (!A1) return Error{"A' = A \u2297 (B \u2295 C^R): " + A1.error().message};
   auto B1 = merge(B, compound(A, C), tol);
@@ -613,6 +689,13 @@ Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& A,
   d.merged_a = A1.value();
   d.merged_b = B1.value();
   d.merged_c = C1.value();
+  if (consistent) {
+    if (auto sides = consistent_sides(A, B, C, d.merged_a.mean, d.merged_b.mean, &d.iterations)) {
+      d.merged_a = (*sides)[0];
+      d.merged_b = (*sides)[1];
+      d.merged_c = (*sides)[2];
+    }
+  }
   // C' expressed in p's frame: rotated by A' (the K of compounding A' ⊕ C').
   typename Pose::Jacobian H, K;
   compose(d.merged_a.mean, d.merged_c.mean, &H, &K);
@@ -749,6 +832,7 @@ Expected<Reduction<Pose>> reduce(const Network<Pose>& net, FrameId from, FrameId
   result.parallel_steps = red.parallel_count();
   result.delta_y_steps = red.delta_y_count();
   result.clipped = red.clipped_count();
+  result.delta_y_one_pass = red.one_pass_count();
   result.kind = !result.deleted.empty()    ? ReductionKind::kDeletion
                 : result.delta_y_steps > 0 ? ReductionKind::kDeltaY
                                            : ReductionKind::kSeriesParallel;
@@ -816,7 +900,7 @@ Expected<Chain> chain_between(const Network<Pose>& net, FrameId from, FrameId to
   template Expected<std::vector<int>> components_named<Pose>(const std::vector<std::string>&); \
   template Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>&,     \
                                                     const ApproxTransform<Pose>&,     \
-                                                    const ApproxTransform<Pose>&, double);
+                                                    const ApproxTransform<Pose>&, double, bool);
 
 AT_INSTANTIATE(Pose2)
 AT_INSTANTIATE(Pose3)

@@ -285,6 +285,24 @@ TEST(Cli, ReduceStrategiesMinimiseAndJsonMatchTheLibrary) {
     EXPECT_EQ(j["steps"]["delta_y"].number, lib.delta_y_steps);
     EXPECT_EQ(j["deleted"].array.size(), lib.deleted.size());
   }
+  {  // Delta-Y with consistent means: the library's answer, and said in JSON
+    const Outcome r = atnet("reduce " + file + " w u --json --delta-y-means consistent");
+    ASSERT_EQ(r.code, 0) << r.err;
+    atnet::graph::ReduceOptions o;
+    o.consistent_delta_y = true;
+    const auto lib = atnet::graph::reduce(net, w, u, o).value();
+    const auto merged = atnet::graph::reduce(net, w, u).value();
+    ASSERT_GT(atnet::minus(lib.at.mean, merged.at.mean).norm(), 1e-9);  // they differ
+    expect_json_at(json(r), lib.at, 1e-12, 1e-12);
+    EXPECT_EQ(json(r)["delta_y_means"].string, "consistent");
+    EXPECT_EQ(json(atnet("reduce " + file + " w u --json"))["delta_y_means"].string, "merged");
+    // compare shows the other means as a row of its own where Delta-Y was used
+    const Outcome c = atnet("compare " + file + " w u --samples 0");
+    ASSERT_EQ(c.code, 0) << c.err;
+    EXPECT_NE(c.out.find("reduce (consistent Delta-Y)"), std::string::npos) << c.out;
+    const Outcome c2 = atnet("compare " + file + " w u --samples 0 --delta-y-means consistent");
+    EXPECT_NE(c2.out.find("reduce (merged Delta-Y)"), std::string::npos) << c2.out;
+  }
   const Outcome text = atnet("reduce " + file + " w u --strategy delete");
   EXPECT_NE(text.out.find("steps: 2 series, 1 parallel, 0 Delta-Y and 1 deletion steps; deleted: C"),
             std::string::npos)
@@ -293,7 +311,8 @@ TEST(Cli, ReduceStrategiesMinimiseAndJsonMatchTheLibrary) {
   EXPECT_NE(verbose.out.find("Delta-Y Y1: the triangle of A = A, B = B, C = C"), std::string::npos)
       << verbose.out;
   // Bad usage: exit 2, nothing printed.
-  for (const std::string bad : {"--strategy magic", "--minimise z", "--minimise x,,y"}) {
+  for (const std::string bad :
+       {"--strategy magic", "--minimise z", "--minimise x,,y", "--delta-y-means averaged"}) {
     SCOPED_TRACE(bad);
     const Outcome r = atnet("reduce " + file + " w u " + bad);
     EXPECT_EQ(r.code, 2) << r.err;

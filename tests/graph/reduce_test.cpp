@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <Eigen/Dense>
 #include <Eigen/Eigenvalues>
 #include <functional>
@@ -432,6 +434,97 @@ TEST(Reduce, DeltaYEqualsLeastSquaresOnALinearTriangle) {
   expect_translation(compound(dy.p_to_x, dy.x_to_r), t_r, P.bottomRightCorner<2, 2>(), tr, "p X r");
   expect_translation(compound(reverse(dy.x_to_q), dy.x_to_r), qr, Cqr, tr - tq, "q X r");
   EXPECT_FALSE(dy.clipped);
+}
+
+// Delta-Y with consistent means, on triangles with angular error (Fig. 3's w, t, v and random
+// ones): the one-pass sides do not fit together, the iterated ones do (A' ⊕ C' = B'); the
+// iterated corners are the optimum of the triangle's least squares (its gradient, by central
+// differences of the cost, vanishes there), and their covariance is the inverse of the cost's
+// Gauss-Newton Hessian from numerical Jacobians.
+TEST(Reduce, ConsistentDeltaYSidesFitTogetherAndAreTheTrianglesOptimum) {
+  const Network2 fig3 = load2("fig3.atn");
+  auto at = [&](const char* name) { return fig3.at(*fig3.find_at(name)).at; };
+  // Fig. 3's triangle w, t, v (A: w → t, B: w → v, C: t → v), then random ones.
+  std::vector<std::array<AT2, 3>> triangles = {{at("A"), at("B"), at("C")}};
+  Rng rng(11);
+  for (int k = 0; k < 10; ++k) {
+    const Pose2 q = test::random_pose2(rng), r = test::random_pose2(rng);
+    AT2 A{q, test::random_covariance<3>(rng)}, B{r, test::random_covariance<3>(rng)};
+    AT2 C{between(q, r), test::random_covariance<3>(rng)};
+    C.mean = AtSampler<Pose2>(C).draw(rng);
+    triangles.push_back({A, B, C});
+  }
+  int gaps = 0;
+  for (const auto& [A, B, C] : triangles) {
+    const auto once = delta_y_transform(A, B, C).value();
+    const auto dy = delta_y_transform(A, B, C, 1e-9, true).value();
+    ASSERT_GT(dy.iterations, 0);
+    EXPECT_EQ(once.iterations, 0);
+    gaps += minus(compose(once.merged_a.mean, once.merged_c.mean), once.merged_b.mean).norm() > 1e-6;
+    EXPECT_LT(minus(compose(dy.merged_a.mean, dy.merged_c.mean), dy.merged_b.mean).norm(), 1e-12);
+    // The cost of corners (q, r) and its derivatives by central differences.
+    const Eigen::Matrix3d Wa = A.cov.inverse(), Wb = B.cov.inverse(), Wc = C.cov.inverse();
+    auto residual = [&](const Eigen::Matrix<double, 6, 1>& d) {
+      const Pose2 xq = plus(dy.merged_a.mean, Eigen::Vector3d(d.head<3>()));
+      const Pose2 xr = plus(dy.merged_b.mean, Eigen::Vector3d(d.tail<3>()));
+      Eigen::Matrix<double, 9, 1> res;
+      res << minus(xq, A.mean), minus(xr, B.mean), minus(between(xq, xr), C.mean);
+      return res;
+    };
+    Eigen::Matrix<double, 9, 9> W = Eigen::Matrix<double, 9, 9>::Zero();
+    W.block<3, 3>(0, 0) = Wa, W.block<3, 3>(3, 3) = Wb, W.block<3, 3>(6, 6) = Wc;
+    auto cost = [&](const Eigen::Matrix<double, 6, 1>& d) {
+      const auto res = residual(d);
+      return res.dot(W * res);
+    };
+    Eigen::Matrix<double, 9, 6> J;
+    Eigen::Matrix<double, 6, 1> grad;
+    const double h = 1e-6;
+    for (int i = 0; i < 6; ++i) {
+      Eigen::Matrix<double, 6, 1> e = Eigen::Matrix<double, 6, 1>::Zero();
+      e(i) = h;
+      grad(i) = (cost(e) - cost(-e)) / (2 * h);
+      J.col(i) = (residual(e) - residual(-e)) / (2 * h);
+    }
+    EXPECT_LT(grad.norm(), 1e-5 * (1.0 + cost(Eigen::Matrix<double, 6, 1>::Zero()))) << grad.transpose();
+    const Eigen::Matrix<double, 6, 6> S = (J.transpose() * W * J).inverse();
+    EXPECT_LT((dy.merged_a.cov - S.topLeftCorner<3, 3>()).norm(), 1e-6 * S.norm());
+    EXPECT_LT((dy.merged_b.cov - S.bottomRightCorner<3, 3>()).norm(), 1e-6 * S.norm());
+    // The star still reproduces the sides from p.
+    EXPECT_LT(minus(compound(dy.p_to_x, dy.x_to_q).mean, dy.merged_a.mean).norm(), 1e-12);
+    EXPECT_LT(minus(compound(dy.p_to_x, dy.x_to_r).mean, dy.merged_b.mean).norm(), 1e-12);
+  }
+  EXPECT_GE(gaps, 5);  // the one-pass sides disagree on these triangles: the test can fail
+}
+
+// Without angular error the one-pass sides are already the triangle's least squares (the test
+// above for linear triangles): iterating changes nothing. A side with an exactly known
+// component keeps the one-pass sides (iterations 0) and the reducer counts it.
+TEST(Reduce, ConsistentDeltaYWithoutAngularErrorIsTheOnePassResult) {
+  Translations t{4,
+                 {{0, 1, {2.0, 0.5}, 0.01},
+                  {0, 3, {3.3, -1.2}, 0.04},
+                  {1, 3, {1.2, -1.8}, 0.02},
+                  {1, 2, {0.5, -2.6}, 0.03},
+                  {2, 3, {0.9, 0.9}, 0.015}}};
+  const Network2 n = network_of(t);  // exact (zero-variance) rotations
+  ReduceOptions o;
+  o.consistent_delta_y = true;
+  const auto r = reduce(n, 0, 2, o);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->delta_y_steps, 1);
+  EXPECT_EQ(r->delta_y_one_pass, 1);
+  expect_same(r->at, least_squares(t, 0, 2), 1e-12);
+  // Fig. 3 between w and u: consistent means change the answer (first-order effects of the
+  // angular errors), by a little.
+  const Network2 fig3 = load2("fig3.atn");
+  const auto a = reduce(fig3, *fig3.find_frame("w"), *fig3.find_frame("u"));
+  const auto b = reduce(fig3, *fig3.find_frame("w"), *fig3.find_frame("u"), o);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(b->delta_y_one_pass, 0);
+  const double moved = minus(a->at.mean, b->at.mean).norm();
+  EXPECT_GT(moved, 1e-9);
+  EXPECT_LT(moved, 0.05);
 }
 
 // The Wheatstone bridge with exact, nonzero rotations and scalar covariances: Delta-Y is exact

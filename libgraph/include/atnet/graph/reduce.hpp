@@ -63,6 +63,9 @@ struct ReduceOptions {
   double exact_tolerance = 1e-9;
   /// Keep a description of every step in Reduction::steps (off: only the counts).
   bool record_steps = false;
+  /// Delta-Y's merged sides: the one-pass formulas above (the paper's), or iterated to
+  /// consistent means (delta_y_transform's `consistent`).
+  bool consistent_delta_y = false;
 };
 
 /// The component names `minimise` may use: x y theta (2-D); x y z rx ry rz (3-D, the rotation
@@ -86,6 +89,9 @@ struct Reduction {
   int delta_y_steps = 0;
   int deletion_rounds = 0;          ///< exhaustive choices, or greedy rounds
   int clipped = 0;                  ///< Delta-Y half-sums that were indefinite, clipped to PSD
+  /// With consistent_delta_y: triangles kept at the one-pass sides (a side with a singular
+  /// covariance, or an iteration that did not converge).
+  int delta_y_one_pass = 0;
   std::vector<std::string> steps;   ///< with ReduceOptions::record_steps: one line per step
 };
 
@@ -102,13 +108,24 @@ struct DeltaY {
   ApproxTransform<Pose> merged_a, merged_b, merged_c;  ///< A', B', C'
   ApproxTransform<Pose> p_to_x, x_to_q, x_to_r;        ///< the star's arms
   bool clipped = false;  ///< a half-sum covariance was indefinite and was clipped to PSD
+  int iterations = 0;    ///< consistent: Gauss-Newton iterations taken (0: the one-pass sides)
 };
 /// An Error if the triangle holds conflicting exact ATs.
+///
+/// `consistent`: with angular error the one-pass sides do not fit together (A' ⊕ C' ≠ B': each
+/// merge is linearised at its own means). Iterating the merges to their fixed point is the
+/// least-squares estimate of the triangle's corners q and r relative to p from the three ATs
+/// (residuals minus(X_q, A), minus(X_r, B), minus(X_q⁻¹ X_r, C), weighted by the inverse
+/// covariances, first-order Jacobians as in the merge), solved by Gauss-Newton from the one-pass
+/// means; the sides are then X_q, X_r and X_q⁻¹ X_r with covariances from the joint covariance
+/// of the corners, and A' ⊕ C' = B' holds exactly. Without angular error it is the one-pass
+/// result. Where a side's covariance is singular (an exactly known component) or the iteration
+/// does not converge, the one-pass sides are kept (iterations = 0).
 template <class Pose>
 Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& a,
                                          const ApproxTransform<Pose>& b,
                                          const ApproxTransform<Pose>& c,
-                                         double exact_tolerance = 1e-9);
+                                         double exact_tolerance = 1e-9, bool consistent = false);
 
 /// True if the network between the two frames reduces by series and parallel steps alone (the
 /// test stops where those steps do).
