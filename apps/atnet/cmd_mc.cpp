@@ -338,17 +338,18 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
                      reduction_summary(r.value(), false) + "]"};
   };
   rows.push_back(row_of("reduce (" + atnet::graph::reduce_strategy_name(ra.strategy) + ")", reduced));
+  // Delta-Y was used: the same strategy with the other kind of Delta-Y sides.
+  if (reduced && reduced->delta_y_steps > 0) {
+    atnet::graph::ReduceOptions o = ro.value();
+    o.consistent_delta_y = !o.consistent_delta_y;
+    rows.push_back(row_of("reduce (" + atnet::graph::reduce_strategy_name(ra.strategy) + ", " +
+                              (o.consistent_delta_y ? "consistent" : "merged") + " Delta-Y)",
+                          atnet::graph::reduce(net, *a, *b, o)));
+  }
   if (ra.strategy == ReduceStrategy::kAuto && reduced &&
       reduced->kind != atnet::graph::ReductionKind::kSeriesParallel) {
     // Auto used Delta-Y: deletion alone differs. Auto deleted: Delta-Y alone may or may not apply.
     if (reduced->delta_y_steps > 0) rows.push_back(row_of("reduce (delete)", run_strategy(ReduceStrategy::kDelete)));
-    // Delta-Y was used: the other kind of Delta-Y sides, merged or consistent.
-    if (reduced->delta_y_steps > 0) {
-      atnet::graph::ReduceOptions o = ro.value();
-      o.consistent_delta_y = !o.consistent_delta_y;
-      rows.push_back(row_of(o.consistent_delta_y ? "reduce (consistent Delta-Y)" : "reduce (merged Delta-Y)",
-                            atnet::graph::reduce(net, *a, *b, o)));
-    }
     if (!reduced->deleted.empty()) {
       auto dy = run_strategy(ReduceStrategy::kDeltaY);
       rows.push_back(dy ? row_of("reduce (delta-y)", dy)

@@ -299,9 +299,9 @@ TEST(Cli, ReduceStrategiesMinimiseAndJsonMatchTheLibrary) {
     // compare shows the other means as a row of its own where Delta-Y was used
     const Outcome c = atnet("compare " + file + " w u --samples 0");
     ASSERT_EQ(c.code, 0) << c.err;
-    EXPECT_NE(c.out.find("reduce (consistent Delta-Y)"), std::string::npos) << c.out;
+    EXPECT_NE(c.out.find("reduce (auto, consistent Delta-Y)"), std::string::npos) << c.out;
     const Outcome c2 = atnet("compare " + file + " w u --samples 0 --delta-y-means consistent");
-    EXPECT_NE(c2.out.find("reduce (merged Delta-Y)"), std::string::npos) << c2.out;
+    EXPECT_NE(c2.out.find("reduce (auto, merged Delta-Y)"), std::string::npos) << c2.out;
   }
   const Outcome text = atnet("reduce " + file + " w u --strategy delete");
   EXPECT_NE(text.out.find("steps: 2 series, 1 parallel, 0 Delta-Y and 1 deletion steps; deleted: C"),
@@ -648,15 +648,16 @@ TEST(CliSharedData, CompareOnARealLog) {
   const JsonValue c = json(r);
   std::vector<std::string> names;
   for (const auto& m : c["methods"].array) names.push_back(m["method"].string);
-  EXPECT_EQ(names, (std::vector<std::string>{"global", "reduce (auto)", "reduce (delete)",
+  EXPECT_EQ(names, (std::vector<std::string>{"global", "reduce (auto)",
+                                             "reduce (auto, consistent Delta-Y)", "reduce (delete)",
                                              "reduce (delta-y)", "recursive online", "recursive",
                                              "monte carlo"}));
-  EXPECT_NE(c["methods"][3]["error"].string.find("does not apply"), std::string::npos);
+  EXPECT_NE(c["methods"][4]["error"].string.find("does not apply"), std::string::npos);
   expect_json_at(c["methods"][0], library_relative(file, "0", "1727"), 1e-6, 1e-6);
-  EXPECT_LT(c["methods"][5]["mahalanobis_to_global"].number, 1e-6);
-  EXPECT_GT(c["methods"][4]["mahalanobis_to_global"].number, 1e-6);
-  EXPECT_EQ(c["methods"][6]["draws"].number, 20);
-  for (int k : {1, 2}) {  // deletion loses information: the reduced answer is less certain
+  EXPECT_LT(c["methods"][6]["mahalanobis_to_global"].number, 1e-6);
+  EXPECT_GT(c["methods"][5]["mahalanobis_to_global"].number, 1e-6);
+  EXPECT_EQ(c["methods"][7]["draws"].number, 20);
+  for (int k : {1, 2, 3}) {  // deletion loses information: the reduced answer is less certain
     EXPECT_GT(c["methods"][k]["covariance"][0][0].number, c["methods"][0]["covariance"][0][0].number);
   }
 }
@@ -665,8 +666,9 @@ TEST(Cli, CompareInfoAndPlot) {
   // Fig. 3 between w and u: auto uses Delta-Y, so deletion alone ("delete C") is a row too.
   const std::string file = kData + "/fig3.atn";
   const JsonValue c = json(atnet("compare " + file + " w u --samples 200 --json"));
-  ASSERT_EQ(c["methods"].array.size(), 6u);
-  const std::vector<std::string> names = {"global",           "reduce (auto)", "reduce (delete)",
+  ASSERT_EQ(c["methods"].array.size(), 7u);
+  const std::vector<std::string> names = {"global",           "reduce (auto)",
+                                          "reduce (auto, consistent Delta-Y)", "reduce (delete)",
                                           "recursive online", "recursive",     "monte carlo"};
   for (std::size_t k = 0; k < names.size(); ++k) EXPECT_EQ(c["methods"][k]["method"].string, names[k]);
   auto loaded = atnet::io::read_network(file);
@@ -674,17 +676,22 @@ TEST(Cli, CompareInfoAndPlot) {
   const auto w = *net.find_frame("w"), u = *net.find_frame("u");
   expect_json_at(c["methods"][0], library_relative(file, "w", "u"), 1e-8, 1e-8);
   expect_json_at(c["methods"][1], atnet::graph::reduce(net, w, u)->at, 1e-12, 1e-12);
+  {
+    atnet::graph::ReduceOptions o;
+    o.consistent_delta_y = true;
+    expect_json_at(c["methods"][2], atnet::graph::reduce(net, w, u, o)->at, 1e-12, 1e-12);
+  }
   // The delete row against "delete C" evaluated by hand: (A ⊕ D) ⊗ (B ⊕ E^R).
   auto at = [&](const char* n) { return net.at(*net.find_at(n)).at; };
   const auto by_hand =
       atnet::merge(atnet::compound(at("A"), at("D")), atnet::compound(at("B"), atnet::reverse(at("E"))))
           .value();
-  expect_json_at(c["methods"][2], by_hand, 1e-12, 1e-12);
+  expect_json_at(c["methods"][3], by_hand, 1e-12, 1e-12);
   EXPECT_GT(c["methods"][1]["mahalanobis_to_global"].number, 0.0);
-  EXPECT_LT(c["methods"][4]["mahalanobis_to_global"].number, 1e-6);  // the same optimum
-  EXPECT_GT(c["methods"][3]["mahalanobis_to_global"].number, 1e-6);  // the online one is not
-  EXPECT_EQ(c["methods"][5]["draws"].number, 200);
-  EXPECT_EQ(c["methods"][5]["failed_draws"].number, 0);
+  EXPECT_LT(c["methods"][5]["mahalanobis_to_global"].number, 1e-6);  // the same optimum
+  EXPECT_GT(c["methods"][4]["mahalanobis_to_global"].number, 1e-6);  // the online one is not
+  EXPECT_EQ(c["methods"][6]["draws"].number, 200);
+  EXPECT_EQ(c["methods"][6]["failed_draws"].number, 0);
   // The Monte Carlo row against the library's network Monte Carlo with the same seed and start
   // (the command line starts a file without vertices from the chordal relaxation).
   atnet::graph::EstimateOptions eo;
@@ -696,7 +703,7 @@ TEST(Cli, CompareInfoAndPlot) {
   const auto mc = atnet::graph::network_monte_carlo(net, w, u, mo, opt.poses).value();
   const auto moments = atnet::sample_moments<atnet::Pose2>(
       mc.samples, atnet::between(opt.poses[w], opt.poses[u]));
-  expect_json_at(c["methods"][5], moments.at, 1e-9, 1e-9);
+  expect_json_at(c["methods"][6], moments.at, 1e-9, 1e-9);
   const JsonValue i = json(atnet("info " + kData + "/fig3.atn w u --json"));
   EXPECT_EQ(i["frames"].number, 4);
   EXPECT_FALSE(i["series_parallel"].boolean);

@@ -147,15 +147,19 @@ Network2 network_of(const Translations& t) {
   return n;
 }
 
+// The Wheatstone bridge w=0, t=1, u=2, v=3 with A: w→t, B: w→v, C: t→v, D: t→u, E: u→v and
+// inconsistent measurements, so the loop closures matter.
+Translations bridge_translations() {
+  return {4,
+          {{0, 1, {2.0, 0.5}, 0.01},
+           {0, 3, {3.3, -1.2}, 0.04},
+           {1, 3, {1.2, -1.8}, 0.02},
+           {1, 2, {0.5, -2.6}, 0.03},
+           {2, 3, {0.9, 0.9}, 0.015}}};
+}
+
 TEST(Reduce, DeltaYIsExactForScalarCovariances) {
-  // The Wheatstone bridge w=0, t=1, u=2, v=3 with A: w→t, B: w→v, C: t→v, D: t→u, E: u→v and
-  // inconsistent measurements, so the loop closures matter.
-  Translations t{4,
-                 {{0, 1, {2.0, 0.5}, 0.01},
-                  {0, 3, {3.3, -1.2}, 0.04},
-                  {1, 3, {1.2, -1.8}, 0.02},
-                  {1, 2, {0.5, -2.6}, 0.03},
-                  {2, 3, {0.9, 0.9}, 0.015}}};
+  const Translations t = bridge_translations();
   const Network2 n = network_of(t);
   const auto r = reduce(n, 0, 2);
   ASSERT_TRUE(r.ok()) << r.error().message;
@@ -501,12 +505,7 @@ TEST(Reduce, ConsistentDeltaYSidesFitTogetherAndAreTheTrianglesOptimum) {
 // above for linear triangles): iterating changes nothing. A side with an exactly known
 // component keeps the one-pass sides (iterations 0) and the reducer counts it.
 TEST(Reduce, ConsistentDeltaYWithoutAngularErrorIsTheOnePassResult) {
-  Translations t{4,
-                 {{0, 1, {2.0, 0.5}, 0.01},
-                  {0, 3, {3.3, -1.2}, 0.04},
-                  {1, 3, {1.2, -1.8}, 0.02},
-                  {1, 2, {0.5, -2.6}, 0.03},
-                  {2, 3, {0.9, 0.9}, 0.015}}};
+  const Translations t = bridge_translations();
   const Network2 n = network_of(t);  // exact (zero-variance) rotations
   ReduceOptions o;
   o.consistent_delta_y = true;
