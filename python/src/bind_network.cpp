@@ -66,7 +66,7 @@ Solution solve(const Network& net, const py::kwargs& kwargs) {
 
 Reduced reduce(const Network& net, const py::handle& from, const py::handle& to,
                const std::string& strategy, const std::vector<std::string>& minimise,
-               bool record_steps) {
+               bool record_steps, const std::string& delta_y_means) {
   graph::ReduceOptions o;
   if (strategy == "auto")
     o.strategy = graph::ReduceStrategy::kAuto;
@@ -77,6 +77,10 @@ Reduced reduce(const Network& net, const py::handle& from, const py::handle& to,
   else
     throw py::value_error("strategy must be auto, delta-y or delete");
   o.record_steps = record_steps;
+  if (delta_y_means == "consistent")
+    o.consistent_delta_y = true;
+  else if (delta_y_means != "merged")
+    throw py::value_error("delta_y_means must be merged or consistent");
   return std::visit(
       [&](const auto& n) {
         using Pose = typename std::decay_t<decltype(*n)>::PoseType;
@@ -326,10 +330,11 @@ void bind_network(py::module_& m) {
 
   m.def("reduce", &reduce, py::arg("network"), py::arg("frm"), py::arg("to"),
         py::arg("strategy") = "auto", py::arg("minimise") = std::vector<std::string>{},
-        py::arg("record_steps") = false,
+        py::arg("record_steps") = false, py::arg("delta_y_means") = "merged",
         "Reduces the network to the AT of `to` relative to `frm` (Section 5): series and "
         "parallel steps, then (strategy auto) Delta-Y, then deletion; minimise names the "
-        "components a deletion minimises (x y theta; x y z rx ry rz)");
+        "components a deletion minimises (x y theta; x y z rx ry rz); delta_y_means "
+        "'consistent' iterates each Delta-Y triangle's sides until they fit together");
 
   m.def(
       "_check_solve_options", [](const py::kwargs& kwargs) { solve_options(kwargs); },

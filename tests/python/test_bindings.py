@@ -196,6 +196,18 @@ def test_reduce_equals_the_cli(strategy):
     assert r.expression == ref["expression"] and r.kind == ref["kind"]
 
 
+def test_reduce_with_consistent_delta_y_equals_the_cli():
+    fig3 = os.path.join(DATA, "fig3.atn")
+    ref = cli_json("reduce", fig3, "w", "u", "--delta-y-means", "consistent")
+    r = atnet.reduce(atnet.read(fig3), "w", "u", delta_y_means="consistent")
+    close(r.mean, ref["mean"])
+    close(r.covariance, ref["covariance"])
+    merged = atnet.reduce(atnet.read(fig3), "w", "u")
+    assert max(abs(a - b) for a, b in zip(r.mean, merged.mean)) > 1e-9
+    with pytest.raises(ValueError, match="delta_y_means"):
+        atnet.reduce(atnet.read(fig3), "w", "u", delta_y_means="average")
+
+
 def test_reduce_on_a_real_log_never_loses_the_pair():
     net = atnet.read(MANHATTAN)
     r = net.reduce(0, 399)
