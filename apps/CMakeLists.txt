@@ -31,7 +31,9 @@ target_link_libraries(atnet_main PRIVATE atnet_cli)  # (its usage requirements: 
 target_compile_options(atnet_main PRIVATE ${ATNET_WARNINGS})
 add_executable(atnet $<TARGET_OBJECTS:atnet_main>)
 set(atnet_static_archives)
-if(ATNET_STATIC_NUMERICS)
+# (Not with the sanitizers or the fuzzers: their runtimes replace the allocator and the C++
+# runtime's operator new, which a static C++ runtime would shadow.)
+if(ATNET_STATIC_NUMERICS AND NOT ATNET_SANITIZE AND NOT ATNET_FUZZ)
   # In link order: each archive before the ones it needs.
   foreach(name ceres glog gflags cholmod amd camd ccolamd colamd suitesparseconfig cxsparse lapack
                f77blas cblas atlas)
