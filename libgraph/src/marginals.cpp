@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "atnet/covariance.hpp"
+#include "path_solve.hpp"
 #include "problem.hpp"
 
 namespace atnet::graph {
@@ -34,7 +35,7 @@ struct Marginals<Pose>::Impl {
   mutable std::vector<double> z;
   mutable std::vector<Covariance> frame_cov;
   mutable std::vector<double> work;  // dense scratch, kept zero between uses
-  mutable std::vector<int> mark;
+  mutable std::vector<char> mark;
   mutable std::vector<double> wide;
   mutable Timings timings;
 
@@ -164,32 +165,14 @@ struct Marginals<Pose>::Impl {
   }
 
   // y_r = L⁻¹ e_{k_r} for the bs scalar columns of a frame at once: one pass over the union of
-  // their elimination-tree paths, every column of L read once for all right-hand sides.
+  // their elimination-tree paths, every column of L read once for all right-hand sides
+  // (path_solve.hpp).
   std::vector<Sparse> solve_frame(FrameId f) const {
     std::vector<int> starts(bs);
     for (int r = 0; r < bs; ++r) starts[r] = pinv[bs * block[f] + r];
-    std::vector<int> path;
-    for (int k : starts)
-      for (int j = k; j != -1 && mark[j] == 0; j = parent[j]) {
-        mark[j] = 1;
-        path.push_back(j);
-      }
-    std::sort(path.begin(), path.end());
-    for (int j : path) mark[j] = 0;
-    // work holds bs interleaved vectors: work[bs * j + r].
-    if (wide.size() < static_cast<std::size_t>(bs) * n)
-      wide.assign(static_cast<std::size_t>(bs) * n, 0.0);
-    for (int r = 0; r < bs; ++r) wide[static_cast<std::size_t>(bs) * starts[r] + r] = 1.0;
-    for (int j : path) {
-      double* wj = &wide[static_cast<std::size_t>(bs) * j];
-      const double inv = 1.0 / x[p[j]];
-      for (int r = 0; r < bs; ++r) wj[r] *= inv;
-      for (int q = p[j] + 1; q < p[j + 1]; ++q) {
-        double* wi = &wide[static_cast<std::size_t>(bs) * i[q]];
-        const double l = x[q];
-        for (int r = 0; r < bs; ++r) wi[r] -= l * wj[r];
-      }
-    }
+    const detail::FactorColumns L{n, p.data(), nullptr, i.data(), x.data(), false};
+    const std::vector<int> path = detail::etree_paths(L, starts, mark);
+    detail::forward_paths(L, starts, path, wide);
     std::vector<Sparse> ys(bs);
     for (int r = 0; r < bs; ++r) {
       ys[r].idx = path;

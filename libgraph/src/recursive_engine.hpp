@@ -16,6 +16,7 @@
 #include "atnet/covariance.hpp"
 #include "atnet/graph/block_cholesky.hpp"
 #include "atnet/graph/recursive.hpp"
+#include "path_solve.hpp"
 #include "problem.hpp"
 #include "recursive_models.hpp"
 
@@ -138,20 +139,9 @@ struct RecursiveEstimator<Pose>::Impl {
     return Error{said};
   }
 
-  // The union of the elimination-tree paths from the positions `starts` to the root, in
-  // increasing order (the parent of column j is its first row below the diagonal).
-  std::vector<int> etree_path(const BlockCholesky::LdlView& L,
-                              const std::vector<int>& starts) const {
-    if (mark.size() < static_cast<std::size_t>(L.n)) mark.assign(L.n, 0);
-    std::vector<int> path;
-    for (int k : starts)
-      for (int j = k; j != -1 && !mark[j]; j = L.nz[j] > 1 ? L.i[L.p[j] + 1] : -1) {
-        mark[j] = 1;
-        path.push_back(j);
-      }
-    std::sort(path.begin(), path.end());
-    for (int j : path) mark[j] = 0;
-    return path;
+  detail::FactorColumns columns() const {
+    const auto L = chol->ldl();
+    return {L.n, L.p, L.nz, L.i, L.x, true};
   }
 
   // The step δ of frame f from x0: from the full solution when it is current, else by a
@@ -164,7 +154,7 @@ struct RecursiveEstimator<Pose>::Impl {
     const double* y = chol->forward();
     const std::vector<int> starts = positions(f);
     if (work.size() < static_cast<std::size_t>(L.n)) work.assign(L.n, 0.0);
-    const std::vector<int> path = etree_path(L, starts);
+    const std::vector<int> path = detail::etree_paths(columns(), starts, mark);
     for (auto it = path.rbegin(); it != path.rend(); ++it) {
       const int j = *it;
       double v = y[j] / L.x[L.p[j]];
@@ -424,12 +414,11 @@ struct RecursiveEstimator<Pose>::Impl {
 
   // The joint covariance of the frames' global poses (B per frame, zero for the reference and,
   // without angular error, for the rotations), from sparse solves with the factor:
-  // Σ_uv = Σ_k y_u[k] y_v[k] / D_k with y = L⁻¹ e at the rows' positions.
+  // Σ_uv = Σ_k ŷ_u[k] ŷ_v[k] with ŷ = D^(-1/2) L⁻¹ e at the rows' positions (path_solve.hpp).
   MatrixXd joint_covariance(const std::vector<FrameId>& frames) const {
     const int nf = static_cast<int>(frames.size());
     MatrixXd S = MatrixXd::Zero(B * nf, B * nf);
     if (!chol) return S;
-    const auto L = chol->ldl();
     std::vector<int> starts, owner;  // position, and its row in S
     for (int a = 0; a < nf; ++a) {
       const std::vector<int> p = positions(frames[a]);
@@ -440,24 +429,16 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     const int m = static_cast<int>(starts.size());
     if (m == 0) return S;
-    const std::vector<int> path = etree_path(L, starts);
-    if (wide.size() < static_cast<std::size_t>(m) * L.n)
-      wide.assign(static_cast<std::size_t>(m) * L.n, 0.0);
-    auto at = [&](int row) { return &wide[static_cast<std::size_t>(m) * row]; };
-    for (int r = 0; r < m; ++r) at(starts[r])[r] = 1.0;
+    const detail::FactorColumns L = columns();
+    const std::vector<int> path = detail::etree_paths(L, starts, mark);
+    detail::forward_paths(L, starts, path, wide);
     MatrixXd acc = MatrixXd::Zero(m, m);
     for (int j : path) {
-      double* wj = at(j);
-      for (int q = L.p[j] + 1; q < L.p[j] + L.nz[j]; ++q) {
-        double* wi = at(L.i[q]);
-        const double l = L.x[q];
-        for (int r = 0; r < m; ++r) wi[r] -= l * wj[r];
-      }
-      const double inv_d = 1.0 / L.x[L.p[j]];
+      double* wj = &wide[static_cast<std::size_t>(m) * j];
       for (int r = 0; r < m; ++r)
-        for (int c = 0; c <= r; ++c) acc(r, c) += wj[r] * wj[c] * inv_d;
+        for (int c = 0; c <= r; ++c) acc(r, c) += wj[r] * wj[c];
+      std::fill_n(wj, m, 0.0);
     }
-    for (int j : path) std::fill_n(at(j), m, 0.0);
     for (int r = 0; r < m; ++r)
       for (int c = 0; c <= r; ++c) S(owner[r], owner[c]) = S(owner[c], owner[r]) = acc(r, c);
     return S;
