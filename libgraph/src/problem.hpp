@@ -210,6 +210,26 @@ inline double robust_cost(RobustLoss loss, double scale, double s) {
   return s;
 }
 
+// One term of the normal equations: H += Jᵀ W J and g += Jᵀ W r over the blocks i and j (−1: a
+// fixed frame, no rows) of size b, at the slots slot(i, i), slot(j, j) and slot(i, j) of H. The
+// batch estimator, its linear solves and the recursive estimator's refactorisation all assemble
+// through it.
+template <class H, class G, class SlotOf, class JacI, class JacJ, class Info, class Res>
+void add_normal_term(H& h, G& g, int b, int i, int j, SlotOf slot, const JacI& Ji,
+                     const JacJ& Jj, const Info& W, const Res& r) {
+  const auto WJi = (W * Ji).eval();
+  const auto WJj = (W * Jj).eval();
+  if (i >= 0) {
+    h.add(slot(i, i), (Ji.transpose() * WJi).eval());
+    g.middleRows(b * i, b) += WJi.transpose() * r;
+  }
+  if (j >= 0) {
+    h.add(slot(j, j), (Jj.transpose() * WJj).eval());
+    g.middleRows(b * j, b) += WJj.transpose() * r;
+  }
+  if (i >= 0 && j >= 0 && i != j) h.add(slot(i, j), (Ji.transpose() * WJj).eval());
+}
+
 // A factor of `blocks` blocks of size b on a pattern given as its pairs, or as a FixedBlockCholesky's
 // analysed pattern (shared by the systems of one network).
 using PatternPtr = std::shared_ptr<const BlockPattern>;
@@ -260,16 +280,8 @@ class NormalEquations {
       const double rw = robust_weight(loss, scale, err.dot(W0 * err));
       const typename Pose::Covariance W = rw * W0;
       const int i = ix_.block[e.from], j = ix_.block[e.to];
-      const Jac WJi = W * Ji, WJj = W * Jj;
-      if (i >= 0) {
-        chol.add(sii_[k], Ji.transpose() * WJi);
-        g.template segment<B>(B * i) += WJi.transpose() * err;
-      }
-      if (j >= 0) {
-        chol.add(sjj_[k], Jj.transpose() * WJj);
-        g.template segment<B>(B * j) += WJj.transpose() * err;
-      }
-      if (i >= 0 && j >= 0) chol.add(sij_[k], Ji.transpose() * WJj);
+      auto slot = [&](int u, int v) { return u != v ? sij_[k] : u == i ? sii_[k] : sjj_[k]; };
+      add_normal_term(chol, g, B, i, j, slot, Ji, Jj, W, err);
     }
   }
 
@@ -299,17 +311,8 @@ class LinearSystem {
       : chol_(make_factor<Factor>(B, blocks, pattern)), g_(Eigen::MatrixXd::Zero(B * blocks, K)) {}
   // Residual ρ = J_i x_i + J_j x_j − r (blocks −1 are fixed at zero contribution).
   void add(int i, int j, const Mat& Ji, const Mat& Jj, const Vec& r, const Mat& W) {
-    if (i >= 0) {
-      const Mat JW = Ji.transpose() * W;
-      chol_.add(chol_.slot(i, i), JW * Ji);
-      g_.template middleRows<B>(B * i) += JW * r;
-    }
-    if (j >= 0) {
-      const Mat JW = Jj.transpose() * W;
-      chol_.add(chol_.slot(j, j), JW * Jj);
-      g_.template middleRows<B>(B * j) += JW * r;
-    }
-    if (i >= 0 && j >= 0 && i != j) chol_.add(chol_.slot(i, j), Ji.transpose() * W * Jj);
+    add_normal_term(chol_, g_, B, i, j, [&](int u, int v) { return chol_.slot(u, v); }, Ji, Jj,
+                    W, r);
   }
   // X (B·blocks × K), or an Error if the system matrix is not positive definite.
   Expected<Eigen::MatrixXd> solve() {

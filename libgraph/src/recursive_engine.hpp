@@ -247,17 +247,8 @@ struct RecursiveEstimator<Pose>::Impl {
     MatrixXd Ji, Jj;
     for (const auto& f : factors) {
       linearise(f, x0, e, Ji, Jj);
-      const int a = block[f.i], b = block[f.j];
-      const MatrixXd WJi = f.W * Ji, WJj = f.W * Jj;
-      if (a >= 0) {
-        chol->add(chol->slot(a, a), Ji.transpose() * WJi);
-        g.segment(bs * a, bs) += WJi.transpose() * e;
-      }
-      if (b >= 0) {
-        chol->add(chol->slot(b, b), Jj.transpose() * WJj);
-        g.segment(bs * b, bs) += WJj.transpose() * e;
-      }
-      if (a >= 0 && b >= 0) chol->add(chol->slot(a, b), Ji.transpose() * WJj);
+      detail::add_normal_term(*chol, g, bs, block[f.i], block[f.j],
+                              [&](int u, int v) { return chol->slot(u, v); }, Ji, Jj, f.W, e);
     }
     for (int k = bs * blocks; k < bs * capacity; ++k) chol->add_diagonal(k, 1.0);
     if (Status s = chol->factorize(); !s) {
