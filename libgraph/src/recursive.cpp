@@ -171,14 +171,23 @@ template <class Pose>
 Expected<ApproxTransform<Pose>> RecursiveEstimator<Pose>::relative(FrameId a, FrameId b) const {
   if (Status s = impl_->check_frame(a); !s) return Error{s.message()};
   if (Status s = impl_->check_frame(b); !s) return Error{s.message()};
-  return impl_->relative(a, b);
+  // (A map whose information matrix has lost positive definiteness along the frames' paths —
+  // an AT whose information is near-singular — has no covariance there: an Error, not NaN.)
+  const auto& net = impl_->net;
+  return finite_or_error(impl_->relative(a, b), "forming the AT of '" + net.frame(b).name +
+                                                    "' relative to '" + net.frame(a).name + "'");
 }
 template <class Pose>
 Expected<Eigen::MatrixXd> RecursiveEstimator<Pose>::joint_marginal(
     std::span<const FrameId> frames) const {
   for (FrameId f : frames)
     if (Status s = impl_->check_frame(f); !s) return Error{s.message()};
-  return impl_->joint_covariance(std::vector<FrameId>(frames.begin(), frames.end()));
+  Eigen::MatrixXd S = impl_->joint_covariance(std::vector<FrameId>(frames.begin(), frames.end()));
+  if (!S.allFinite()) {
+    return Error{"the joint covariance of the frames is not finite (the map's information matrix "
+                 "is not positive definite along their paths)"};
+  }
+  return S;
 }
 
 template <class Pose>
