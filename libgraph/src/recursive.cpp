@@ -194,21 +194,11 @@ template <class Pose>
 Expected<StepReport> RecursiveEstimator<Pose>::add_polar(FrameId from, FrameId to,
                                                          const PolarSensing& sensing) {
   Impl& m = *impl_;
-  constexpr int kT = Impl::kT;
   if (Status s = m.check_frame(from); !s) return Error{s.message()};
   if (Status s = m.check_frame(to); !s) return Error{s.message()};
   if (from == to) return Error{"a polar sensing relates two different frames"};
-  if (m.linear() || m.mode < 0) {
-    return Error{
-        "a polar sensing is nonlinear in a map without angular error: map it to an AT "
-        "first (atnet::polar_to_cartesian, Appendix B) and use sense()"};
-  }
-  if (sensing.z.size() != kT || sensing.cov.rows() != kT || sensing.cov.cols() != kT)
-    return Error{"a polar sensing has " + std::to_string(kT) + " components here"};
-  if (Status st = check_positive_definite(sensing.cov); !st)
-    return Error{"polar sensing covariance: " + st.message()};
-  if (!sensing.z.allFinite() || sensing.z(0) <= 0.0)
-    return Error{"a polar sensing needs a range > 0"};
+  if (m.linear()) return Error{detail::kPolarInLinearMap};
+  if (Status s = detail::check_polar_sensing<Pose>(sensing); !s) return Error{s.message()};
   detail::Factor<Pose> f;
   f.polar = true;
   f.i = from;

@@ -9,8 +9,10 @@
 #include <vector>
 
 #include "atnet/angle.hpp"
+#include "atnet/covariance.hpp"
 #include "atnet/polar.hpp"
 #include "atnet/graph/network.hpp"
+#include "atnet/graph/recursive.hpp"
 #include "atnet/graph/residual.hpp"
 #include "problem.hpp"
 
@@ -32,6 +34,24 @@ inline Eigen::VectorXd polar_difference(const Eigen::VectorXd& a, const Eigen::V
   Eigen::VectorXd d = a - b;
   for (int k = 1; k < d.size(); ++k) d(k) = wrap_angle(d(k));
   return d;
+}
+
+// The polar model is for maps with angular error; without, a polar sensing is mapped to an AT.
+inline const char* const kPolarInLinearMap =
+    "a polar sensing is nonlinear in a map without angular error: map it to an AT first "
+    "(atnet::polar_to_cartesian, Appendix B) and use sense()";
+
+// What the polar model needs of a range-bearing sensing: kT components, a positive-definite
+// covariance, a finite observation with a positive range.
+template <class Pose>
+Status check_polar_sensing(const PolarSensing& s) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3;
+  if (s.z.size() != kT || s.cov.rows() != kT || s.cov.cols() != kT)
+    return Error{"a polar sensing has " + std::to_string(kT) + " components here"};
+  if (Status st = check_positive_definite(s.cov); !st)
+    return Error{"polar sensing covariance: " + st.message()};
+  if (!s.z.allFinite() || s.z(0) <= 0.0) return Error{"a polar sensing needs a range > 0"};
+  return {};
 }
 
 inline Eigen::MatrixXd lower_cholesky(const Eigen::MatrixXd& W) {

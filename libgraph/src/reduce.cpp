@@ -628,18 +628,21 @@ std::optional<std::array<ApproxTransform<Pose>, 3>> consistent_sides(
       return std::nullopt;
     W[k] = llt.solve(Cov::Identity());
   }
-  Big H;
-  for (int it = 1; it <= 50; ++it) {
-    typename Pose::Jacobian Jq, Jr;
-    const Pose qr = between(xq, xr, &Jq, &Jr);
-    const Vec ra = minus(xq, A.mean), rb = minus(xr, B.mean), rc = minus(qr, C.mean);
-    // J = [[I, 0], [0, I], [Jq, Jr]] over (δq, δr); H = Jᵀ W J, g = Jᵀ W r.
-    H.setZero();
+  // J = [[I, 0], [0, I], [Jq, Jr]] over (δq, δr), whose Gauss-Newton matrix is H = Jᵀ W J.
+  auto normal_matrix = [&W](const typename Pose::Jacobian& Jq, const typename Pose::Jacobian& Jr) {
+    Big H;
     H.template topLeftCorner<D, D>() = W[0] + Jq.transpose() * W[2] * Jq;
     H.template bottomRightCorner<D, D>() = W[1] + Jr.transpose() * W[2] * Jr;
     H.template topRightCorner<D, D>() = Jq.transpose() * W[2] * Jr;
     H.template bottomLeftCorner<D, D>() = H.template topRightCorner<D, D>().transpose();
-    BigVec g;
+    return H;
+  };
+  for (int it = 1; it <= 50; ++it) {
+    typename Pose::Jacobian Jq, Jr;
+    const Pose qr = between(xq, xr, &Jq, &Jr);
+    const Vec ra = minus(xq, A.mean), rb = minus(xr, B.mean), rc = minus(qr, C.mean);
+    const Big H = normal_matrix(Jq, Jr);
+    BigVec g;  // Jᵀ W r
     g.template head<D>() = W[0] * ra + Jq.transpose() * W[2] * rc;
     g.template tail<D>() = W[1] * rb + Jr.transpose() * W[2] * rc;
     const Eigen::LDLT<Big> ldlt(H);
@@ -652,12 +655,7 @@ std::optional<std::array<ApproxTransform<Pose>, 3>> consistent_sides(
       // The corners' joint covariance at the optimum, and the sides from it.
       typename Pose::Jacobian Jq2, Jr2;
       const Pose side_c = between(xq, xr, &Jq2, &Jr2);
-      H.setZero();
-      H.template topLeftCorner<D, D>() = W[0] + Jq2.transpose() * W[2] * Jq2;
-      H.template bottomRightCorner<D, D>() = W[1] + Jr2.transpose() * W[2] * Jr2;
-      H.template topRightCorner<D, D>() = Jq2.transpose() * W[2] * Jr2;
-      H.template bottomLeftCorner<D, D>() = H.template topRightCorner<D, D>().transpose();
-      const Eigen::LLT<Big> llt(H);
+      const Eigen::LLT<Big> llt(normal_matrix(Jq2, Jr2));
       if (llt.info() != Eigen::Success) return std::nullopt;
       const Big S = llt.solve(Big::Identity());
       Eigen::Matrix<double, D, 2 * D> Jc;

@@ -105,20 +105,12 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense_polar(
   if (from == to) return Error{"a polar sensing relates two different frames"};
   if (sensings.empty()) return Error{"no sensings to merge"};
   if (Status s = check_gate_probability(gate_probability); !s) return Error{s.message()};
-  if (linear()) {
-    return Error{
-        "a polar sensing is nonlinear in a map without angular error: map it to an AT "
-        "first (atnet::polar_to_cartesian, Appendix B) and use sense()"};
-  }
+  if (linear()) return Error{detail::kPolarInLinearMap};
   // Merge in polar coordinates (Eqs. 8–10 on vectors, bearings wrapped).
   VectorXd z;
   MatrixXd C;
   for (const auto& s : sensings) {
-    if (s.z.size() != kT || s.cov.rows() != kT || s.cov.cols() != kT)
-      return Error{"a polar sensing has " + std::to_string(kT) + " components here"};
-    if (Status st = check_positive_definite(s.cov); !st)
-      return Error{"polar sensing covariance: " + st.message()};
-    if (!s.z.allFinite() || s.z(0) <= 0.0) return Error{"a polar sensing needs a range > 0"};
+    if (Status st = detail::check_polar_sensing<Pose>(s); !st) return Error{st.message()};
     if (z.size() == 0) {
       z = s.z;
       C = s.cov;
