@@ -36,6 +36,7 @@ add_executable(graph_tests
   graph/reduce_test.cpp
   graph/residual_test.cpp
   graph/block_cholesky_test.cpp
+  graph/incremental_cholesky_test.cpp
   graph/fixed_block_cholesky_test.cpp
   graph/estimate_test.cpp
   graph/marginals_test.cpp

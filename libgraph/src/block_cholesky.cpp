@@ -3,31 +3,10 @@
 #include <cholmod.h>
 
 #include <algorithm>
-#include <atomic>
 #include <numeric>
 #include <stdexcept>
 
 namespace atnet::graph {
-namespace {
-
-// The test seam: calls of factorize(), to_ldl(), add_row() and update() left before the one that
-// fails (−1: none fails).
-std::atomic<int> g_calls_before_failure{-1};
-
-// Whether this call is the one to fail (it has done its work: the factor is left modified, as
-// a CHOLMOD failure midway would leave it).
-bool injected_failure() {
-  int left = g_calls_before_failure.load();
-  while (left >= 0 && !g_calls_before_failure.compare_exchange_weak(left, left - 1)) {
-  }
-  return left == 0;
-}
-
-const char* kInjected = "injected failure (BlockCholesky test seam)";
-
-}  // namespace
-
-void BlockCholesky::fail_after_for_testing(int calls) { g_calls_before_failure = calls; }
 
 struct BlockCholesky::Impl {
   cholmod_common common;
@@ -35,18 +14,11 @@ struct BlockCholesky::Impl {
   cholmod_factor* L = nullptr;
   std::vector<std::vector<int>> column_blocks;  // per block column: sorted off-diagonal block rows
   std::vector<int> diag_index;                  // per scalar column: position of its diagonal
-  std::vector<int> perm;                        // a given scalar order (empty: AMD)
   std::vector<int> pinv;                        // per scalar row: its position in the factor
   bool simplicial = false;
-  cholmod_dense* X = nullptr;   // the forward solution, by position
-  cholmod_dense* DB = nullptr;  // changes of b for the modifications (zero between uses)
 
   void analyze() {
-    if (perm.empty()) {
-      L = cholmod_analyze(A, &common);
-    } else {
-      L = cholmod_analyze_p(A, perm.data(), nullptr, 0, &common);
-    }
+    L = cholmod_analyze(A, &common);
     if (!L) throw std::runtime_error("cholmod_analyze failed");
     const auto* P = static_cast<const int*>(L->Perm);
     pinv.assign(L->n, 0);
@@ -113,23 +85,10 @@ std::vector<int> BlockCholesky::amd_order(int blocks, const std::vector<std::pai
 }
 
 BlockCholesky::BlockCholesky(int block_size, int blocks,
-                             const std::vector<std::pair<int, int>>& pairs,
-                             const std::vector<int>& order, FactorKind kind)
+                             const std::vector<std::pair<int, int>>& pairs)
     : impl_(std::make_unique<Impl>()), b_(block_size), n_(blocks) {
   Impl& m = *impl_;
   start_common(m.common);
-  if (kind == FactorKind::kSimplicialLdl) {
-    m.common.supernodal = CHOLMOD_SIMPLICIAL;
-    m.common.final_ll = 0;
-  }
-  if (!order.empty()) {
-    if (static_cast<int>(order.size()) != blocks) throw std::logic_error("order: wrong size");
-    m.common.method[0].ordering = CHOLMOD_GIVEN;
-    m.common.postorder = 0;  // keep the order exactly (new frames go last)
-    m.perm.reserve(static_cast<std::size_t>(blocks) * block_size);
-    for (int b : order)
-      for (int r = 0; r < block_size; ++r) m.perm.push_back(b * block_size + r);
-  }
   m.column_blocks = upper_columns(n_, pairs);
   std::size_t nnz = 0;
   for (const auto& c : m.column_blocks) nnz += c.size() * b_ * b_;
@@ -158,8 +117,6 @@ BlockCholesky::BlockCholesky(int block_size, int blocks,
 }
 
 BlockCholesky::~BlockCholesky() {
-  if (impl_->X) cholmod_free_dense(&impl_->X, &impl_->common);
-  if (impl_->DB) cholmod_free_dense(&impl_->DB, &impl_->common);
   if (impl_->L) cholmod_free_factor(&impl_->L, &impl_->common);
   if (impl_->A) cholmod_free_sparse(&impl_->A, &impl_->common);
   cholmod_finish(&impl_->common);
@@ -229,7 +186,6 @@ Status BlockCholesky::factorize() {
   }
   if (m.common.status < CHOLMOD_OK)
     return Error{"CHOLMOD failed with status " + std::to_string(m.common.status)};
-  if (injected_failure()) return Error{kInjected};
   return {};
 }
 
@@ -262,115 +218,6 @@ BlockCholesky::Factor BlockCholesky::simplicial_factor() {
 }
 
 double BlockCholesky::factor_nonzeros() const { return impl_->common.lnz; }
-
-Status BlockCholesky::to_ldl() {
-  Impl& m = *impl_;
-  if (!cholmod_change_factor(CHOLMOD_REAL, /*to_ll=*/0, /*to_super=*/0, /*to_packed=*/0,
-                             /*to_monotonic=*/1, m.L, &m.common)) {
-    return Error{"CHOLMOD could not convert the factor (status " + std::to_string(m.common.status) +
-                 ")"};
-  }
-  m.simplicial = true;
-  if (injected_failure()) return Error{kInjected};
-  return {};
-}
-
-int BlockCholesky::position(int row) const { return impl_->pinv[row]; }
-
-void BlockCholesky::start_forward(const Eigen::VectorXd& b) {
-  Impl& m = *impl_;
-  const int n = b_ * n_;
-  if (m.X) cholmod_free_dense(&m.X, &m.common);
-  if (!m.DB) m.DB = cholmod_zeros(n, 1, CHOLMOD_REAL, &m.common);
-  cholmod_dense* B = cholmod_allocate_dense(n, 1, n, CHOLMOD_REAL, &m.common);
-  std::copy(b.data(), b.data() + n, static_cast<double*>(B->x));
-  cholmod_dense* PB = cholmod_solve(CHOLMOD_P, m.L, B, &m.common);
-  m.X = cholmod_solve(CHOLMOD_L, m.L, PB, &m.common);
-  cholmod_free_dense(&B, &m.common);
-  cholmod_free_dense(&PB, &m.common);
-}
-
-const double* BlockCholesky::forward() const {
-  return impl_->X ? static_cast<const double*>(impl_->X->x) : nullptr;
-}
-
-Eigen::VectorXd BlockCholesky::back_solve() const {
-  Impl& m = *impl_;
-  cholmod_dense* Z = cholmod_solve(CHOLMOD_DLt, m.L, m.X, &m.common);
-  cholmod_dense* x = cholmod_solve(CHOLMOD_Pt, m.L, Z, &m.common);
-  Eigen::VectorXd out = Eigen::Map<Eigen::VectorXd>(static_cast<double*>(x->x), b_ * n_);
-  cholmod_free_dense(&Z, &m.common);
-  cholmod_free_dense(&x, &m.common);
-  return out;
-}
-
-Status BlockCholesky::add_row(int k, const std::vector<int>& rows,
-                              const std::vector<double>& values, double bk) {
-  Impl& m = *impl_;
-  const int n = b_ * n_;
-  cholmod_sparse* R = cholmod_allocate_sparse(n, 1, rows.size(), 0, 1, 0, CHOLMOD_REAL, &m.common);
-  if (!R) return Error{"out of memory"};
-  static_cast<int*>(R->p)[0] = 0;
-  static_cast<int*>(R->p)[1] = static_cast<int>(rows.size());
-  std::copy(rows.begin(), rows.end(), static_cast<int*>(R->i));
-  std::copy(values.begin(), values.end(), static_cast<double*>(R->x));
-  double b2[2] = {bk, 0.0};
-  const int ok = m.X ? cholmod_rowadd_solve(k, R, b2, m.L, m.X, m.DB, &m.common)
-                     : cholmod_rowadd(k, R, m.L, &m.common);
-  cholmod_free_sparse(&R, &m.common);
-  if (!ok || m.common.status != CHOLMOD_OK)
-    return Error{"row addition failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
-  if (injected_failure()) return Error{kInjected};
-  return {};
-}
-
-Status BlockCholesky::update(const std::vector<SparseColumn>& C, bool downdate,
-                             const SparseColumn& db) {
-  Impl& m = *impl_;
-  if (C.empty()) return {};
-  const int n = b_ * n_, c = static_cast<int>(C.size());
-  std::size_t nnz = 0;
-  for (const auto& col : C) nnz += col.size();
-  cholmod_sparse* S = cholmod_allocate_sparse(n, c, nnz, 1, 1, 0, CHOLMOD_REAL, &m.common);
-  if (!S) return Error{"out of memory"};
-  auto* p = static_cast<int*>(S->p);
-  auto* si = static_cast<int*>(S->i);
-  auto* sx = static_cast<double*>(S->x);
-  int k = 0;
-  for (int j = 0; j < c; ++j) {
-    p[j] = k;
-    for (auto [row, v] : C[j]) {
-      si[k] = row;
-      sx[k++] = v;
-    }
-  }
-  p[c] = k;
-  int ok = 0;
-  if (m.X) {
-    auto* d = static_cast<double*>(m.DB->x);
-    for (auto [row, v] : db) d[row] += v;
-    ok = cholmod_updown_solve(downdate ? 0 : 1, S, m.L, m.X, m.DB, &m.common);
-    for (auto [row, v] : db) d[row] = 0.0;  // (CHOLMOD clears what it used)
-  } else {
-    ok = cholmod_updown(downdate ? 0 : 1, S, m.L, &m.common);
-  }
-  cholmod_free_sparse(&S, &m.common);
-  if (!ok || m.common.status != CHOLMOD_OK)
-    return Error{"factor update failed (CHOLMOD status " + std::to_string(m.common.status) + ")"};
-  if (injected_failure()) return Error{kInjected};
-  return {};
-}
-
-BlockCholesky::LdlView BlockCholesky::ldl() const {
-  const cholmod_factor* L = impl_->L;
-  LdlView v;
-  v.n = static_cast<int>(L->n);
-  v.p = static_cast<const int*>(L->p);
-  v.nz = static_cast<const int*>(L->nz);
-  v.i = static_cast<const int*>(L->i);
-  v.x = static_cast<const double*>(L->x);
-  return v;
-}
 
 Eigen::MatrixXd BlockCholesky::dense() const {
   const int dim = b_ * n_;

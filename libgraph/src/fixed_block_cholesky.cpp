@@ -12,11 +12,16 @@ namespace atnet::graph {
 
 std::shared_ptr<const BlockPattern> BlockPattern::analyse(
     int blocks, const std::vector<std::pair<int, int>>& pairs) {
+  return analyse(blocks, pairs, BlockCholesky::amd_order(blocks, pairs));
+}
+
+std::shared_ptr<const BlockPattern> BlockPattern::analyse(
+    int blocks, const std::vector<std::pair<int, int>>& pairs, std::vector<int> order) {
   auto out = std::make_shared<BlockPattern>();
   BlockPattern& p = *out;
   const int n = blocks;
   p.blocks = blocks;
-  p.order = BlockCholesky::amd_order(n, pairs);
+  p.order = std::move(order);
   p.pinv.assign(n, 0);
   for (int k = 0; k < n; ++k) p.pinv[p.order[k]] = k;
 
@@ -106,6 +111,7 @@ FixedBlockCholesky<B>::FixedBlockCholesky(int block_size,
   a_.assign(s_->a_row.size(), Block::Zero());
   // (factorize() writes every block of L before reading it: no zeros first)
   l_.resize(s_->l_row.size());
+  l_diag_.resize(n_);
   l_diag_inv_.resize(n_);
   work_.assign(n_, Block::Zero());
 }
@@ -244,6 +250,7 @@ bool FixedBlockCholesky<B>::factor_row(int k) {
   if (!detail::small_cholesky(D, L) || !L.allFinite())
     return false;  // (the work blocks are all zero again: row k is done)
   l_diag_inv_[k] = detail::small_lower_inverse(L);
+  l_diag_[k] = L;
   return true;
 }
 

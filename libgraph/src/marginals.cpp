@@ -170,7 +170,7 @@ struct Marginals<Pose>::Impl {
   std::vector<Sparse> solve_frame(FrameId f) const {
     std::vector<int> starts(bs);
     for (int r = 0; r < bs; ++r) starts[r] = pinv[bs * block[f] + r];
-    const detail::FactorColumns L{n, p.data(), nullptr, i.data(), x.data(), false};
+    const detail::FactorColumns L{n, p.data(), i.data(), x.data()};
     const std::vector<int> path = detail::etree_paths(L, starts, mark);
     detail::forward_paths(L, starts, path, wide);
     std::vector<Sparse> ys(bs);

@@ -120,12 +120,10 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
     m.x0.push_back(new_to ? compose(m.current(*fi), at.mean)
                           : compose(m.current(*fj), inverse(at.mean)));
     if (!m.chol) {
-      if (Status s = m.refactor(64); !s) return m.roll_back(s.message());
+      if (Status s = m.refactor(); !s) return m.roll_back(s.message());
     }
-    // (the factor joins the list once the new frame has its block: a refactor for capacity
-    // inside add_frame_through must not see it)
-    if (Status s = m.add_frame_through(f, n); !s) return m.roll_back(s.message());
     m.factors.push_back(f);
+    if (Status s = m.add_frame_through(m.factors.back(), n); !s) return m.roll_back(s.message());
     rep.kind = StepKind::kMotion;
     rep.frame = n;
     ++m.stats.motions;

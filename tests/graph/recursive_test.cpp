@@ -11,7 +11,7 @@
 #include "atnet/graph/simulate.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "atnet/polar.hpp"
-#include "atnet/graph/block_cholesky.hpp"
+#include "atnet/graph/incremental_cholesky.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
@@ -334,7 +334,12 @@ TEST(Recursive, BadInputIsAnErrorAndLeavesTheMapUnchanged) {
 // exploded estimate fails (a singular information matrix), and the refused AT left the map's
 // poses moved by 1e7 m. A failing step now puts the map back: frames, ATs, linearisation point
 // and factor as before, and the next AT goes in as if the bad one had never come.
-TEST(Recursive, AStepThatFailsLeavesTheMapAsItWas) {
+// A fuzzing finding: this log's last AT (a loop through a frame 2,000 km out on a heading known
+// to 2.7°: position variances of 5e9 m² beside 2e-3 rad²) once broke the L D Lᵀ factor's update
+// (a negative pivot) and was refused. The factor's orthogonal updates take it, and its
+// re-linearisations factor the terms by the same updates where the normal equations fail. (Refused steps are tested by injecting the
+// failure, below.)
+TEST(Recursive, AnIllConditionedLoopIsTakenAndAgreesWithADenseQrSolve) {
   const std::string log =
       "angles degrees\n"
       "at B w v  3.78 -2074 -8   cov 0.030 0.004 0.0002  0.015 0.0001  0.0012\n"
@@ -347,50 +352,50 @@ TEST(Recursive, AStepThatFailsLeavesTheMapAsItWas) {
   RecursiveOptions o;
   o.relinearise_interval = 3;
   o.relinearise_threshold = 0.05;
-  RecursiveEstimator<Pose2> map(o), twin(o);
+  RecursiveEstimator<Pose2> map(o);
   ASSERT_TRUE(map.start("w").ok());
-  ASSERT_TRUE(twin.start("w").ok());
-  auto add = [&](RecursiveEstimator<Pose2>& m, AtId k) {
+  for (AtId k = 0; k < net.at_count(); ++k) {
     const auto& e = net.at(k);
-    return m.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
-  };
-  for (AtId k = 0; k < 3; ++k) {
-    ASSERT_TRUE(add(map, k).ok());
-    ASSERT_TRUE(add(twin, k).ok());
+    auto r = map.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
+    ASSERT_TRUE(r.ok()) << k << ": " << r.error().message;
   }
-  const auto before = map.poses();
-  const double chi2_before = map.chi2();
-  auto e = add(map, 3);
-  ASSERT_FALSE(e.ok());
-  EXPECT_NE(e.error().message.find("the AT was not added: the map is as it was"), std::string::npos)
-      << e.error().message;
-  EXPECT_EQ(map.network().frame_count(), 4);
-  EXPECT_EQ(map.network().at_count(), 3);
-  const auto after = map.poses();
-  ASSERT_EQ(after.size(), before.size());
-  for (std::size_t f = 0; f < before.size(); ++f)
-    EXPECT_LT((before[f].vector() - after[f].vector()).norm(), 1e-9 * (1 + before[f].vector().norm()))
+  auto relin = map.relinearise(50, 1e-12);
+  ASSERT_TRUE(relin.ok()) << relin.error().message;
+  // The batch estimator forms the normal equations, which are too ill-conditioned here to
+  // factor; a dense Gauss-Newton on the whitened terms by column-pivoting QR is the second
+  // solver, from the recursive map's answer: it stays there.
+  const Network<Pose2>& n = map.network();
+  const int free = n.frame_count() - 1;  // frame 0 is the reference
+  std::vector<Pose2> x = map.poses();
+  for (int it = 0; it < 10; ++it) {
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(3 * n.at_count(), 3 * free);
+    Eigen::VectorXd r(3 * n.at_count());
+    for (AtId k = 0; k < n.at_count(); ++k) {
+      const auto& e = n.at(k);
+      Pose2::Jacobian Ji, Jj;
+      const Eigen::Vector3d err = measurement_error(e.at.mean, x[e.from], x[e.to], &Ji, &Jj);
+      const Eigen::Matrix3d U = Eigen::Matrix3d(e.at.cov.inverse().llt().matrixU());
+      r.segment<3>(3 * k) = U * err;
+      if (e.from > 0) J.block<3, 3>(3 * k, 3 * (e.from - 1)) = U * Ji;
+      if (e.to > 0) J.block<3, 3>(3 * k, 3 * (e.to - 1)) = U * Jj;
+    }
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(J);
+    const Eigen::VectorXd d = qr.solve(-r);
+    for (int f = 1; f <= free; ++f) x[f] = plus(x[f], Pose2::Tangent(d.segment<3>(3 * (f - 1))));
+  }
+  const auto recursive_poses = map.poses();
+  for (int f = 1; f <= free; ++f) {
+    EXPECT_LT((recursive_poses[f].vector() - x[f].vector()).norm(),
+              1e-6 * (1 + x[f].vector().norm()))
         << f;
-  EXPECT_NEAR(map.chi2(), chi2_before, 1e-9 * (1 + chi2_before));
-  // The factor is rebuilt from the same ATs at the same linearisation point, in a fresh
-  // elimination order: equal to rounding, which this map (a frame 2,000 km out on a heading
-  // known to 2.7°: position variances of 5e9 m² beside 2e-3 rad²) amplifies to about 1e-3.
-  const auto cov_u = map.relative(0, 3), twin_u = twin.relative(0, 3);
-  ASSERT_TRUE(cov_u.ok() && twin_u.ok());
-  EXPECT_LT((cov_u->cov - twin_u->cov).norm(), 1e-3 * twin_u->cov.norm());
-  // The map goes on as the twin that never saw the bad AT.
-  AT2 odo{Pose2(1, 0, 0.1), Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal()};
-  ASSERT_TRUE(map.add("next", "u", "x", odo).ok());
-  ASSERT_TRUE(twin.add("next", "u", "x", odo).ok());
-  const auto a = map.relative(0, 4), b = twin.relative(0, 4);
-  ASSERT_TRUE(a.ok() && b.ok());
-  EXPECT_LT((a->mean.vector() - b->mean.vector()).norm(), 1e-9 * (1 + b->mean.vector().norm()));
-  EXPECT_LT((a->cov - b->cov).norm(), 1e-3 * b->cov.norm());
+  }
+  // (The covariance of this map is beyond double precision: the dense solver's inverse of its
+  // RᵀR has negative variances. Neither is compared.)
 }
 
 // A failure inside the factor's modifications, re-linearisations or reorderings (injected through
-// BlockCholesky's test seam after the operation has changed the factor, as a failure midway
-// through CHOLMOD would) at every step of a log with loops, 2-D and 3-D, with angular error and
+// IncrementalCholesky's test seam after the operation has changed the factor, as a failure
+// midway would) at every step of a log with loops, 2-D and 3-D, with angular error and
 // without: the step is refused and says so, the map is as it was (the frames, ATs, poses and χ²
 // of a twin that stopped before the step), and adding the same AT again then carries on to the
 // answer of a map that never failed.
@@ -423,9 +428,9 @@ void injected_failures_leave_the_map(bool angular_error, const RecursiveOptions&
     for (int calls = 0;; ++calls) {
       RecursiveEstimator<Pose> map = fresh(k);
       const RecursiveEstimator<Pose> twin = fresh(k);
-      BlockCholesky::fail_after_for_testing(calls);
+      IncrementalCholesky::fail_after_for_testing(calls);
       auto r = add(map, k);
-      BlockCholesky::fail_after_for_testing(-1);
+      IncrementalCholesky::fail_after_for_testing(-1);
       if (r.ok()) break;  // the step made no more than `calls` calls: the next AT
       ++injected;
       const std::string where = "AT " + std::to_string(k) + ", call " + std::to_string(calls);
@@ -477,9 +482,9 @@ TEST(Recursive, AnInjectedFailureInAPolarUpdateLeavesTheMapAsItWas) {
   const PolarSensing sensing{z, Eigen::Vector2d(0.01, 1e-4).asDiagonal()};
   int injected = 0;
   for (int calls = 0;; ++calls) {
-    BlockCholesky::fail_after_for_testing(calls);
+    IncrementalCholesky::fail_after_for_testing(calls);
     auto r = map.add_polar(0, 5, sensing);
-    BlockCholesky::fail_after_for_testing(-1);
+    IncrementalCholesky::fail_after_for_testing(-1);
     if (r.ok()) break;
     ++injected;
     EXPECT_NE(r.error().message.find("injected failure"), std::string::npos) << r.error().message;

@@ -28,6 +28,10 @@ struct BlockPattern {
   /// `pairs` as for FixedBlockCholesky.
   static std::shared_ptr<const BlockPattern> analyse(int blocks,
                                                      const std::vector<std::pair<int, int>>& pairs);
+  /// ... in a given elimination order (order[k]: the block eliminated k-th).
+  static std::shared_ptr<const BlockPattern> analyse(int blocks,
+                                                     const std::vector<std::pair<int, int>>& pairs,
+                                                     std::vector<int> order);
   int blocks = 0;
   std::vector<int> order;  ///< order[k]: the block eliminated k-th
   std::vector<int> pinv;   ///< pinv[b]: where block b is eliminated
@@ -89,6 +93,11 @@ class FixedBlockCholesky {
   /// Solves H X = rhs with the current factor (each column of rhs a right-hand side).
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const;
 
+  /// L after factorize(): the diagonal block of the k-th column eliminated (lower triangular)
+  /// and the block at entry p of the pattern's l_row.
+  const Block& factor_diagonal(int k) const { return l_diag_[k]; }
+  const Block& factor_block(int p) const { return l_[p]; }
+
   /// Number of scalar nonzeros of L (its lower triangle, diagonal blocks counted in full).
   double factor_nonzeros() const;
 
@@ -101,7 +110,7 @@ class FixedBlockCholesky {
   std::vector<Block> diag_;
   std::vector<Block> a_;
   // L's blocks at the pattern's l_row positions, and the inverse of each diagonal block.
-  std::vector<Block> l_, l_diag_inv_;
+  std::vector<Block> l_, l_diag_, l_diag_inv_;
   // The threads' rows (each ascending) and the rows after them; empty bins_: one thread.
   std::vector<std::vector<int>> bins_;
   std::vector<int> top_;

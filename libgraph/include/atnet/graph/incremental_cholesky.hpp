@@ -1,0 +1,91 @@
+/// @file
+/// @brief The recursive estimator's factor: H = L Lᵀ of a block-sparse symmetric positive-definite
+/// matrix (blocks of 2, 3 or 6), kept up to date as the map grows instead of refactored.
+///
+/// L is stored by block column in elimination order, each column's rows in a list that grows
+/// where a modification fills it in. A new frame's block is eliminated after all others
+/// (append_block). A rank update H + C Cᵀ, C with rows at one or two blocks, runs up the
+/// elimination tree from the first of them: at each column k on the path, one orthogonal
+/// transformation Q_k (one Householder reflection per row of the pivot block, each mixing one
+/// column of L with the r columns of the update) gives [L_kk  w_k] Q_k = [L'_kk  0] and is applied
+/// to every row block [L_ik  w_i] of the column, leaving the update w'_i for the columns above.
+/// The forward solution y = L⁻¹ b of the normal equations' right-hand side is carried by the same
+/// transformations ([y_k  z] Q_k), so a change of b by C z costs nothing more. Solutions are back-
+/// substitutions along one block's path (a frame's current estimate) or over all blocks, and the
+/// joint blocks of H⁻¹ at a few blocks are forward solves along the union of their paths.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "atnet/expected.hpp"
+
+namespace atnet::graph {
+
+class IncrementalCholesky {
+ public:
+  /// An empty factor (no blocks) of blocks of `block_size` (2, 3 or 6).
+  static std::unique_ptr<IncrementalCholesky> make(int block_size);
+  virtual ~IncrementalCholesky() = default;
+
+  virtual int block_size() const = 0;
+  /// Blocks so far (frames' blocks are numbered by the caller 0, 1, … in the order they came).
+  virtual int blocks() const = 0;
+
+  // ---- building from scratch ----------------------------------------------------------------
+  /// Starts over with H = 0 and b = 0 on `blocks` blocks whose off-diagonal blocks are `pairs`
+  /// (either order, duplicates allowed), eliminated in `order` (order[k]: the k-th block
+  /// eliminated; a permutation of 0 .. blocks − 1).
+  virtual void begin(int blocks, const std::vector<std::pair<int, int>>& pairs,
+                     const std::vector<int>& order) = 0;
+  /// One least-squares term ‖Jᵢ δᵢ + Jⱼ δⱼ + e‖²_W: H += Jᵀ W J and b −= Jᵀ W e over blocks i and
+  /// j (−1: a fixed frame, no block), so that H δ = b gives the Gauss-Newton step.
+  virtual void add_term(int i, int j, const Eigen::MatrixXd& Ji, const Eigen::MatrixXd& Jj,
+                        const Eigen::MatrixXd& W, const Eigen::VectorXd& e) = 0;
+  /// Factors what begin() and add_term() assembled. An Error names the first block (in
+  /// elimination order; failed_block()) whose pivot is not positive definite.
+  virtual Status factorize() = 0;
+  virtual int failed_block() const = 0;
+  /// Starts over as begin() but with the factor of H = 0 at hand (L = 0), for H to be built by
+  /// update() alone: an orthogonal factorisation of the terms themselves, which never forms H,
+  /// for normal equations too ill-conditioned for factorize() (their condition number is the
+  /// square of L's). The pivots are zero until updates make them positive: update()'s with
+  /// `check` false, then check_pivots().
+  virtual void begin_by_updates(int blocks, const std::vector<int>& order) = 0;
+  /// An Error naming the first block (failed_block()) whose pivot is not positive and finite.
+  virtual Status check_pivots() = 0;
+
+  // ---- modifying ----------------------------------------------------------------------------
+  /// A new block, numbered blocks(), eliminated after all others, with no information yet: an
+  /// update() must give it some before anything is solved.
+  virtual void append_block() = 0;
+  /// H += C Cᵀ and b += C z, where C has rows at blocks i and j only (Ci, Cj: block_size × r,
+  /// r ≤ block_size; j = −1 for one block). With `check`, an Error if a pivot of L on the
+  /// update's path ends up not positive and finite; the factor is then not to be used.
+  virtual Status update(int i, const Eigen::MatrixXd& Ci, int j, const Eigen::MatrixXd& Cj,
+                        const Eigen::VectorXd& z, bool check = true) = 0;
+
+  // ---- solving ------------------------------------------------------------------------------
+  /// Block `b` of the solution of H x = b, by back-substitution along its path only.
+  virtual Eigen::VectorXd solution_block(int b) const = 0;
+  /// The whole solution, block after block in their numbering.
+  virtual Eigen::VectorXd solution() const = 0;
+  /// The blocks of H⁻¹ at the given blocks, in the order given (a square matrix of
+  /// block_size · blocks.size()).
+  virtual Eigen::MatrixXd inverse_blocks(const std::vector<int>& blocks) const = 0;
+  /// Scalar nonzeros of L (diagonal blocks' lower triangles and whole blocks below).
+  virtual double nonzeros() const = 0;
+  /// L Lᵀ and b (block order), dense: for tests.
+  virtual Eigen::MatrixXd dense_product() const = 0;
+  virtual Eigen::VectorXd right_hand_side() const = 0;
+
+  /// Test seam (process-wide, for tests of what fails inside a factorisation or an update):
+  /// after `calls` more successful calls of factorize() or update() on any factor, the next one
+  /// does its work and then returns an Error, leaving the factor as a failure midway would. −1
+  /// (the default) turns it off; it turns itself off once used.
+  static void fail_after_for_testing(int calls);
+};
+
+}  // namespace atnet::graph

@@ -1,0 +1,402 @@
+#include "atnet/graph/incremental_cholesky.hpp"
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "path_solve.hpp"
+#include "problem.hpp"
+
+namespace atnet::graph {
+namespace {
+
+std::atomic<int> fail_after{-1};
+
+
+// One call of factorize() or update() against the test seam: true when this one is to fail.
+bool seam_fires() {
+  const int n = fail_after.load();
+  if (n < 0) return false;
+  fail_after.store(n - 1);
+  return n == 0;
+}
+
+template <int K>
+class FactorOf final : public IncrementalCholesky {
+ public:
+  using Block = Eigen::Matrix<double, K, K>;
+  using Vec = Eigen::Matrix<double, K, 1>;
+
+  int block_size() const override { return K; }
+  int blocks() const override { return static_cast<int>(pos_.size()); }
+
+  void begin(int blocks, const std::vector<std::pair<int, int>>& pairs,
+             const std::vector<int>& order) override {
+    col_.clear();
+    y_.clear();
+    pos_.clear();
+    block_at_.clear();
+    nonzeros_ = 0.0;
+    failed_ = -1;
+    fresh_ = std::make_unique<FixedBlockCholesky<K>>(K, BlockPattern::analyse(blocks, pairs, order));
+    fresh_g_ = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(K) * blocks);
+  }
+
+  void add_term(int i, int j, const Eigen::MatrixXd& Ji, const Eigen::MatrixXd& Jj,
+                const Eigen::MatrixXd& W, const Eigen::VectorXd& e) override {
+    if (!fresh_) throw std::logic_error("IncrementalCholesky::add_term before begin");
+    using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, K>;
+    const Jacobian Ai = Ji, Aj = Jj;
+    detail::add_normal_term(*fresh_, fresh_g_, K, i, j,
+                            [&](int u, int v) { return fresh_->slot(u, v); }, Ai, Aj, W, e);
+  }
+
+  Status factorize() override {
+    if (!fresh_) throw std::logic_error("IncrementalCholesky::factorize before begin");
+    failed_ = -1;
+    if (Status s = fresh_->factorize(); !s) {
+      failed_ = fresh_->failed_block();
+      fresh_.reset();
+      return s;
+    }
+    const BlockPattern& p = *fresh_->pattern();
+    const int n = p.blocks;
+    pos_ = p.pinv;
+    block_at_ = p.order;
+    col_.assign(n, Column{});
+    y_.assign(n, Vec::Zero());
+    for (int k = 0; k < n; ++k) {
+      Column& c = col_[k];
+      c.d = fresh_->factor_diagonal(k);
+      c.rows.assign(p.l_row.begin() + p.l_start[k], p.l_row.begin() + p.l_start[k + 1]);
+      c.l.reserve(c.rows.size());
+      for (int q = p.l_start[k]; q < p.l_start[k + 1]; ++q) c.l.push_back(fresh_->factor_block(q));
+      y_[k] = -fresh_g_.template segment<K>(K * block_at_[k]);
+    }
+    nonzeros_ = fresh_->factor_nonzeros();
+    fresh_.reset();
+    fresh_g_.resize(0);
+    // y = L⁻¹ b, by columns.
+    for (int k = 0; k < n; ++k) {
+      const Column& c = col_[k];
+      c.d.template triangularView<Eigen::Lower>().solveInPlace(y_[k]);
+      for (std::size_t q = 0; q < c.rows.size(); ++q) y_[c.rows[q]].noalias() -= c.l[q] * y_[k];
+    }
+    if (seam_fires()) return Error{"a factorisation failed (an injected failure: the test seam)"};
+    return {};
+  }
+
+  int failed_block() const override { return failed_; }
+
+  void begin_by_updates(int blocks, const std::vector<int>& order) override {
+    fresh_.reset();
+    failed_ = -1;
+    block_at_ = order;
+    pos_.assign(blocks, 0);
+    for (int k = 0; k < blocks; ++k) pos_[order[k]] = k;
+    col_.assign(blocks, Column{});
+    y_.assign(blocks, Vec::Zero());
+    nonzeros_ = static_cast<double>(blocks) * K * (K + 1) / 2;
+  }
+
+  Status check_pivots() override {
+    failed_ = -1;
+    for (std::size_t k = 0; k < col_.size(); ++k)
+      if (!pivots_positive(col_[k])) {
+        failed_ = block_at_[k];
+        return Error{"the information matrix is not positive definite at block " +
+                     std::to_string(failed_)};
+      }
+    return {};
+  }
+
+  void append_block() override {
+    pos_.push_back(static_cast<int>(col_.size()));
+    block_at_.push_back(static_cast<int>(pos_.size()) - 1);
+    col_.emplace_back();
+    y_.push_back(Vec::Zero());
+    nonzeros_ += K * (K + 1) / 2;
+  }
+
+  Status update(int i, const Eigen::MatrixXd& Ci, int j, const Eigen::MatrixXd& Cj,
+                const Eigen::VectorXd& z, bool check) override {
+    const int r = static_cast<int>(z.size());
+    if (r < 1 || r > K || (i >= 0 && (Ci.rows() != K || Ci.cols() != r)) ||
+        (j >= 0 && (Cj.rows() != K || Cj.cols() != r)))
+      throw std::logic_error("IncrementalCholesky::update: wrong sizes");
+    Status s;
+    switch (r) {
+      case 1: s = sweep_if<1>(i, Ci, j, Cj, z, check); break;
+      case 2: s = sweep_if<2>(i, Ci, j, Cj, z, check); break;
+      case 3: s = sweep_if<3>(i, Ci, j, Cj, z, check); break;
+      case 4: s = sweep_if<4>(i, Ci, j, Cj, z, check); break;
+      case 5: s = sweep_if<5>(i, Ci, j, Cj, z, check); break;
+      default: s = sweep_if<6>(i, Ci, j, Cj, z, check); break;
+    }
+    if (!s) return s;
+    if (seam_fires()) return Error{"an update of the factor failed (an injected failure: the test seam)"};
+    return {};
+  }
+
+  Eigen::VectorXd solution_block(int b) const override {
+    std::vector<int>& path = path_;
+    path.clear();
+    for (int j = pos_[b]; j != -1; j = parent(j)) path.push_back(j);
+    if (x_.size() < col_.size()) x_.resize(col_.size());
+    for (auto it = path.rbegin(); it != path.rend(); ++it) back_substitute(*it);
+    return x_[pos_[b]];
+  }
+
+  Eigen::VectorXd solution() const override {
+    const int n = static_cast<int>(col_.size());
+    if (x_.size() < col_.size()) x_.resize(col_.size());
+    for (int k = n - 1; k >= 0; --k) back_substitute(k);
+    Eigen::VectorXd out(static_cast<Eigen::Index>(K) * n);
+    for (int k = 0; k < n; ++k) out.template segment<K>(K * block_at_[k]) = x_[k];
+    return out;
+  }
+
+  Eigen::MatrixXd inverse_blocks(const std::vector<int>& blocks) const override {
+    const int nb = static_cast<int>(blocks.size());
+    const int m = K * nb;
+    Eigen::MatrixXd S = Eigen::MatrixXd::Zero(m, m);
+    if (nb == 0) return S;
+    std::vector<int> starts;
+    for (int b : blocks) starts.push_back(pos_[b]);
+    const Tree tree{static_cast<int>(col_.size()), this};
+    const std::vector<int> path = detail::etree_paths(tree, starts, mark_);
+    const std::size_t per = static_cast<std::size_t>(K) * m;
+    if (wide_.size() < per * col_.size()) wide_.assign(per * col_.size(), 0.0);
+    using Wide = Eigen::Map<Eigen::Matrix<double, K, Eigen::Dynamic>>;
+    auto at = [&](int row) { return Wide(&wide_[per * row], K, m); };
+    for (int a = 0; a < nb; ++a) at(starts[a]).middleCols(K * a, K) += Block::Identity();
+    // Ŵ = L⁻¹ E along the paths, then H⁻¹ at the blocks = Σ_j Ŵ_jᵀ Ŵ_j.
+    for (int j : path) {
+      const Column& c = col_[j];
+      Wide wj = at(j);
+      c.d.template triangularView<Eigen::Lower>().solveInPlace(wj);
+      for (std::size_t q = 0; q < c.rows.size(); ++q) at(c.rows[q]).noalias() -= c.l[q] * wj;
+    }
+    for (int j : path) {
+      Wide wj = at(j);
+      S.noalias() += wj.transpose() * wj;
+      wj.setZero();
+    }
+    return S;
+  }
+
+  double nonzeros() const override { return nonzeros_; }
+
+  Eigen::MatrixXd dense_product() const override {
+    const Eigen::MatrixXd L = dense_factor();
+    const Eigen::MatrixXd H = L * L.transpose();
+    const int n = static_cast<int>(col_.size());
+    Eigen::MatrixXd out(K * n, K * n);
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        out.block(K * block_at_[a], K * block_at_[b], K, K) = H.block(K * a, K * b, K, K);
+    return out;
+  }
+
+  Eigen::VectorXd right_hand_side() const override {
+    const int n = static_cast<int>(col_.size());
+    Eigen::VectorXd y(K * n);
+    for (int k = 0; k < n; ++k) y.template segment<K>(K * k) = y_[k];
+    const Eigen::VectorXd b = dense_factor() * y;
+    Eigen::VectorXd out(K * n);
+    for (int k = 0; k < n; ++k) out.template segment<K>(K * block_at_[k]) = b.segment(K * k, K);
+    return out;
+  }
+
+ private:
+  struct Column {
+    Block d = Block::Zero();  // L_kk, lower triangular
+    std::vector<int> rows;    // the positions of the blocks below it, increasing
+    std::vector<Block> l;     // L_ik for each of them
+  };
+  // The elimination tree as path_solve.hpp reads it.
+  struct Tree {
+    int n;
+    const FactorOf* f;
+    int parent(int j) const { return f->parent(j); }
+  };
+
+  int parent(int j) const { return col_[j].rows.empty() ? -1 : col_[j].rows.front(); }
+
+  static bool pivots_positive(const Column& c) {
+    for (int a = 0; a < K; ++a)
+      if (!(c.d(a, a) > 0.0) || !std::isfinite(c.d(a, a))) return false;
+    return true;
+  }
+
+  // x_k = L_kk⁻ᵀ (y_k − Σ_i L_ikᵀ x_i) over the rows i below k (whose x must be current).
+  void back_substitute(int k) const {
+    const Column& c = col_[k];
+    Vec v = y_[k];
+    for (std::size_t q = 0; q < c.rows.size(); ++q) v.noalias() -= c.l[q].transpose() * x_[c.rows[q]];
+    c.d.transpose().template triangularView<Eigen::Upper>().solveInPlace(v);
+    x_[k] = v;
+  }
+
+  Eigen::MatrixXd dense_factor() const {
+    const int n = static_cast<int>(col_.size());
+    Eigen::MatrixXd L = Eigen::MatrixXd::Zero(K * n, K * n);
+    for (int k = 0; k < n; ++k) {
+      const Column& c = col_[k];
+      L.block(K * k, K * k, K, K) = c.d.template triangularView<Eigen::Lower>().toDenseMatrix();
+      for (std::size_t q = 0; q < c.rows.size(); ++q) L.block(K * c.rows[q], K * k, K, K) = c.l[q];
+    }
+    return L;
+  }
+
+  // Column k's rows become the union with the (sorted) rows `more` that are not among them yet:
+  // the fill of an update, with zero blocks.
+  void fill_in(Column& c, const std::vector<int>& more, std::size_t from) {
+    std::size_t q = 0;
+    bool subset = true;
+    for (std::size_t a = from; a < more.size() && subset; ++a) {
+      while (q < c.rows.size() && c.rows[q] < more[a]) ++q;
+      subset = q < c.rows.size() && c.rows[q] == more[a];
+    }
+    if (subset) return;
+    merged_rows_.clear();
+    merged_l_.clear();
+    std::size_t p = 0, a = from;
+    while (p < c.rows.size() || a < more.size()) {
+      if (a == more.size() || (p < c.rows.size() && c.rows[p] < more[a])) {
+        merged_rows_.push_back(c.rows[p]);
+        merged_l_.push_back(c.l[p]);
+        ++p;
+      } else if (p == c.rows.size() || more[a] < c.rows[p]) {
+        merged_rows_.push_back(more[a]);
+        merged_l_.push_back(Block::Zero());
+        nonzeros_ += K * K;
+        ++a;
+      } else {
+        merged_rows_.push_back(c.rows[p]);
+        merged_l_.push_back(c.l[p]);
+        ++p;
+        ++a;
+      }
+    }
+    c.rows.swap(merged_rows_);
+    c.l.swap(merged_l_);
+  }
+
+  // The rank-R update along the path (R = r, the update's columns, fixed at compile time).
+  template <int R>
+  Status sweep(int i, const Eigen::MatrixXd& Ci, int j, const Eigen::MatrixXd& Cj,
+               const Eigen::VectorXd& zin, bool check) {
+    using Row = Eigen::Matrix<double, 1, R>;
+    if (w_.size() < col_.size()) {
+      w_.resize(col_.size());
+      in_.resize(col_.size(), 0);
+    }
+    std::vector<int>& active = active_;
+    active.clear();
+    auto seed = [&](int b, const Eigen::MatrixXd& C) {
+      if (b < 0) return;
+      const int p = pos_[b];
+      if (!in_[p]) {
+        w_[p].setZero();
+        in_[p] = 1;
+        active.push_back(p);
+      }
+      w_[p].template leftCols<R>() += C;
+    };
+    seed(i, Ci);
+    seed(j, Cj);
+    std::sort(active.begin(), active.end());
+    Eigen::Matrix<double, R, 1> z = zin;
+    int bad = -1;
+    while (!active.empty()) {
+      const int k = active.front();
+      Column& c = col_[k];
+      fill_in(c, active, 1);
+      for (int t : c.rows)
+        if (!in_[t]) {
+          w_[t].setZero();
+          in_[t] = 1;
+        }
+      auto wk = w_[k].template leftCols<R>();
+      Vec& yk = y_[k];
+      for (int a = 0; a < K; ++a) {
+        const Row v = wk.row(a);
+        const double sigma = v.squaredNorm();
+        if (sigma == 0.0) continue;
+        // The reflection I − τ u uᵀ with u = (α − β, v) takes (α, v) to (β, 0), β = ‖(α, v)‖.
+        const double alpha = c.d(a, a);
+        const double beta = std::sqrt(alpha * alpha + sigma);
+        const double u0 = alpha > 0.0 ? -sigma / (alpha + beta) : alpha - beta;
+        const double tau = 2.0 / (u0 * u0 + sigma);
+        auto reflect = [&](auto&& lcol, auto&& w) {
+          const Vec s = tau * (lcol * u0 + w * v.transpose());
+          lcol -= u0 * s;
+          w.noalias() -= s * v;
+        };
+        reflect(c.d.col(a), wk);
+        for (std::size_t q = 0; q < c.rows.size(); ++q)
+          reflect(c.l[q].col(a), w_[c.rows[q]].template leftCols<R>());
+        const double s = tau * (yk(a) * u0 + v.dot(z.transpose()));
+        yk(a) -= u0 * s;
+        z -= s * v.transpose();
+      }
+      wk.setZero();
+      in_[k] = 0;
+      if (check && bad < 0 && !pivots_positive(c)) bad = k;
+      active.assign(c.rows.begin(), c.rows.end());
+    }
+    if (bad >= 0) {
+      failed_ = block_at_[bad];
+      return Error{"the information matrix is not positive definite at block " +
+                   std::to_string(failed_)};
+    }
+    return {};
+  }
+
+  template <int R>
+  Status sweep_if(int i, const Eigen::MatrixXd& Ci, int j, const Eigen::MatrixXd& Cj,
+                  const Eigen::VectorXd& z, bool check) {
+    if constexpr (R > K) {
+      throw std::logic_error("IncrementalCholesky::update: more columns than the block size");
+    } else {
+      return sweep<R>(i, Ci, j, Cj, z, check);
+    }
+  }
+
+  std::vector<Column> col_;  // by position (elimination order)
+  std::vector<Vec> y_;       // y = L⁻¹ b, by position
+  std::vector<int> pos_, block_at_;
+  double nonzeros_ = 0.0;
+  int failed_ = -1;
+  std::unique_ptr<FixedBlockCholesky<K>> fresh_;  // between begin() and factorize()
+  Eigen::VectorXd fresh_g_;                        // Σ Jᵀ W e, by block
+  // scratch
+  std::vector<Block> w_;  // the update's columns by position (the first r used)
+  std::vector<char> in_;  // whether a position's w_ is in use
+  std::vector<int> active_, merged_rows_;
+  std::vector<Block> merged_l_;
+  mutable std::vector<Vec> x_;
+  mutable std::vector<int> path_;
+  mutable std::vector<double> wide_;
+  mutable std::vector<char> mark_;
+};
+
+}  // namespace
+
+std::unique_ptr<IncrementalCholesky> IncrementalCholesky::make(int block_size) {
+  switch (block_size) {
+    case 2: return std::make_unique<FactorOf<2>>();
+    case 3: return std::make_unique<FactorOf<3>>();
+    case 6: return std::make_unique<FactorOf<6>>();
+    default: throw std::logic_error("IncrementalCholesky: block size 2, 3 or 6");
+  }
+}
+
+void IncrementalCholesky::fail_after_for_testing(int calls) { fail_after.store(calls); }
+
+}  // namespace atnet::graph
