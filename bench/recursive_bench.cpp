@@ -5,7 +5,7 @@
 // to a batch solve of the same log measured in the same run (its time is the peer ratio).
 //
 // usage: recursive_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--threshold T] [--interval N]
-//                        [--max-relinearisations N] [--json]
+//                        [--max-relinearisations N] [--reorder-fill-ratio R] [--json]
 // --json prints a JSON list instead, one object per log: log, frames, ats, online_s, batch_s,
 // chi2_online, chi2_final, chi2_batch, step_median_ms, step_p99_ms, step_max_ms,
 // relinearisations (and reorders, final_relinearisation_s, final_iterations).
@@ -153,6 +153,8 @@ int main(int argc, char** argv) {
       o.max_relinearisations = std::atoi(argv[++k]);
     } else if (!std::strcmp(argv[k], "--interval") && k + 1 < argc) {
       o.relinearise_interval = std::atoi(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--reorder-fill-ratio") && k + 1 < argc) {
+      o.reorder_fill_ratio = std::atof(argv[++k]);
     } else if (!std::strcmp(argv[k], "--json")) {
       json = true;
     } else {

@@ -36,8 +36,7 @@ class FactorOf final : public IncrementalCholesky {
 
   void begin(int blocks, const std::vector<std::pair<int, int>>& pairs,
              const std::vector<int>& order) override {
-    col_.clear();
-    y_.clear();
+    y_.clear();  // (col_ keeps its columns' storage for factorize() to reuse)
     pos_.clear();
     block_at_.clear();
     nonzeros_ = 0.0;
@@ -49,31 +48,38 @@ class FactorOf final : public IncrementalCholesky {
   void add_term(int i, int j, const Eigen::MatrixXd& Ji, const Eigen::MatrixXd& Jj,
                 const Eigen::MatrixXd& W, const Eigen::VectorXd& e) override {
     if (!fresh_) throw std::logic_error("IncrementalCholesky::add_term before begin");
-    using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, K>;
+    // (at most 6 rows: fixed-capacity matrices, no allocation per term)
+    using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, K, 0, 6, K>;
+    using Information = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
+    using Residual = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 6, 1>;
     const Jacobian Ai = Ji, Aj = Jj;
+    const Information Wf = W;
+    const Residual ef = e;
     detail::add_normal_term(*fresh_, fresh_g_, K, i, j,
-                            [&](int u, int v) { return fresh_->slot(u, v); }, Ai, Aj, W, e);
+                            [&](int u, int v) { return fresh_->slot(u, v); }, Ai, Aj, Wf, ef);
   }
 
   Status factorize() override {
     if (!fresh_) throw std::logic_error("IncrementalCholesky::factorize before begin");
     failed_ = -1;
+    fresh_->set_threads(threads_);
     if (Status s = fresh_->factorize(); !s) {
       failed_ = fresh_->failed_block();
       fresh_.reset();
+      col_.clear();
       return s;
     }
     const BlockPattern& p = *fresh_->pattern();
     const int n = p.blocks;
     pos_ = p.pinv;
     block_at_ = p.order;
-    col_.assign(n, Column{});
+    col_.resize(n);  // (the columns' storage is reused)
     y_.assign(n, Vec::Zero());
     for (int k = 0; k < n; ++k) {
       Column& c = col_[k];
       c.d = fresh_->factor_diagonal(k);
       c.rows.assign(p.l_row.begin() + p.l_start[k], p.l_row.begin() + p.l_start[k + 1]);
-      c.l.reserve(c.rows.size());
+      c.l.clear();
       for (int q = p.l_start[k]; q < p.l_start[k + 1]; ++q) c.l.push_back(fresh_->factor_block(q));
       y_[k] = -fresh_g_.template segment<K>(K * block_at_[k]);
     }
@@ -91,6 +97,7 @@ class FactorOf final : public IncrementalCholesky {
   }
 
   int failed_block() const override { return failed_; }
+  void set_threads(int threads) override { threads_ = threads; }
 
   void begin_by_updates(int blocks, const std::vector<int>& order) override {
     fresh_.reset();
@@ -146,14 +153,14 @@ class FactorOf final : public IncrementalCholesky {
     std::vector<int>& path = path_;
     path.clear();
     for (int j = pos_[b]; j != -1; j = parent(j)) path.push_back(j);
-    if (x_.size() < col_.size()) x_.resize(col_.size());
+    grow(x_, col_.size());
     for (auto it = path.rbegin(); it != path.rend(); ++it) back_substitute(*it);
     return x_[pos_[b]];
   }
 
   Eigen::VectorXd solution() const override {
     const int n = static_cast<int>(col_.size());
-    if (x_.size() < col_.size()) x_.resize(col_.size());
+    grow(x_, col_.size());
     for (int k = n - 1; k >= 0; --k) back_substitute(k);
     Eigen::VectorXd out(static_cast<Eigen::Index>(K) * n);
     for (int k = 0; k < n; ++k) out.template segment<K>(K * block_at_[k]) = x_[k];
@@ -170,7 +177,7 @@ class FactorOf final : public IncrementalCholesky {
     const Tree tree{static_cast<int>(col_.size()), this};
     const std::vector<int> path = detail::etree_paths(tree, starts, mark_);
     const std::size_t per = static_cast<std::size_t>(K) * m;
-    if (wide_.size() < per * col_.size()) wide_.assign(per * col_.size(), 0.0);
+    grow(wide_, per * col_.size());
     using Wide = Eigen::Map<Eigen::Matrix<double, K, Eigen::Dynamic>>;
     auto at = [&](int row) { return Wide(&wide_[per * row], K, m); };
     for (int a = 0; a < nb; ++a) at(starts[a]).middleCols(K * a, K) += Block::Identity();
@@ -226,6 +233,13 @@ class FactorOf final : public IncrementalCholesky {
   };
 
   int parent(int j) const { return col_[j].rows.empty() ? -1 : col_[j].rows.front(); }
+
+  // Scratch of at least n entries (new ones value-initialised: zero), grown geometrically as
+  // the map grows block by block.
+  template <class V>
+  static void grow(V& v, std::size_t n) {
+    if (v.size() < n) v.resize(std::max(n, 2 * v.size()));
+  }
 
   static bool pivots_positive(const Column& c) {
     for (int a = 0; a < K; ++a)
@@ -292,10 +306,8 @@ class FactorOf final : public IncrementalCholesky {
   Status sweep(int i, const Eigen::MatrixXd& Ci, int j, const Eigen::MatrixXd& Cj,
                const Eigen::VectorXd& zin, bool check) {
     using Row = Eigen::Matrix<double, 1, R>;
-    if (w_.size() < col_.size()) {
-      w_.resize(col_.size());
-      in_.resize(col_.size(), 0);
-    }
+    grow(w_, col_.size());
+    grow(in_, col_.size());
     std::vector<int>& active = active_;
     active.clear();
     auto seed = [&](int b, const Eigen::MatrixXd& C) {
@@ -373,6 +385,7 @@ class FactorOf final : public IncrementalCholesky {
   std::vector<int> pos_, block_at_;
   double nonzeros_ = 0.0;
   int failed_ = -1;
+  int threads_ = 1;
   std::unique_ptr<FixedBlockCholesky<K>> fresh_;  // between begin() and factorize()
   Eigen::VectorXd fresh_g_;                        // Σ Jᵀ W e, by block
   // scratch

@@ -29,7 +29,8 @@ struct FactorColumns {
 template <class Tree>
 std::vector<int> etree_paths(const Tree& L, const std::vector<int>& starts,
                              std::vector<char>& mark) {
-  if (mark.size() < static_cast<std::size_t>(L.n)) mark.assign(L.n, 0);
+  if (mark.size() < static_cast<std::size_t>(L.n))  // (grown geometrically: L.n may grow by one)
+    mark.resize(std::max(static_cast<std::size_t>(L.n), 2 * mark.size()), 0);
   std::vector<int> path;
   for (int k : starts)
     for (int j = k; j != -1 && !mark[j]; j = L.parent(j)) {

@@ -12,6 +12,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "atnet/covariance.hpp"
@@ -197,7 +198,11 @@ struct RecursiveEstimator<Pose>::Impl {
     // closures touch it, and its path to the root of the elimination tree is then short.
     std::vector<int> last;
     if (blocks > 1) last.push_back(blocks - 1);
-    if (!chol) chol = IncrementalCholesky::make(bs);
+    if (!chol) {
+      chol = IncrementalCholesky::make(bs);
+      chol->set_threads(o.threads > 0 ? o.threads
+                                      : std::max(1, static_cast<int>(std::thread::hardware_concurrency())));
+    }
     const std::vector<int> order = BlockCholesky::amd_order(blocks, pairs, last);
     chol->begin(blocks, pairs, order);
     VectorXd e;

@@ -48,6 +48,9 @@ class IncrementalCholesky {
   /// elimination order; failed_block()) whose pivot is not positive definite.
   virtual Status factorize() = 0;
   virtual int failed_block() const = 0;
+  /// Threads for factorize() (FixedBlockCholesky::set_threads: the factor is bitwise the same
+  /// for every count).
+  virtual void set_threads(int threads) = 0;
   /// Starts over as begin() but with the factor of H = 0 at hand (L = 0), for H to be built by
   /// update() alone: an orthogonal factorisation of the terms themselves, which never forms H,
   /// for normal equations too ill-conditioned for factorize() (their condition number is the

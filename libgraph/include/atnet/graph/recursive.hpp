@@ -58,6 +58,9 @@ struct RecursiveOptions {
   /// Reorder (refactor with a fresh AMD order) when the factor has grown to this multiple of
   /// its size after the last ordering.
   double reorder_fill_ratio = 2.5;
+  /// Threads for the refactorisations (0: every core); the factor is bitwise the same for every
+  /// count.
+  int threads = 0;
   /// replay(): the χ² gate's probability for the log's sensings (Section 6.2, step 2).
   double gate_probability = 0.99;
 };
