@@ -71,6 +71,7 @@ struct RecursiveEstimator<Pose>::Impl {
   int sensings = 0;
   int steps_since_relinearisation = 0;
   int steps_since_full_check = 0;
+  double last_full_step = 0.0;  // the whole map's largest step at the last look
 
   bool linear() const { return mode == 1; }
 
@@ -79,6 +80,7 @@ struct RecursiveEstimator<Pose>::Impl {
   // blocks and the bookkeeping. The factor itself is then rebuilt from those.
   struct Checkpoint {
     int frames = 0, ats = 0, blocks = 0, mode = -1, bs = B, steps = 0, full_steps = 0;
+    double full_step = 0.0;
     std::size_t factors = 0;
     double fill = 0.0;
     bool had_factor = false;
@@ -96,6 +98,7 @@ struct RecursiveEstimator<Pose>::Impl {
     c.bs = bs;
     c.steps = steps_since_relinearisation;
     c.full_steps = steps_since_full_check;
+    c.full_step = last_full_step;
     c.factors = factors.size();
     c.fill = fill_after_order;
     c.had_factor = chol != nullptr;
@@ -118,6 +121,7 @@ struct RecursiveEstimator<Pose>::Impl {
     bs = c.bs;
     steps_since_relinearisation = c.steps;
     steps_since_full_check = c.full_steps;
+    last_full_step = c.full_step;
     const RecursiveStatistics keep = stats;
     stats = c.stats;
     stats.seconds_modify = keep.seconds_modify;
@@ -265,19 +269,22 @@ struct RecursiveEstimator<Pose>::Impl {
 
   // After a step: re-linearise while the step is large, reorder when fill has grown. Once
   // relinearise_interval ATs have passed since the last re-linearisation, the step at the
-  // newest AT's frames is looked at after every AT, the whole step (a solve of the whole map)
-  // after every relinearise_interval-th.
+  // newest AT's frames is looked at after every AT, the whole map's step (a solve of the whole
+  // map) after every relinearise_interval-th — and after every AT while the last look found it
+  // past half the threshold.
   Status settle(StepReport& rep) {
     ++steps_since_relinearisation;
     ++steps_since_full_check;
     if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
-      bool full = steps_since_full_check >= o.relinearise_interval;
+      bool full = steps_since_full_check >= o.relinearise_interval ||
+                  last_full_step > 0.5 * o.relinearise_threshold;
       for (;;) {
         if (full) {
           steps_since_full_check = 0;
           if (Status s = check_finite(); !s) return s;
         }
         const double step = full ? largest_step() : newest_step();
+        if (full) last_full_step = step;
         if (!std::isfinite(step)) return Error{"the recursive estimate is not finite"};
         if (step <= o.relinearise_threshold || rep.relinearisations >= o.max_relinearisations)
           break;
