@@ -92,18 +92,27 @@ ApproxTransform<Pose> compound_chain(std::span<const ApproxTransform<Pose>> chai
   return r;
 }
 
+namespace {
+
+// Eq. (6) in 3-D by blocks of the Jacobian −[[A, A T], [0, A]] (A = Rᵀ, T = [t]×): see
+// at_kernels.cpp. The covariance is left unset, then written in place by the kernel (a default
+// ApproxTransform would be zeroed); with one return of one named result it is built in the
+// caller's (in reverse(), under an if constexpr, it was built on the stack and copied).
+AT3 reverse3(const AT3& a) {
+  const Eigen::Matrix3d R = a.mean.rotation();
+  AT3 r{Pose3(), Pose3::Covariance()};
+  detail::reverse3_covariance(R.data(), a.mean.t.data(), a.cov.data(), r.cov.data(),
+                              r.mean.t.data());
+  r.mean.q = a.mean.q.conjugate();  // (a unit quaternion's conjugate needs no normalising)
+  return r;
+}
+
+}  // namespace
+
 template <class Pose>
 ApproxTransform<Pose> reverse(const ApproxTransform<Pose>& a) {
   if constexpr (Pose::kDof == 6) {
-    // Eq. (6) by blocks of the Jacobian −[[A, A T], [0, A]] (A = Rᵀ, T = [t]×): see
-    // at_kernels.cpp. (The result is built whole: a default ApproxTransform would be zeroed.)
-    const Eigen::Matrix3d R = a.mean.rotation();
-    // (the covariance left unset, then written in place by the kernel: no zeros, no copy)
-    ApproxTransform<Pose> r{Pose3(), typename Pose::Covariance()};
-    detail::reverse3_covariance(R.data(), a.mean.t.data(), a.cov.data(), r.cov.data(),
-                                r.mean.t.data());
-    r.mean.q = a.mean.q.conjugate();  // (a unit quaternion's conjugate needs no normalising)
-    return r;
+    return reverse3(a);
   } else {
     typename Pose::Jacobian R;
     const Pose mean = inverse(a.mean, &R);
