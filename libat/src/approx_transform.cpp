@@ -159,14 +159,14 @@ Expected<ApproxTransform<Pose>> merge(const ApproxTransform<Pose>& a,
   // Cholesky factor D L, so its pivots are L_ii² / S_ii: S itself is factored and solved. With
   // S = L Lᵀ, Y = L⁻¹ C_a and z = L⁻¹ d, the step C_a S⁻¹ d is Yᵀ z and the merged covariance
   // C_a − C_a S⁻¹ C_a is C_a − Yᵀ Y (half the work of forming the gain): at_kernels.cpp.
+  // (The kernel writes the result's covariance in place: no zeros, no copy.)
   V step;
-  M Cm;
+  ApproxTransform<Pose> m{Pose(), M()};
   constexpr auto kernel = Pose::kDof == 3 ? detail::merge_kernel3 : detail::merge_kernel6;
-  const bool regular = kernel(a.cov.data(), b.cov.data(), d.data(), step.data(), Cm.data());
-  if (regular) {
-    ApproxTransform<Pose> r{plus(a.mean, step), Cm};  // Eqs. (10) and (9)
-    if (!is_finite(r)) return finite_or_error(std::move(r), "merging");
-    return r;
+  if (kernel(a.cov.data(), b.cov.data(), d.data(), step.data(), m.cov.data())) {
+    m.mean = plus(a.mean, step);  // Eqs. (10) and (9)
+    if (!is_finite(m)) return finite_or_error(std::move(m), "merging");
+    return m;
   }
   // Some direction is claimed exactly by both: use the pseudo-inverse on S's range and check
   // that the two means agree along its null space.

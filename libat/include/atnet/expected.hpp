@@ -23,7 +23,10 @@ struct Error {
 template <class T>
 class Expected {
  public:
-  Expected(T value) : v_(std::move(value)) {}      // NOLINT(google-explicit-constructor)
+  // (by reference, not by value: a value would be copied once more, which for an AT of
+  // fixed-size Eigen matrices is a copy of the whole covariance)
+  Expected(const T& value) : v_(value) {}            // NOLINT(google-explicit-constructor)
+  Expected(T&& value) : v_(std::move(value)) {}      // NOLINT(google-explicit-constructor)
   Expected(Error error) : v_(std::move(error)) {}  // NOLINT(google-explicit-constructor)
 
   bool ok() const { return v_.index() == 0; }
