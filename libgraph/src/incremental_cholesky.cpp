@@ -16,7 +16,6 @@ namespace {
 
 std::atomic<int> fail_after{-1};
 
-
 // One call of factorize() or update() against the test seam: true when this one is to fail.
 bool seam_fires() {
   const int n = fail_after.load();
@@ -113,11 +112,7 @@ class FactorOf final : public IncrementalCholesky {
   Status check_pivots() override {
     failed_ = -1;
     for (std::size_t k = 0; k < col_.size(); ++k)
-      if (!pivots_positive(col_[k])) {
-        failed_ = block_at_[k];
-        return Error{"the information matrix is not positive definite at block " +
-                     std::to_string(failed_)};
-      }
+      if (!pivots_positive(col_[k])) return not_positive_at(static_cast<int>(k));
     return {};
   }
 
@@ -241,6 +236,13 @@ class FactorOf final : public IncrementalCholesky {
     if (v.size() < n) v.resize(std::max(n, 2 * v.size()));
   }
 
+  // The failure at position k: its block is the failed one.
+  Error not_positive_at(int k) {
+    failed_ = block_at_[k];
+    return Error{"the information matrix is not positive definite at block " +
+                 std::to_string(failed_)};
+  }
+
   static bool pivots_positive(const Column& c) {
     for (int a = 0; a < K; ++a)
       if (!(c.d(a, a) > 0.0) || !std::isfinite(c.d(a, a))) return false;
@@ -362,11 +364,7 @@ class FactorOf final : public IncrementalCholesky {
       if (check && bad < 0 && !pivots_positive(c)) bad = k;
       active.assign(c.rows.begin(), c.rows.end());
     }
-    if (bad >= 0) {
-      failed_ = block_at_[bad];
-      return Error{"the information matrix is not positive definite at block " +
-                   std::to_string(failed_)};
-    }
+    if (bad >= 0) return not_positive_at(bad);
     return {};
   }
 

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -238,15 +239,16 @@ struct RecursiveEstimator<Pose>::Impl {
 
   double factor_nonzeros() const { return chol->nonzeros(); }
 
-  double largest_step() const {
-    ensure_delta();
-    return blocks ? delta.head(static_cast<Eigen::Index>(bs) * blocks).cwiseAbs().maxCoeff() : 0.0;
+  // The largest component of a step (NaN if any component is not finite).
+  static double largest_of(const VectorXd& d) {
+    if (!d.allFinite()) return std::numeric_limits<double>::quiet_NaN();
+    return d.size() ? d.cwiseAbs().maxCoeff() : 0.0;
   }
 
-  Status check_finite() const {
+  // ... of the whole map's step (a solve of the whole map).
+  double largest_step() const {
     ensure_delta();
-    if (!delta.allFinite()) return Error{"the recursive estimate is not finite"};
-    return {};
+    return largest_of(delta.head(static_cast<Eigen::Index>(bs) * blocks));
   }
 
   // Moves the linearisation point to the estimate and refactors.
@@ -258,12 +260,15 @@ struct RecursiveEstimator<Pose>::Impl {
     return refactor();
   }
 
-  // The largest component of the step δ at the frames of the newest term (by path solves).
+  // ... of the step at the frames of the newest term (by path solves).
   double newest_step() const {
     const Factor<Pose>& f = factors.back();
     double s = 0.0;
-    for (FrameId u : {f.i, f.j})
-      if (block[u] >= 0) s = std::max(s, step_of(u).cwiseAbs().maxCoeff());
+    for (FrameId u : {f.i, f.j}) {
+      if (block[u] < 0) continue;
+      const double su = largest_of(step_of(u));
+      if (!(su <= s)) s = su;  // (a NaN is kept: std::max would drop it)
+    }
     return s;
   }
 
@@ -279,10 +284,7 @@ struct RecursiveEstimator<Pose>::Impl {
       bool full = steps_since_full_check >= o.relinearise_interval ||
                   last_full_step > 0.5 * o.relinearise_threshold;
       for (;;) {
-        if (full) {
-          steps_since_full_check = 0;
-          if (Status s = check_finite(); !s) return s;
-        }
+        if (full) steps_since_full_check = 0;
         const double step = full ? largest_step() : newest_step();
         if (full) last_full_step = step;
         if (!std::isfinite(step)) return Error{"the recursive estimate is not finite"};
