@@ -155,10 +155,11 @@ Expected<ApproxTransform<Pose>> merge(const ApproxTransform<Pose>& a,
 
   // Regular unless S is singular after scaling it to a unit diagonal (Jacobi scaling), so that
   // components of very different units or magnitudes (metres of σ 1e3 beside radians of σ 1e-4)
-  // are not mistaken for exactly known ones. The scaled matrix D S D (D = diag(S)^(-1/2)) has the
-  // Cholesky factor D L, so its pivots are L_ii² / S_ii: S itself is factored and solved. With
-  // S = L Lᵀ, Y = L⁻¹ C_a and z = L⁻¹ d, the step C_a S⁻¹ d is Yᵀ z and the merged covariance
-  // C_a − C_a S⁻¹ C_a is C_a − Yᵀ Y (half the work of forming the gain): at_kernels.cpp.
+  // are not mistaken for exactly known ones. S = L D Lᵀ (L unit lower triangular, D diagonal)
+  // gives the scaled matrix the factor (G L G⁻¹)(G D G)(…)ᵀ with G = diag(S)^(-1/2), so its
+  // pivots are D_ii / S_ii: S itself is factored and solved. With W = L⁻¹ C_a and z = L⁻¹ d,
+  // the step C_a S⁻¹ d is Wᵀ D⁻¹ z and the merged covariance C_a − C_a S⁻¹ C_a is
+  // C_a − Wᵀ D⁻¹ W (half the work of forming the gain): at_kernels.cpp.
   // (The kernel writes the result's covariance in place: no zeros, no copy.)
   V step;
   ApproxTransform<Pose> m{Pose(), M()};

@@ -18,50 +18,67 @@
 namespace atnet::detail {
 namespace {
 
+// S = L D Lᵀ with L unit lower triangular: no square roots, one division per pivot, and the
+// division is the only long-latency step between one pivot and the next (u = L D below the
+// diagonal is formed without it). With W = L⁻¹ Ca and z = L⁻¹ d, S⁻¹ = L⁻ᵀ D⁻¹ L⁻¹ gives the
+// step Ca S⁻¹ d = Wᵀ D⁻¹ z and Cm = Ca − Wᵀ D⁻¹ W. Every loop has a fixed trip count and is
+// unrolled whole.
 template <int N>
 [[gnu::always_inline]] inline bool merge_body(const double* Ca, const double* Cb, const double* d,
                                               double* step, double* Cm) {
-  double S[N * N];
-  for (int k = 0; k < N * N; ++k) S[k] = Ca[k] + Cb[k];
-  // S = L Lᵀ with the reciprocals of L's diagonal kept (one division per pivot).
-  double L[N][N] = {};
-  double inv[N];
+  double l[N][N];  // l[i][k] = L_ik for k < i
+  double u[N][N];  // u[i][k] = L_ik D_k
+  double inv[N];   // 1 / D_k
+#pragma GCC unroll 6
   for (int j = 0; j < N; ++j) {
-    const double sjj = S[j * N + j];
+    const double sjj = Ca[j * N + j] + Cb[j * N + j];
     double p = sjj;
-    for (int k = 0; k < j; ++k) p -= L[j][k] * L[j][k];
+#pragma GCC unroll 6
+    for (int k = 0; k < j; ++k) p -= l[j][k] * u[j][k];
+    // A pivot of the matrix scaled to a unit diagonal is D_j / S_jj.
     if (!(sjj > 0.0) || !(p > 1e-12 * sjj) || !std::isfinite(p)) return false;
-    const double ljj = std::sqrt(p);
-    L[j][j] = ljj;
-    inv[j] = 1.0 / ljj;
+    inv[j] = 1.0 / p;
+#pragma GCC unroll 6
     for (int i = j + 1; i < N; ++i) {
-      double s = S[j * N + i];
-      for (int k = 0; k < j; ++k) s -= L[i][k] * L[j][k];
-      L[i][j] = s * inv[j];
+      double s = Ca[j * N + i] + Cb[j * N + i];
+#pragma GCC unroll 6
+      for (int k = 0; k < j; ++k) s -= l[i][k] * u[j][k];
+      u[i][j] = s;
+      l[i][j] = s * inv[j];
     }
   }
-  // Y = L⁻¹ Ca (row i of Y from the rows above it), z = L⁻¹ d.
-  double Y[N][N], z[N];
+  // W = L⁻¹ Ca by rows (row i from the rows above it), z = L⁻¹ d; V = D⁻¹ W.
+  double W[N][N], V[N][N], z[N];
+#pragma GCC unroll 6
   for (int i = 0; i < N; ++i) {
     double zi = d[i];
-    for (int c = 0; c < N; ++c) Y[i][c] = Ca[c * N + i];
+#pragma GCC unroll 6
+    for (int c = 0; c < N; ++c) W[i][c] = Ca[c * N + i];
+#pragma GCC unroll 6
     for (int k = 0; k < i; ++k) {
-      const double l = L[i][k];
-      zi -= l * z[k];
-      for (int c = 0; c < N; ++c) Y[i][c] -= l * Y[k][c];
+      const double lik = l[i][k];
+      zi -= lik * z[k];
+#pragma GCC unroll 6
+      for (int c = 0; c < N; ++c) W[i][c] -= lik * W[k][c];
     }
-    z[i] = zi * inv[i];
-    for (int c = 0; c < N; ++c) Y[i][c] *= inv[i];
+    z[i] = zi;
+#pragma GCC unroll 6
+    for (int c = 0; c < N; ++c) V[i][c] = W[i][c] * inv[i];
   }
+#pragma GCC unroll 6
   for (int c = 0; c < N; ++c) {
     double s = 0.0;
-    for (int k = 0; k < N; ++k) s += Y[k][c] * z[k];
+#pragma GCC unroll 6
+    for (int k = 0; k < N; ++k) s += V[k][c] * z[k];
     step[c] = s;
   }
+#pragma GCC unroll 6
   for (int j = 0; j < N; ++j) {
+#pragma GCC unroll 6
     for (int i = j; i < N; ++i) {
       double s = Ca[j * N + i];
-      for (int k = 0; k < N; ++k) s -= Y[k][i] * Y[k][j];
+#pragma GCC unroll 6
+      for (int k = 0; k < N; ++k) s -= W[k][i] * V[k][j];
       Cm[j * N + i] = s;
       Cm[i * N + j] = s;
     }

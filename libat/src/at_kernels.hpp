@@ -7,10 +7,11 @@
 
 namespace atnet::detail {
 
-/// With S = Ca + Cb = L Lᵀ, Y = L⁻¹ Ca and z = L⁻¹ d: step = Yᵀ z (the gain times the
-/// innovation d) and Cm = Ca − Yᵀ Y (exactly symmetric). False, with nothing written, when S is
-/// not positive definite after scaling to a unit diagonal (a pivot L_jj² ≤ 1e-12 S_jj: a
-/// component both ATs claim to know exactly) or not finite.
+/// With S = Ca + Cb = L D Lᵀ (L unit lower triangular), W = L⁻¹ Ca and z = L⁻¹ d:
+/// step = Wᵀ D⁻¹ z (the gain times the innovation d) and Cm = Ca − Wᵀ D⁻¹ W (exactly
+/// symmetric). False, with nothing written, when S is not positive definite after scaling to a
+/// unit diagonal (a pivot D_jj ≤ 1e-12 S_jj: a component both ATs claim to know exactly) or not
+/// finite.
 bool merge_kernel3(const double* Ca, const double* Cb, const double* d, double* step, double* Cm);
 bool merge_kernel6(const double* Ca, const double* Cb, const double* d, double* step, double* Cm);
 
