@@ -155,8 +155,12 @@ Status prepare_out_dir(const std::string& dir) {
   if (std::filesystem::exists(dir, ec) && !std::filesystem::is_directory(dir, ec)) {
     return Error{dir + ": exists and is not a directory"};
   }
-  if (!std::filesystem::exists(dir, ec) && !std::filesystem::create_directories(dir, ec)) {
-    return Error{dir + ": cannot create the directory: " + ec.message()};
+  // Another process (a batch's other worker) may create it between the test and here:
+  // create_directories then reports false without an error, and the folder is there.
+  std::filesystem::create_directories(dir, ec);
+  std::error_code ec_dir;
+  if (ec || !std::filesystem::is_directory(dir, ec_dir)) {
+    return Error{dir + ": cannot create the directory: " + (ec ? ec : ec_dir).message()};
   }
   return {};
 }
