@@ -6,6 +6,7 @@ add_library(graph
   src/residual.cpp
   src/block_cholesky.cpp
   src/fixed_block_cholesky.cpp
+  src/block_kernels.cpp
   src/incremental_cholesky.cpp
   src/estimate.cpp
   src/marginals.cpp

@@ -7,6 +7,7 @@
 
 #include "atnet/detail/small_cholesky.hpp"
 #include "atnet/graph/block_cholesky.hpp"
+#include "block_kernels.hpp"
 
 namespace atnet::graph {
 
@@ -242,14 +243,17 @@ bool FixedBlockCholesky<B>::factor_row(int k) {
     // L_ii L_kiᵀ = x_i, where x_i is H(i, k) less what columns before i gave it.
     const Block LkiT = l_diag_inv_[i] * x[i];
     x[i].setZero();
-    for (int p = s_->l_start[i]; p < s_->r_pos[q]; ++p) x[s_->l_row[p]].noalias() -= l_[p] * LkiT;
+    const int first = s_->l_start[i], count = s_->r_pos[q] - first;
+    if (count > 0)  // x[l_row[p]] −= l_[p] LkiT over the entries of column i above row k
+      detail::subtract_products<B>(x.data()->data(), s_->l_row.data() + first,
+                                   l_[first].data(), count, LkiT.data());
     D.noalias() -= LkiT.transpose() * LkiT;
     l_[s_->r_pos[q]] = LkiT.transpose();
   }
   Block L;
-  if (!detail::small_cholesky(D, L) || !L.allFinite())
+  if (!atnet::detail::small_cholesky(D, L) || !L.allFinite())
     return false;  // (the work blocks are all zero again: row k is done)
-  l_diag_inv_[k] = detail::small_lower_inverse(L);
+  l_diag_inv_[k] = atnet::detail::small_lower_inverse(L);
   l_diag_[k] = L;
   return true;
 }

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "atnet/graph/fixed_block_cholesky.hpp"
+#include "block_kernels.hpp"
 #include "path_solve.hpp"
 #include "problem.hpp"
 
@@ -338,27 +339,50 @@ class FactorOf final : public IncrementalCholesky {
         }
       auto wk = w_[k].template leftCols<R>();
       Vec& yk = y_[k];
+      // The reflections, one per row a of the pivot block, found on [L_kk w_k] in turn: the
+      // reflection I − τ u uᵀ with u = (α − β, v) takes (α, v) to (β, 0), β = ‖(α, v)‖, where
+      // α = L_kk(a, a) and v is row a of w_k after the reflections before it. Its u is u0 at
+      // L's column a and v at the update's columns.
+      Vec u0s = Vec::Zero(), taus = Vec::Zero();
+      Eigen::Matrix<double, R, K> V = Eigen::Matrix<double, R, K>::Zero();  // column a: v
       for (int a = 0; a < K; ++a) {
         const Row v = wk.row(a);
         const double sigma = v.squaredNorm();
-        if (sigma == 0.0) continue;
-        // The reflection I − τ u uᵀ with u = (α − β, v) takes (α, v) to (β, 0), β = ‖(α, v)‖.
+        if (sigma == 0.0) continue;  // (the identity: τ = 0)
         const double alpha = c.d(a, a);
         const double beta = std::sqrt(alpha * alpha + sigma);
         const double u0 = alpha > 0.0 ? -sigma / (alpha + beta) : alpha - beta;
         const double tau = 2.0 / (u0 * u0 + sigma);
-        auto reflect = [&](auto&& lcol, auto&& w) {
-          const Vec s = tau * (lcol * u0 + w * v.transpose());
-          lcol -= u0 * s;
-          w.noalias() -= s * v;
-        };
-        reflect(c.d.col(a), wk);
-        for (std::size_t q = 0; q < c.rows.size(); ++q)
-          reflect(c.l[q].col(a), w_[c.rows[q]].template leftCols<R>());
-        const double s = tau * (yk(a) * u0 + v.dot(z.transpose()));
-        yk(a) -= u0 * s;
-        z -= s * v.transpose();
+        const Vec s = tau * (c.d.col(a) * u0 + wk * v.transpose());
+        c.d.col(a) -= u0 * s;
+        wk.noalias() -= s * v;
+        const double sy = tau * (yk(a) * u0 + v.dot(z.transpose()));
+        yk(a) -= u0 * sy;
+        z -= sy * v.transpose();
+        u0s(a) = u0;
+        taus(a) = tau;
+        V.col(a) = v.transpose();
       }
+      // Their product Q = I − Y T Yᵀ, Y = [diag(u0); V], T upper triangular (accumulated
+      // forward: T(:a, a) = −τ_a T(:a, :a) Y(:, :a)ᵀ u_a, where Y's columns b < a meet u_a in
+      // V only), applied to every row block below at once: [l w] Q = [l w] − P T Yᵀ with
+      // P = [l w] Y = l diag(u0) + w V.
+      Block T = Block::Zero();
+      const Block G = V.transpose() * V;
+      for (int a = 0; a < K; ++a) {
+        T(a, a) = taus(a);
+        for (int b = 0; b < a; ++b) {
+          double t = 0.0;
+          for (int e = b; e < a; ++e) t += T(b, e) * G(e, a);
+          T(b, a) = -taus(a) * t;
+        }
+      }
+      const Eigen::Matrix<double, K, R> VT = T * V.transpose();  // T Vᵀ
+      const Block UT = T * u0s.asDiagonal();                       // T diag(u0)
+      if (!c.rows.empty())
+        detail::apply_reflections<K>(c.l.data()->data(), w_.data()->data(), c.rows.data(),
+                                     static_cast<int>(c.rows.size()), R, u0s.data(), V.data(),
+                                     UT.data(), VT.data());
       wk.setZero();
       in_[k] = 0;
       if (check && bad < 0 && !pivots_positive(c)) bad = k;

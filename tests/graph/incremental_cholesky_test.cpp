@@ -127,6 +127,10 @@ TEST(IncrementalCholesky, GrowsAsTheDenseMatrix3) { grows_as_the_dense_matrix<3>
 TEST(IncrementalCholesky, GrowsAsTheDenseMatrix3WithRank2Loops) { grows_as_the_dense_matrix<3>(2); }
 TEST(IncrementalCholesky, GrowsAsTheDenseMatrix6) { grows_as_the_dense_matrix<6>(6); }
 TEST(IncrementalCholesky, GrowsAsTheDenseMatrix6WithRank1Loops) { grows_as_the_dense_matrix<6>(1); }
+TEST(IncrementalCholesky, GrowsAsTheDenseMatrix6WithRank4And5Loops) {
+  grows_as_the_dense_matrix<6>(4);
+  grows_as_the_dense_matrix<6>(5);
+}
 
 // A new block that receives less than full rank stays singular: the update says so and names it.
 TEST(IncrementalCholesky, ARankDeficientNewBlockIsRefused) {
