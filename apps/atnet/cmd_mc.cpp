@@ -366,7 +366,12 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
                             : Entry{"recursive online", std::nullopt, online.error().message});
       auto fin = map->relinearise(so.estimate.max_iterations);
       auto done = fin ? map->relative(*ra_, *rb_) : atnet::Expected<ApproxTransform<Pose>>(fin.error());
-      rows.push_back(done ? Entry{"recursive", done.value(), "after the final re-linearisation"}
+      const auto stop = fin ? atnet::graph::stop_warning(map->estimate()) : std::nullopt;
+      if (stop) warnings.push_back("recursive: " + *stop);
+      rows.push_back(done ? Entry{"recursive", done.value(),
+                                  stop ? "after the final re-linearisation, which stopped at its "
+                                         "iteration limit: not an optimum"
+                                       : "after the final re-linearisation"}
                           : Entry{"recursive", std::nullopt, done.error().message});
     } else {
       rows.push_back({"recursive", std::nullopt, (ra_ ? rb_.error() : ra_.error()).message});

@@ -33,7 +33,7 @@ const char* kPlanHelp =
     "  --svg OUT         draw the ellipses before and after (and the region); --force replaces\n"
     "  --degrees --skip-bad, --relinearise-threshold T --relinearise-interval N\n"
     "  --json            keys: file from to sensing before after (mean covariance sigma ellipse),\n"
-    "                    region (probability_before, probability_after)\n";
+    "                    region (probability_before, probability_after), warnings\n";
 
 template <class Pose>
 int plan(const Network<Pose>& net, const std::string& file, const std::vector<std::string>& names,
@@ -50,6 +50,9 @@ int plan(const Network<Pose>& net, const std::string& file, const std::vector<st
     if (!net.find_frame(n)) return say(file + ": no frame named '" + n + "'"), kExitUsage;
   auto map = recursive_map(net, so);
   if (!map) return say(file + ": " + map.error().message), kExitFailed;
+  std::vector<std::string> warnings;  // (the final re-linearisation at its iteration limit)
+  if (auto w = atnet::graph::stop_warning(map->estimate())) warnings.push_back(*w);
+  say_warnings(warnings);
   std::vector<atnet::graph::FrameId> ids;
   for (const auto& n : names) {
     auto f = map_frame(map.value(), n);
@@ -104,6 +107,7 @@ int plan(const Network<Pose>& net, const std::string& file, const std::vector<st
       j.key("region").begin_object().key("probability_before").value(prob->first);
       j.key("probability_after").value(prob->second).end_object();
     }
+    json_warnings(j, warnings);
     j.end_object();
     std::printf("%s\n", j.str().c_str());
     return kExitOk;

@@ -20,14 +20,16 @@ const char* kReplayHelp =
     "or a sensing (native 'sense' and 'sense_polar' records): consecutive sensings of one relation\n"
     "are merged, their feasibility is assessed where the sensor's frame has a field of view\n"
     "('fov' records), and the χ² gate decides; a rejected sensing leaves the map unchanged. Ends\n"
-    "with the map's χ² before and after the final re-linearisation.\n"
+    "with the map's χ² before and after the final re-linearisation, and warnings (stderr; JSON\n"
+    "key warnings) when that re-linearisation stopped at its limit (--max-iterations) without\n"
+    "converging or the final χ² is implausible for its degrees of freedom.\n"
     "\n"
     "options:\n"
     "  --gate P              the gate's probability (default 0.99)\n"
     "  --relinearise-threshold T --relinearise-interval N   as for 'atnet query'\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
     "  --json                keys: file steps [{line kind name from to ...}] rejected frames ats\n"
-    "                        sensings_applied chi2_online chi2_final\n";
+    "                        sensings_applied chi2_online chi2_final warnings\n";
 
 struct Step {
   int line = 0;
@@ -63,6 +65,9 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
   if (auto r = map->relinearise(so.estimate.max_iterations); !r)
     return say(file + ": " + r.error().message), kExitFailed;
   const double final_chi2 = map->chi2();
+  // (the final re-linearisation at its iteration limit, an implausible χ²)
+  const auto warnings = atnet::graph::solution_warnings(map->network(), map->estimate());
+  say_warnings(warnings);
   int applied = 0;
   for (const auto& o : report.sensings) applied += o.applied;
   const auto rejected = rejected_sensings(report, so.recursive.gate_probability);
@@ -89,7 +94,9 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
     json_rejected(j, report);
     j.key("frames").value(map->network().frame_count()).key("ats").value(map->network().at_count());
     j.key("sensings_applied").value(applied);
-    j.key("chi2_online").value(online).key("chi2_final").value(final_chi2).end_object();
+    j.key("chi2_online").value(online).key("chi2_final").value(final_chi2);
+    json_warnings(j, warnings);
+    j.end_object();
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
   }

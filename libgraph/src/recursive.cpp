@@ -234,6 +234,7 @@ double RecursiveEstimator<Pose>::chi2() const {
 template <class Pose>
 Expected<int> RecursiveEstimator<Pose>::relinearise(int max_iterations, double tolerance) {
   Impl& m = *impl_;
+  m.relinearised_to_limit = 0;
   if (!m.chol || m.linear()) return 0;
   double prev = m.chi2();
   int it = 0;
@@ -242,9 +243,10 @@ Expected<int> RecursiveEstimator<Pose>::relinearise(int max_iterations, double t
     ++it;
     const double now = m.chi2();
     const bool small = m.largest_step() < 1e-10;
-    if (small || std::abs(prev - now) <= tolerance * std::max(prev, 1e-300)) break;
+    if (small || std::abs(prev - now) <= tolerance * std::max(prev, 1e-300)) return it;
     prev = now;
   }
+  m.relinearised_to_limit = it;  // (estimate() says so)
   return it;
 }
 
@@ -259,6 +261,12 @@ Estimate<Pose> RecursiveEstimator<Pose>::estimate() const {
   e.reason = impl_->linear() ? StopReason::kLinear : StopReason::kConverged;
   e.message = "recursive: " + std::to_string(impl_->factors.size()) + " updates, " +
               std::to_string(impl_->stats.relinearisations) + " re-linearisations";
+  if (const int n = impl_->relinearised_to_limit; n > 0) {
+    e.reason = StopReason::kIterationLimit;
+    e.iterations = n;
+    e.message += "; the last relinearise() stopped at its limit of " + std::to_string(n) +
+                 " without converging";
+  }
   return e;
 }
 

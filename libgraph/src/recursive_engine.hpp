@@ -73,6 +73,9 @@ struct RecursiveEstimator<Pose>::Impl {
   int steps_since_relinearisation = 0;
   int steps_since_full_check = 0;
   double last_full_step = 0.0;  // the whole map's largest step at the last look
+  // > 0: the last relinearise() stopped at its iteration limit (after this many) without
+  // converging, so the estimate is not an optimum (estimate() reports kIterationLimit).
+  int relinearised_to_limit = 0;
 
   bool linear() const { return mode == 1; }
 

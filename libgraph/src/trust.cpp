@@ -50,15 +50,18 @@ std::vector<std::string> answer_warnings(const ApproxTransform<Pose>& a, const s
 }
 
 template <class Pose>
+std::optional<std::string> stop_warning(const Estimate<Pose>& est) {
+  if (est.reason != StopReason::kIterationLimit) return std::nullopt;
+  return "the estimator stopped at its iteration limit after " + std::to_string(est.iterations) +
+         " iterations without converging: the answer is not an optimum (raise "
+         "--max-iterations; the global estimator can also start from --init chordal)";
+}
+
+template <class Pose>
 std::vector<std::string> solution_warnings(const Network<Pose>& net, const Estimate<Pose>& est,
                                            const TrustOptions& o) {
   std::vector<std::string> w;
-  if (est.reason == StopReason::kIterationLimit) {
-    w.push_back("the estimator stopped at its iteration limit after " +
-                std::to_string(est.iterations) +
-                " iterations without converging: the answer is not an optimum (raise "
-                "--max-iterations, or start from --init chordal)");
-  }
+  if (auto s = stop_warning(est)) w.push_back(*s);
   const int dof = degrees_of_freedom(net, est);
   if (dof > 0) {
     const double limit = chi2_quantile(o.chi2_probability, dof);
@@ -75,6 +78,7 @@ std::vector<std::string> solution_warnings(const Network<Pose>& net, const Estim
 
 #define ATNET_INSTANTIATE(Pose)                                                                  \
   template int degrees_of_freedom(const Network<Pose>&, const Estimate<Pose>&);                \
+  template std::optional<std::string> stop_warning(const Estimate<Pose>&);                     \
   template std::vector<std::string> answer_warnings(const ApproxTransform<Pose>&,              \
                                                     const std::string&, const TrustOptions&);  \
   template std::vector<std::string> solution_warnings(const Network<Pose>&, const Estimate<Pose>&, \

@@ -225,7 +225,17 @@ void bind_recursive(py::module_& m) {
                 self.r);
           },
           py::arg("max_iterations") = 50,
-          "Re-linearises until χ² stops decreasing (the batch optimum); returns how many times");
+          "Re-linearises until χ² stops decreasing (the batch optimum); returns how many times. "
+          "Stopping at max_iterations without converging is not an error: stop_reason says so")
+      .def_property_readonly(
+          "stop_reason",
+          [](const Recursive& self) {
+            return std::visit(
+                [](const auto& r) { return graph::stop_reason_name(r->estimate().reason); },
+                self.r);
+          },
+          "'iteration limit' after a relinearise() that did not converge (the estimate is not "
+          "an optimum), 'linear (solved exactly)' without angular error, else 'converged'");
 
   m.def("replay", &replay, py::arg("network"), py::arg("finish") = true,
         "The network's ATs in their order through a new recursive estimator (sensings through "

@@ -152,6 +152,42 @@ TEST(Cli, QueryRecursiveMatchesTheGlobalEstimate) {
   EXPECT_EQ(atnet("query " + file + " 0 399 --method recursive --relinearise-interval 0").code, 2);
 }
 
+// The recursive estimator's final re-linearisation cut short by --max-iterations is not an
+// optimum, and replay, query and compare say so; the batch solve's χ² (the optimum, solved
+// independently) shows it was not one, and the default run reaches it without the warning.
+TEST(Cli, ARecursiveAnswerCutShortByItsIterationLimitSaysSo) {
+  const std::string file = kData + "/manhattan400.g2o";
+  const Outcome solved = atnet("solve " + file + " --json");
+  ASSERT_EQ(solved.code, 0) << solved.err;
+  const double optimum = json(solved)["chi2_final"].number;
+  auto warned = [](const JsonValue& j) {
+    for (const auto& w : j["warnings"].array)
+      if (w.string.find("iteration limit") != std::string::npos) return true;
+    return false;
+  };
+  const Outcome cut = atnet("replay " + file + " --max-iterations 1 --json");
+  ASSERT_EQ(cut.code, 0) << cut.err;
+  const JsonValue jc = json(cut);
+  EXPECT_GT(jc["chi2_final"].number, optimum * (1 + 1e-6));
+  EXPECT_TRUE(warned(jc));
+  EXPECT_NE(cut.err.find("iteration limit"), std::string::npos) << cut.err;
+  const Outcome full = atnet("replay " + file + " --json");
+  ASSERT_EQ(full.code, 0) << full.err;
+  const JsonValue jf = json(full);
+  EXPECT_NEAR(jf["chi2_final"].number, optimum, 1e-6 * optimum);
+  EXPECT_FALSE(warned(jf));
+  const Outcome q = atnet("query " + file + " 0 399 --method recursive --max-iterations 1 --json");
+  ASSERT_EQ(q.code, 0) << q.err;
+  EXPECT_TRUE(warned(json(q)));
+  const Outcome c = atnet("compare " + file + " 0 399 --samples 0 --max-iterations 1 --json");
+  ASSERT_EQ(c.code, 0) << c.err;
+  bool recursive_warned = false;
+  const JsonValue jcmp = json(c);
+  for (const auto& w : jcmp["warnings"].array)
+    recursive_warned |= w.string.rfind("recursive: the estimator stopped at its iteration limit", 0) == 0;
+  EXPECT_TRUE(recursive_warned) << c.err;
+}
+
 TEST(Cli, PlanJsonMatchesTheLibraryAndDrawsASvg) {
   TempDir t;
   const std::string file = kData + "/manhattan400.g2o";

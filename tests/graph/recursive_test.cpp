@@ -15,6 +15,7 @@
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
+#include "atnet/graph/trust.hpp"
 #include "atnet/io/network_io.hpp"
 #include "support/shared_data.hpp"
 #include "support/networks.hpp"
@@ -152,6 +153,39 @@ TEST(Recursive, RealLogReachesBatchChi2) {
   auto batch = estimate(net);
   ASSERT_TRUE(batch.ok());
   EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-6 * batch->chi2_final);
+}
+
+// A final re-linearisation cut short by its iteration limit is not an optimum, and the estimate
+// says so (reason, warning) until one converges. Checked against the batch optimum: the map
+// left one iteration from a start that was never re-linearised is measurably above it.
+TEST(Recursive, ARelinearisationStoppedAtItsLimitSaysSo) {
+  const auto s = synthetic<Pose2>(150, 50, /*angular_error=*/true, 7);
+  RecursiveOptions o;
+  o.relinearise_threshold = 1e9;  // never re-linearised on the way: far from the optimum
+  auto rec = replay(s.network, o);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  EXPECT_EQ(rec->estimate().reason, StopReason::kConverged);  // (nothing asked yet)
+  EstimateOptions tight;
+  tight.relative_chi2_tolerance = 1e-13;
+  auto batch = estimate(rec->network(), tight);
+  ASSERT_TRUE(batch.ok());
+  auto one = rec->relinearise(1);
+  ASSERT_TRUE(one.ok()) << one.error().message;
+  EXPECT_EQ(*one, 1);
+  ASSERT_GT(rec->chi2(), batch->chi2_final * (1 + 1e-6));  // really not at the optimum
+  const Estimate<Pose2> cut = rec->estimate();
+  EXPECT_EQ(cut.reason, StopReason::kIterationLimit);
+  EXPECT_EQ(cut.iterations, 1);
+  const auto w = solution_warnings(rec->network(), cut);
+  ASSERT_FALSE(w.empty());
+  EXPECT_NE(w.front().find("iteration limit"), std::string::npos) << w.front();
+  auto rest = rec->relinearise();
+  ASSERT_TRUE(rest.ok()) << rest.error().message;
+  EXPECT_LT(*rest, 50);
+  EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-9 * batch->chi2_final);
+  EXPECT_EQ(rec->estimate().reason, StopReason::kConverged);
+  for (const auto& m : solution_warnings(rec->network(), rec->estimate()))
+    EXPECT_EQ(m.find("iteration limit"), std::string::npos) << m;
 }
 
 // The online estimate (before the final re-linearisation) stays near the optimum because the

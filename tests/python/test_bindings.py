@@ -256,6 +256,18 @@ def test_recursive_one_at_a_time_reaches_the_batch_optimum():
         rec.relative("0", "nowhere")
 
 
+def test_a_relinearisation_cut_short_says_so():
+    net = atnet.read(MANHATTAN)
+    optimum = net.solve().chi2
+    rec = atnet.replay(net, finish=False)
+    assert rec.relinearise(1) == 1
+    assert rec.chi2 > optimum * (1 + 1e-6)  # not the optimum yet
+    assert rec.stop_reason == "iteration limit"
+    rec.relinearise()
+    close(rec.chi2, optimum, 1e-6)
+    assert rec.stop_reason == "converged"
+
+
 def test_the_sensing_procedure_and_planning():
     deg = np.pi / 180
     cov = np.diag([0.05 ** 2, 0.05 ** 2, (1.15 * deg) ** 2])

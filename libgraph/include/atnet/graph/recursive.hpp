@@ -203,9 +203,13 @@ class RecursiveEstimator {
   double chi2() const;
   /// Re-linearises and solves until χ² stops decreasing (relative change below `tolerance`) —
   /// the final step of a log, after which the estimate is the batch estimator's optimum.
-  /// Returns the number of re-linearisations.
+  /// Returns the number of re-linearisations. Stopping at `max_iterations` without converging
+  /// is not an error, but estimate() then reports StopReason::kIterationLimit (and
+  /// solution_warnings() says so) until a relinearise() converges.
   Expected<int> relinearise(int max_iterations = 50, double tolerance = 1e-12);
-  /// The current estimate in the batch estimator's form (for the marginals, writers, reports).
+  /// The current estimate in the batch estimator's form (for the marginals, writers, reports):
+  /// its reason is kLinear without angular error, kIterationLimit after a relinearise() that
+  /// did not converge, else kConverged.
   Estimate<Pose> estimate() const;
   RecursiveStatistics statistics() const;
 

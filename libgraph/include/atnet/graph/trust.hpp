@@ -11,6 +11,7 @@
 #pragma once
 
 #include <numbers>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,10 @@ int degrees_of_freedom(const Network<Pose>& network, const Estimate<Pose>& estim
 template <class Pose>
 std::vector<std::string> answer_warnings(const ApproxTransform<Pose>& answer,
                                          const std::string& what, const TrustOptions& options = {});
+
+/// The warning for an estimate that stopped at its iteration limit (not an optimum), or none.
+template <class Pose>
+std::optional<std::string> stop_warning(const Estimate<Pose>& estimate);
 
 /// Warnings about a solution: χ² against its degrees of freedom, the iteration limit.
 template <class Pose>
