@@ -2,6 +2,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <mutex>
 #include <thread>
 #include <variant>
@@ -311,15 +312,47 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
   if (!a || !b) return kExitUsage;
   auto ro = reduce_options<Pose>(ra);
   if (!ro) return say(ro.error().message), kExitUsage;
-  std::vector<Pose> warm;
-  std::vector<std::string> warnings;
-  auto g = first_order(net, *a, *b, Method::kGlobal, so, &warm, &warnings, c.trust);
-  if (!g) return say(file + ": " + g.error().message), kExitFailed;
   struct Entry {
     std::string name;
     std::optional<ApproxTransform<Pose>> at;
     std::string note;
   };
+  // The recursive estimator, its own online answer and the one after the final
+  // re-linearisation: a replay of the whole log, independent of the global and reduced
+  // answers, so it runs on a thread of its own while they are computed (all only read the
+  // network).
+  auto recursive_pending = std::async(std::launch::async, [&] {
+    std::vector<Entry> out;
+    std::vector<std::string> said;
+    auto map = recursive_map(net, so, false);
+    if (!map) {
+      out.push_back({"recursive", std::nullopt, map.error().message});
+      return std::pair{out, said};
+    }
+    auto ra_ = map_frame(map.value(), from);
+    auto rb_ = map_frame(map.value(), to);
+    if (!ra_ || !rb_) {
+      out.push_back({"recursive", std::nullopt, (ra_ ? rb_.error() : ra_.error()).message});
+      return std::pair{out, said};
+    }
+    auto online = map->relative(*ra_, *rb_);
+    out.push_back(online ? Entry{"recursive online", online.value(), "ATs in file order, as a robot has it (no final re-linearisation)"}
+                         : Entry{"recursive online", std::nullopt, online.error().message});
+    auto fin = map->relinearise(so.estimate.max_iterations);
+    auto done = fin ? map->relative(*ra_, *rb_) : atnet::Expected<ApproxTransform<Pose>>(fin.error());
+    const auto stop = fin ? atnet::graph::stop_warning(map->estimate()) : std::nullopt;
+    if (stop) said.push_back("recursive: " + *stop);
+    out.push_back(done ? Entry{"recursive", done.value(),
+                               stop ? "after the final re-linearisation, which stopped at its "
+                                      "iteration limit: not an optimum"
+                                    : "after the final re-linearisation"}
+                       : Entry{"recursive", std::nullopt, done.error().message});
+    return std::pair{out, said};
+  });
+  std::vector<Pose> warm;
+  std::vector<std::string> warnings;
+  auto g = first_order(net, *a, *b, Method::kGlobal, so, &warm, &warnings, c.trust);
+  if (!g) return say(file + ": " + g.error().message), kExitFailed;
   std::vector<Entry> rows;
   rows.push_back({"global", g.value(), ""});
   // The reducer: each strategy that gives a different answer is a row of its own.
@@ -356,29 +389,10 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
                         : Entry{"reduce (delta-y)", std::nullopt, "does not apply: " + dy.error().message});
     }
   }
-  // The recursive estimator: its own online answer, and after the final re-linearisation.
-  if (auto map = recursive_map(net, so, false)) {
-    auto ra_ = map_frame(map.value(), from);
-    auto rb_ = map_frame(map.value(), to);
-    if (ra_ && rb_) {
-      auto online = map->relative(*ra_, *rb_);
-      rows.push_back(online ? Entry{"recursive online", online.value(), "ATs in file order, as a robot has it (no final re-linearisation)"}
-                            : Entry{"recursive online", std::nullopt, online.error().message});
-      auto fin = map->relinearise(so.estimate.max_iterations);
-      auto done = fin ? map->relative(*ra_, *rb_) : atnet::Expected<ApproxTransform<Pose>>(fin.error());
-      const auto stop = fin ? atnet::graph::stop_warning(map->estimate()) : std::nullopt;
-      if (stop) warnings.push_back("recursive: " + *stop);
-      rows.push_back(done ? Entry{"recursive", done.value(),
-                                  stop ? "after the final re-linearisation, which stopped at its "
-                                         "iteration limit: not an optimum"
-                                       : "after the final re-linearisation"}
-                          : Entry{"recursive", std::nullopt, done.error().message});
-    } else {
-      rows.push_back({"recursive", std::nullopt, (ra_ ? rb_.error() : ra_.error()).message});
-    }
-  } else {
-    rows.push_back({"recursive", std::nullopt, map.error().message});
-  }
+  // The recursive rows (computed beside the reducer's, on the other core).
+  auto [recursive_rows, recursive_warnings] = recursive_pending.get();
+  rows.insert(rows.end(), recursive_rows.begin(), recursive_rows.end());
+  warnings.insert(warnings.end(), recursive_warnings.begin(), recursive_warnings.end());
   std::optional<atnet::graph::NetworkMonteCarlo<Pose>> mc_run;
   if (budget.samples > 0) {
     auto r = resample(net, *a, *b, Method::kGlobal, so, warm, budget);
