@@ -9,8 +9,85 @@
 #define ATNET_CLONED
 #endif
 
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#define ATNET_HAVE_AVX2_BLOCKS 1
+#endif
+
 namespace atnet::graph::detail {
 namespace {
+
+#ifdef ATNET_HAVE_AVX2_BLOCKS
+// Blocks of 6 by hand for AVX2 and FMA, chosen at run time: a column of six in a four-lane and
+// a two-lane register, so that no lane is wasted or shuffled (the compiler's own vectorisation
+// of the loops below permutes lanes).
+const bool g_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+
+// X −= A S for X 6 × n, A 6 × 6, S 6 × n (by column; X shares no memory with A or S): A's
+// columns stay in registers, each column of X takes six fused multiply-adds per half.
+__attribute__((target("avx2,fma"))) inline void subtract_product6_avx2(double* X, const double* A,
+                                                                     const double* S, int n) {
+  __m256d lo[6];
+  __m128d hi[6];
+  for (int k = 0; k < 6; ++k) {
+    lo[k] = _mm256_loadu_pd(A + 6 * k);
+    hi[k] = _mm_loadu_pd(A + 6 * k + 4);
+  }
+  for (int j = 0; j < n; ++j) {
+    __m256d xl = _mm256_loadu_pd(X + 6 * j);
+    __m128d xh = _mm_loadu_pd(X + 6 * j + 4);
+    for (int k = 0; k < 6; ++k) {
+      const double s = S[6 * j + k];
+      xl = _mm256_fnmadd_pd(lo[k], _mm256_set1_pd(s), xl);
+      xh = _mm_fnmadd_pd(hi[k], _mm_set1_pd(s), xh);
+    }
+    _mm256_storeu_pd(X + 6 * j, xl);
+    _mm_storeu_pd(X + 6 * j + 4, xh);
+  }
+}
+
+__attribute__((target("avx2,fma"))) void subtract_products6_avx2(double* x, const int* rows,
+                                                               const double* a, int count,
+                                                               const double* m) {
+  for (int t = 0; t < count; ++t)
+    subtract_product6_avx2(x + static_cast<long>(rows[t]) * 36, a + static_cast<long>(t) * 36, m, 6);
+}
+
+// apply_reflections for K = 6 and rank R: P's columns from W's (kept in registers), then the two
+// products.
+template <int R>
+__attribute__((target("avx2,fma"))) void apply_reflections6_avx2(double* l, double* w,
+                                                               const int* rows, int count,
+                                                               const double* u0, const double* V,
+                                                               const double* UT,
+                                                               const double* VT) {
+  alignas(32) double P[36];
+  for (int t = 0; t < count; ++t) {
+    double* L = l + static_cast<long>(t) * 36;
+    double* W = w + static_cast<long>(rows[t]) * 36;
+    __m256d wl[R];
+    __m128d wh[R];
+    for (int e = 0; e < R; ++e) {
+      wl[e] = _mm256_loadu_pd(W + 6 * e);
+      wh[e] = _mm_loadu_pd(W + 6 * e + 4);
+    }
+    for (int c = 0; c < 6; ++c) {
+      __m256d pl = _mm256_mul_pd(_mm256_loadu_pd(L + 6 * c), _mm256_set1_pd(u0[c]));
+      __m128d ph = _mm_mul_pd(_mm_loadu_pd(L + 6 * c + 4), _mm_set1_pd(u0[c]));
+      for (int e = 0; e < R; ++e) {
+        const double v = V[c * R + e];
+        pl = _mm256_fmadd_pd(wl[e], _mm256_set1_pd(v), pl);
+        ph = _mm_fmadd_pd(wh[e], _mm_set1_pd(v), ph);
+      }
+      _mm256_store_pd(P + 6 * c, pl);
+      _mm_store_pd(P + 6 * c + 4, ph);
+    }
+    subtract_product6_avx2(L, P, UT, 6);  // L −= P UT
+    subtract_product6_avx2(W, P, VT, R);  // W −= P VT
+  }
+}
+#endif
+
 
 // X −= A S: X is K × N, A is K × K and S is K × N, each stored by column; X shares no memory
 // with A or S.
@@ -105,12 +182,9 @@ ATNET_REFLECTIONS(6, 5)
 ATNET_REFLECTIONS(6, 6)
 #undef ATNET_REFLECTIONS
 
-}  // namespace
-
 #define ATNET_BLOCK_KERNELS(K)                                                                  \
-  template <>                                                                                   \
-  ATNET_CLONED void subtract_products<K>(double* x, const int* rows, const double* a, int count, \
-                                         const double* m) {                                     \
+  ATNET_CLONED void subtract_products_portable##K(double* x, const int* rows, const double* a,   \
+                                                 int count, const double* m) {                  \
     subtract_products_body<K>(x, rows, a, count, m);                                            \
   }
 ATNET_BLOCK_KERNELS(2)
@@ -118,9 +192,41 @@ ATNET_BLOCK_KERNELS(3)
 ATNET_BLOCK_KERNELS(6)
 #undef ATNET_BLOCK_KERNELS
 
+}  // namespace
+
+template <>
+void subtract_products<2>(double* x, const int* rows, const double* a, int count, const double* m) {
+  subtract_products_portable2(x, rows, a, count, m);
+}
+template <>
+void subtract_products<3>(double* x, const int* rows, const double* a, int count, const double* m) {
+  subtract_products_portable3(x, rows, a, count, m);
+}
+template <>
+void subtract_products<6>(double* x, const int* rows, const double* a, int count, const double* m) {
+#ifdef ATNET_HAVE_AVX2_BLOCKS
+  if (g_avx2) return subtract_products6_avx2(x, rows, a, count, m);
+#endif
+  subtract_products_portable6(x, rows, a, count, m);
+}
+
 template <int K>
 void apply_reflections(double* l, double* w, const int* rows, int count, int r, const double* u0,
                        const double* V, const double* UT, const double* VT) {
+#ifdef ATNET_HAVE_AVX2_BLOCKS
+  if constexpr (K == 6) {
+    if (g_avx2) {
+      switch (r) {
+        case 1: return apply_reflections6_avx2<1>(l, w, rows, count, u0, V, UT, VT);
+        case 2: return apply_reflections6_avx2<2>(l, w, rows, count, u0, V, UT, VT);
+        case 3: return apply_reflections6_avx2<3>(l, w, rows, count, u0, V, UT, VT);
+        case 4: return apply_reflections6_avx2<4>(l, w, rows, count, u0, V, UT, VT);
+        case 5: return apply_reflections6_avx2<5>(l, w, rows, count, u0, V, UT, VT);
+        default: return apply_reflections6_avx2<6>(l, w, rows, count, u0, V, UT, VT);
+      }
+    }
+  }
+#endif
   switch (r) {
     case 1: return apply_reflections_rank<K, 1>(l, w, rows, count, u0, V, UT, VT);
     case 2: return apply_reflections_rank<K, (K >= 2 ? 2 : 1)>(l, w, rows, count, u0, V, UT, VT);
@@ -133,8 +239,7 @@ void apply_reflections(double* l, double* w, const int* rows, int count, int r, 
     switch (r) {
       case 4: return apply_reflections_rank<6, 4>(l, w, rows, count, u0, V, UT, VT);
       case 5: return apply_reflections_rank<6, 5>(l, w, rows, count, u0, V, UT, VT);
-      case 6: return apply_reflections_rank<6, 6>(l, w, rows, count, u0, V, UT, VT);
-      default: break;
+      default: return apply_reflections_rank<6, 6>(l, w, rows, count, u0, V, UT, VT);
     }
   }
 }
