@@ -37,6 +37,7 @@ add_executable(graph_tests
   graph/residual_test.cpp
   graph/block_cholesky_test.cpp
   graph/incremental_cholesky_test.cpp
+  graph/block_kernels_test.cpp
   graph/fixed_block_cholesky_test.cpp
   graph/estimate_test.cpp
   graph/marginals_test.cpp

@@ -1,5 +1,7 @@
 #include "block_kernels.hpp"
 
+#include <atomic>
+
 // The kernels are cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline, and the
 // loader's resolver picks one per process (GNU ifunc); elsewhere one plain version. Every loop
 // has a fixed length but the update's rank r, and the compiler unrolls and vectorises them.
@@ -21,7 +23,9 @@ namespace {
 // Blocks of 6 by hand for AVX2 and FMA, chosen at run time: a column of six in a four-lane and
 // a two-lane register, so that no lane is wasted or shuffled (the compiler's own vectorisation
 // of the loops below permutes lanes).
-const bool g_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+const bool g_has_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+std::atomic<bool> g_portable{false};  // the test seam
+bool avx2() { return g_has_avx2 && !g_portable.load(std::memory_order_relaxed); }
 
 // X −= A S for X 6 × n, A 6 × 6, S 6 × n (by column; X shares no memory with A or S): A's
 // columns stay in registers, each column of X takes six fused multiply-adds per half.
@@ -205,7 +209,7 @@ void subtract_products<3>(double* x, const int* rows, const double* a, int count
 template <>
 void subtract_products<6>(double* x, const int* rows, const double* a, int count, const double* m) {
 #ifdef ATNET_HAVE_AVX2_BLOCKS
-  if (g_avx2) return subtract_products6_avx2(x, rows, a, count, m);
+  if (avx2()) return subtract_products6_avx2(x, rows, a, count, m);
 #endif
   subtract_products_portable6(x, rows, a, count, m);
 }
@@ -215,7 +219,7 @@ void apply_reflections(double* l, double* w, const int* rows, int count, int r, 
                        const double* V, const double* UT, const double* VT) {
 #ifdef ATNET_HAVE_AVX2_BLOCKS
   if constexpr (K == 6) {
-    if (g_avx2) {
+    if (avx2()) {
       switch (r) {
         case 1: return apply_reflections6_avx2<1>(l, w, rows, count, u0, V, UT, VT);
         case 2: return apply_reflections6_avx2<2>(l, w, rows, count, u0, V, UT, VT);
@@ -249,5 +253,15 @@ template void apply_reflections<3>(double*, double*, const int*, int, int, const
                                    const double*, const double*, const double*);
 template void apply_reflections<6>(double*, double*, const int*, int, int, const double*,
                                    const double*, const double*, const double*);
+
+bool force_portable_block_kernels_for_testing(bool portable) {
+#ifdef ATNET_HAVE_AVX2_BLOCKS
+  g_portable.store(portable);
+  return g_has_avx2;
+#else
+  (void)portable;
+  return false;
+#endif
+}
 
 }  // namespace atnet::graph::detail

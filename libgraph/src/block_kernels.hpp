@@ -21,4 +21,8 @@ template <int K>
 void apply_reflections(double* l, double* w, const int* rows, int count, int r, const double* u0,
                        const double* V, const double* UT, const double* VT);
 
+/// Test seam (process-wide): with `portable` true the kernels above take their portable
+/// versions even where the processor has AVX2 and FMA. Returns whether it has them.
+bool force_portable_block_kernels_for_testing(bool portable);
+
 }  // namespace atnet::graph::detail
