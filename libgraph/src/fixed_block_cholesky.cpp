@@ -26,22 +26,30 @@ std::shared_ptr<const BlockPattern> BlockPattern::analyse(
   p.pinv.assign(n, 0);
   for (int k = 0; k < n; ++k) p.pinv[p.order[k]] = k;
 
-  // The upper triangle of P H Pᵀ by column: sorted, unique rows above the diagonal.
-  std::vector<std::vector<int>> cols(n);
-  for (auto [i, j] : pairs) {
-    if (i == j) continue;
-    const int a = p.pinv[i], b = p.pinv[j];
-    cols[std::max(a, b)].push_back(std::min(a, b));
+  // The upper triangle of P H Pᵀ by column: sorted, unique rows above the diagonal (bucketed
+  // by column in one array, then each column sorted and its duplicates squeezed out).
+  std::vector<int> fill(n + 1, 0);
+  for (auto [i, j] : pairs)
+    if (i != j) ++fill[std::max(p.pinv[i], p.pinv[j]) + 1];
+  for (int k = 0; k < n; ++k) fill[k + 1] += fill[k];
+  std::vector<int> rows(fill[n]);
+  {
+    std::vector<int> next(fill.begin(), fill.end() - 1);
+    for (auto [i, j] : pairs) {
+      if (i == j) continue;
+      const int a = p.pinv[i], b = p.pinv[j];
+      rows[next[std::max(a, b)]++] = std::min(a, b);
+    }
   }
   p.a_start.assign(n + 1, 0);
+  p.a_row.clear();
+  p.a_row.reserve(rows.size());
   for (int k = 0; k < n; ++k) {
-    auto& c = cols[k];
-    std::sort(c.begin(), c.end());
-    c.erase(std::unique(c.begin(), c.end()), c.end());
-    p.a_start[k + 1] = p.a_start[k] + static_cast<int>(c.size());
+    const auto first = rows.begin() + fill[k], last = rows.begin() + fill[k + 1];
+    std::sort(first, last);
+    p.a_row.insert(p.a_row.end(), first, std::unique(first, last));
+    p.a_start[k + 1] = static_cast<int>(p.a_row.size());
   }
-  p.a_row.reserve(p.a_start[n]);
-  for (const auto& c : cols) p.a_row.insert(p.a_row.end(), c.begin(), c.end());
 
   // The elimination tree (with path compression through `ancestor`).
   p.parent.assign(n, -1);
@@ -165,18 +173,27 @@ void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
   double total = 0.0;
   for (double w : s_->row_work) total += w;
   if (threads <= 1 || n_ < 2 || total < min_work) return;
-  // Subtree weights (a parent comes after its children) and children lists.
+  // Subtree weights (a parent comes after its children) and each row's children, in one array
+  // (child_start[k] .. child_start[k + 1]).
   std::vector<double> weight(s_->row_work);
-  std::vector<std::vector<int>> children(n_);
-  std::vector<int> roots;
+  std::vector<int> roots, child_start(n_ + 1, 0), child(n_);
   for (int k = 0; k < n_; ++k) {
     if (s_->parent[k] >= 0) {
       weight[s_->parent[k]] += weight[k];
-      children[s_->parent[k]].push_back(k);
+      ++child_start[s_->parent[k] + 1];
     } else {
       roots.push_back(k);
     }
   }
+  for (int k = 0; k < n_; ++k) child_start[k + 1] += child_start[k];
+  {
+    std::vector<int> next(child_start.begin(), child_start.end() - 1);
+    for (int k = 0; k < n_; ++k)
+      if (s_->parent[k] >= 0) child[next[s_->parent[k]]++] = k;
+  }
+  auto children_of = [&](int k) {
+    return std::pair{child.begin() + child_start[k], child.begin() + child_start[k + 1]};
+  };
   // Peel the heaviest subtree off into the rows done last, one at a time, and spread the
   // remaining subtrees over the threads (largest first, onto the least loaded); keep the split
   // with the smallest critical path (the rows done last plus the most loaded thread).
@@ -208,8 +225,8 @@ void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
     heap.pop_back();
     peeled.push_back(s);
     peeled_work += s_->row_work[s];
-    for (int c : children[s]) {
-      heap.push_back(c);
+    for (auto [c, end] = children_of(s); c != end; ++c) {
+      heap.push_back(*c);
       std::push_heap(heap.begin(), heap.end(), by_weight);
     }
   }
@@ -222,7 +239,8 @@ void FixedBlockCholesky<B>::set_threads(int threads, double min_work) {
       const int k = stack.back();
       stack.pop_back();
       rows.push_back(k);
-      stack.insert(stack.end(), children[k].begin(), children[k].end());
+      const auto [first, last] = children_of(k);
+      stack.insert(stack.end(), first, last);
     }
     std::sort(rows.begin(), rows.end());
     bins_.push_back(std::move(rows));

@@ -79,8 +79,7 @@ class FactorOf final : public IncrementalCholesky {
       Column& c = col_[k];
       c.d = fresh_->factor_diagonal(k);
       c.rows.assign(p.l_row.begin() + p.l_start[k], p.l_row.begin() + p.l_start[k + 1]);
-      c.l.clear();
-      for (int q = p.l_start[k]; q < p.l_start[k + 1]; ++q) c.l.push_back(fresh_->factor_block(q));
+      c.l.assign(fresh_->factor_blocks() + p.l_start[k], fresh_->factor_blocks() + p.l_start[k + 1]);
       y_[k] = -fresh_g_.template segment<K>(K * block_at_[k]);
     }
     nonzeros_ = fresh_->factor_nonzeros();

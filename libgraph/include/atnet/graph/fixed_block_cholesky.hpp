@@ -93,10 +93,11 @@ class FixedBlockCholesky {
   /// Solves H X = rhs with the current factor (each column of rhs a right-hand side).
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const;
 
-  /// L after factorize(): the diagonal block of the k-th column eliminated (lower triangular)
-  /// and the block at entry p of the pattern's l_row.
+  /// L after factorize(): the diagonal block of the k-th column eliminated (lower triangular),
+  /// and all blocks below the diagonal at the pattern's l_row positions (column i's at
+  /// l_start[i] .. l_start[i + 1]).
   const Block& factor_diagonal(int k) const { return l_diag_[k]; }
-  const Block& factor_block(int p) const { return l_[p]; }
+  const Block* factor_blocks() const { return l_.data(); }
 
   /// Number of scalar nonzeros of L (its lower triangle, diagonal blocks counted in full).
   double factor_nonzeros() const;
