@@ -78,8 +78,9 @@ class FactorOf final : public IncrementalCholesky {
     for (int k = 0; k < n; ++k) {
       Column& c = col_[k];
       c.d = fresh_->factor_diagonal(k);
-      c.rows.assign(p.l_row.begin() + p.l_start[k], p.l_row.begin() + p.l_start[k + 1]);
-      c.l.assign(fresh_->factor_blocks() + p.l_start[k], fresh_->factor_blocks() + p.l_start[k + 1]);
+      assign_fitted(c.rows, p.l_row.data() + p.l_start[k], p.l_row.data() + p.l_start[k + 1]);
+      assign_fitted(c.l, fresh_->factor_blocks() + p.l_start[k],
+                    fresh_->factor_blocks() + p.l_start[k + 1]);
       y_[k] = -fresh_g_.template segment<K>(K * block_at_[k]);
     }
     nonzeros_ = fresh_->factor_nonzeros();
@@ -229,6 +230,19 @@ class FactorOf final : public IncrementalCholesky {
 
   int parent(int j) const { return col_[j].rows.empty() ? -1 : col_[j].rows.front(); }
 
+  // v = [first, last), in storage that keeps at most twice that: a column's position holds a
+  // different column after each reorder, and reusing the storage as it was would leave every
+  // position the capacity of the largest column it ever held (7 times the factor on torus3D).
+  template <class T>
+  static void assign_fitted(std::vector<T>& v, const T* first, const T* last) {
+    const auto n = static_cast<std::size_t>(last - first);
+    if (v.capacity() > 2 * n + 8) {
+      std::vector<T>(first, last).swap(v);
+    } else {
+      v.assign(first, last);
+    }
+  }
+
   // Scratch of at least n entries (new ones value-initialised: zero), grown geometrically as
   // the map grows block by block.
   template <class V>
@@ -270,37 +284,40 @@ class FactorOf final : public IncrementalCholesky {
   }
 
   // Column k's rows become the union with the (sorted) rows `more` that are not among them yet:
-  // the fill of an update, with zero blocks.
+  // the fill of an update, with zero blocks. Merged in place from the back, so that a column's
+  // storage grows with its own size only (a scratch buffer swapped in would hand every column
+  // the capacity of the largest merged so far).
   void fill_in(Column& c, const std::vector<int>& more, std::size_t from) {
-    std::size_t q = 0;
-    bool subset = true;
-    for (std::size_t a = from; a < more.size() && subset; ++a) {
+    std::size_t q = 0, added = 0;
+    for (std::size_t a = from; a < more.size(); ++a) {
       while (q < c.rows.size() && c.rows[q] < more[a]) ++q;
-      subset = q < c.rows.size() && c.rows[q] == more[a];
+      if (q == c.rows.size() || c.rows[q] != more[a]) ++added;
     }
-    if (subset) return;
-    merged_rows_.clear();
-    merged_l_.clear();
-    std::size_t p = 0, a = from;
-    while (p < c.rows.size() || a < more.size()) {
-      if (a == more.size() || (p < c.rows.size() && c.rows[p] < more[a])) {
-        merged_rows_.push_back(c.rows[p]);
-        merged_l_.push_back(c.l[p]);
-        ++p;
-      } else if (p == c.rows.size() || more[a] < c.rows[p]) {
-        merged_rows_.push_back(more[a]);
-        merged_l_.push_back(Block::Zero());
-        nonzeros_ += K * K;
-        ++a;
+    if (added == 0) return;
+    const std::size_t old = c.rows.size();
+    c.rows.resize(old + added);
+    c.l.resize(old + added);
+    std::size_t k = old + added;  // the next place to fill, from the back
+    std::size_t p = old;          // old entries not yet placed: [0, p)
+    for (std::size_t a = more.size(); a > from;) {
+      const int row = more[a - 1];
+      if (p > 0 && c.rows[p - 1] > row) {
+        --k, --p;
+        c.rows[k] = c.rows[p];
+        c.l[k] = c.l[p];
+        continue;
+      }
+      --k, --a;
+      if (p > 0 && c.rows[p - 1] == row) {  // already a row: it stays, as it is
+        --p;
+        c.rows[k] = row;
+        c.l[k] = c.l[p];
       } else {
-        merged_rows_.push_back(c.rows[p]);
-        merged_l_.push_back(c.l[p]);
-        ++p;
-        ++a;
+        c.rows[k] = row;
+        c.l[k].setZero();
+        nonzeros_ += K * K;
       }
     }
-    c.rows.swap(merged_rows_);
-    c.l.swap(merged_l_);
   }
 
   // The rank-R update along the path (R = r, the update's columns, fixed at compile time).
@@ -412,8 +429,7 @@ class FactorOf final : public IncrementalCholesky {
   // scratch
   std::vector<Block> w_;  // the update's columns by position (the first r used)
   std::vector<char> in_;  // whether a position's w_ is in use
-  std::vector<int> active_, merged_rows_;
-  std::vector<Block> merged_l_;
+  std::vector<int> active_;
   mutable std::vector<Vec> x_;
   mutable std::vector<int> path_;
   mutable std::vector<double> wide_;
