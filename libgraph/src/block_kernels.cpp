@@ -57,6 +57,69 @@ __attribute__((target("avx2,fma"))) void subtract_products6_avx2(double* x, cons
     subtract_product6_avx2(x + static_cast<long>(rows[t]) * 36, a + static_cast<long>(t) * 36, m, 6);
 }
 
+// Blocks of 3 (nine doubles): a column in lanes 0–2, every access a whole four-lane one inside
+// the block. Columns 0 and 1 are read at offsets 0 and 3 (lane 3 is the next column's first
+// entry, unused); column 2 at offset 5, moved down a lane. Written back in increasing order,
+// so that each store's spare lane is overwritten by the next, the last one at offset 5 with
+// column 1's last entry in its lane 0 (masked stores are slow on some processors).
+__attribute__((target("avx2,fma"))) inline void load_block3(const double* B, __m256d c[3]) {
+  c[0] = _mm256_loadu_pd(B);
+  c[1] = _mm256_loadu_pd(B + 3);
+  c[2] = _mm256_permute4x64_pd(_mm256_loadu_pd(B + 5), _MM_SHUFFLE(3, 3, 2, 1));
+}
+
+__attribute__((target("avx2,fma"))) inline void store_block3(double* B, const __m256d c[3]) {
+  _mm256_storeu_pd(B, c[0]);
+  _mm256_storeu_pd(B + 3, c[1]);
+  const __m256d up = _mm256_permute4x64_pd(c[2], _MM_SHUFFLE(2, 1, 0, 0));  // (·, c0, c1, c2)
+  const __m256d last1 = _mm256_permute4x64_pd(c[1], _MM_SHUFFLE(2, 2, 2, 2));
+  _mm256_storeu_pd(B + 5, _mm256_blend_pd(up, last1, 0x1));
+}
+
+// X −= A S for X 3 × 3, A 3 × 3, S 3 × 3 (by column; X shares no memory with A or S).
+__attribute__((target("avx2,fma"))) inline void subtract_product3_avx2(double* X, const double* A,
+                                                                     const double* S) {
+  __m256d a[3], x[3];
+  load_block3(A, a);
+  load_block3(X, x);
+  for (int j = 0; j < 3; ++j)
+    for (int k = 0; k < 3; ++k) x[j] = _mm256_fnmadd_pd(a[k], _mm256_broadcast_sd(S + 3 * j + k), x[j]);
+  store_block3(X, x);
+}
+
+__attribute__((target("avx2,fma"))) void subtract_products3_avx2(double* x, const int* rows,
+                                                               const double* a, int count,
+                                                               const double* m) {
+  for (int t = 0; t < count; ++t)
+    subtract_product3_avx2(x + static_cast<long>(rows[t]) * 9, a + static_cast<long>(t) * 9, m);
+}
+
+// apply_reflections for K = 3 (W's first R columns are used; its others are left as they are).
+template <int R>
+__attribute__((target("avx2,fma"))) void apply_reflections3_avx2(double* l, double* w,
+                                                               const int* rows, int count,
+                                                               const double* u0, const double* V,
+                                                               const double* UT,
+                                                               const double* VT) {
+  for (int t = 0; t < count; ++t) {
+    double* L = l + static_cast<long>(t) * 9;
+    double* W = w + static_cast<long>(rows[t]) * 9;
+    __m256d lc[3], wc[3], p[3];
+    load_block3(L, lc);
+    load_block3(W, wc);
+    for (int c = 0; c < 3; ++c) {  // P = L diag(u0) + W V
+      p[c] = _mm256_mul_pd(lc[c], _mm256_broadcast_sd(u0 + c));
+      for (int e = 0; e < R; ++e) p[c] = _mm256_fmadd_pd(wc[e], _mm256_broadcast_sd(V + c * R + e), p[c]);
+    }
+    for (int j = 0; j < 3; ++j)  // L −= P UT
+      for (int k = 0; k < 3; ++k) lc[j] = _mm256_fnmadd_pd(p[k], _mm256_broadcast_sd(UT + 3 * j + k), lc[j]);
+    for (int j = 0; j < R; ++j)  // W −= P VT
+      for (int k = 0; k < 3; ++k) wc[j] = _mm256_fnmadd_pd(p[k], _mm256_broadcast_sd(VT + 3 * j + k), wc[j]);
+    store_block3(L, lc);
+    store_block3(W, wc);
+  }
+}
+
 // apply_reflections for K = 6 and rank R: P's columns from W's (kept in registers), then the two
 // products.
 template <int R>
@@ -65,7 +128,7 @@ __attribute__((target("avx2,fma"))) void apply_reflections6_avx2(double* l, doub
                                                                const double* u0, const double* V,
                                                                const double* UT,
                                                                const double* VT) {
-  alignas(32) double P[36];
+  double P[36];
   for (int t = 0; t < count; ++t) {
     double* L = l + static_cast<long>(t) * 36;
     double* W = w + static_cast<long>(rows[t]) * 36;
@@ -83,8 +146,8 @@ __attribute__((target("avx2,fma"))) void apply_reflections6_avx2(double* l, doub
         pl = _mm256_fmadd_pd(wl[e], _mm256_set1_pd(v), pl);
         ph = _mm_fmadd_pd(wh[e], _mm_set1_pd(v), ph);
       }
-      _mm256_store_pd(P + 6 * c, pl);
-      _mm_store_pd(P + 6 * c + 4, ph);
+      _mm256_storeu_pd(P + 6 * c, pl);
+      _mm_storeu_pd(P + 6 * c + 4, ph);
     }
     subtract_product6_avx2(L, P, UT, 6);  // L −= P UT
     subtract_product6_avx2(W, P, VT, R);  // W −= P VT
@@ -204,6 +267,9 @@ void subtract_products<2>(double* x, const int* rows, const double* a, int count
 }
 template <>
 void subtract_products<3>(double* x, const int* rows, const double* a, int count, const double* m) {
+#ifdef ATNET_HAVE_AVX2_BLOCKS
+  if (avx2()) return subtract_products3_avx2(x, rows, a, count, m);
+#endif
   subtract_products_portable3(x, rows, a, count, m);
 }
 template <>
@@ -218,6 +284,15 @@ template <int K>
 void apply_reflections(double* l, double* w, const int* rows, int count, int r, const double* u0,
                        const double* V, const double* UT, const double* VT) {
 #ifdef ATNET_HAVE_AVX2_BLOCKS
+  if constexpr (K == 3) {
+    if (avx2()) {
+      switch (r) {
+        case 1: return apply_reflections3_avx2<1>(l, w, rows, count, u0, V, UT, VT);
+        case 2: return apply_reflections3_avx2<2>(l, w, rows, count, u0, V, UT, VT);
+        default: return apply_reflections3_avx2<3>(l, w, rows, count, u0, V, UT, VT);
+      }
+    }
+  }
   if constexpr (K == 6) {
     if (avx2()) {
       switch (r) {
