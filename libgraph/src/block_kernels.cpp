@@ -1,10 +1,13 @@
 #include "block_kernels.hpp"
 
 #include <atomic>
+#include <type_traits>
 
-// The kernels are cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline, and the
-// loader's resolver picks one per process (GNU ifunc); elsewhere one plain version. Every loop
-// has a fixed length but the update's rank r, and the compiler unrolls and vectorises them.
+// The portable kernels are cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline,
+// and the loader's resolver picks one per process (GNU ifunc); elsewhere one plain version.
+// Every loop has a fixed length (the block size and the update's rank are template
+// parameters), and the compiler unrolls and vectorises them. Blocks of 3 and 6 also have
+// versions written by hand for AVX2 and FMA, chosen at run time.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
 #define ATNET_CLONED __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
@@ -20,15 +23,16 @@ namespace atnet::graph::detail {
 namespace {
 
 #ifdef ATNET_HAVE_AVX2_BLOCKS
-// Blocks of 6 by hand for AVX2 and FMA, chosen at run time: a column of six in a four-lane and
-// a two-lane register, so that no lane is wasted or shuffled (the compiler's own vectorisation
-// of the loops below permutes lanes).
+// The versions by hand, chosen at run time (the compiler's own vectorisation of the portable
+// loops below permutes lanes).
 const bool g_has_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 std::atomic<bool> g_portable{false};  // the test seam
 bool avx2() { return g_has_avx2 && !g_portable.load(std::memory_order_relaxed); }
 
-// X −= A S for X 6 × n, A 6 × 6, S 6 × n (by column; X shares no memory with A or S): A's
-// columns stay in registers, each column of X takes six fused multiply-adds per half.
+// Blocks of 6: a column of six in a four-lane and a two-lane register, so that no lane is
+// wasted or shuffled. X −= A S for X 6 × n, A 6 × 6, S 6 × n (by column; X shares no memory
+// with A or S): A's columns stay in registers, each column of X takes six fused multiply-adds
+// per half.
 __attribute__((target("avx2,fma"))) inline void subtract_product6_avx2(double* X, const double* A,
                                                                      const double* S, int n) {
   __m256d lo[6];
@@ -76,14 +80,21 @@ __attribute__((target("avx2,fma"))) inline void store_block3(double* B, const __
   _mm256_storeu_pd(B + 5, _mm256_blend_pd(up, last1, 0x1));
 }
 
+// x −= a S on columns in registers: x has n columns, a three, S is 3 × n (by column).
+__attribute__((target("avx2,fma"))) inline void subtract_columns3(__m256d* x, int n,
+                                                                const __m256d a[3],
+                                                                const double* S) {
+  for (int j = 0; j < n; ++j)
+    for (int k = 0; k < 3; ++k) x[j] = _mm256_fnmadd_pd(a[k], _mm256_broadcast_sd(S + 3 * j + k), x[j]);
+}
+
 // X −= A S for X 3 × 3, A 3 × 3, S 3 × 3 (by column; X shares no memory with A or S).
 __attribute__((target("avx2,fma"))) inline void subtract_product3_avx2(double* X, const double* A,
                                                                      const double* S) {
   __m256d a[3], x[3];
   load_block3(A, a);
   load_block3(X, x);
-  for (int j = 0; j < 3; ++j)
-    for (int k = 0; k < 3; ++k) x[j] = _mm256_fnmadd_pd(a[k], _mm256_broadcast_sd(S + 3 * j + k), x[j]);
+  subtract_columns3(x, 3, a, S);
   store_block3(X, x);
 }
 
@@ -111,10 +122,8 @@ __attribute__((target("avx2,fma"))) void apply_reflections3_avx2(double* l, doub
       p[c] = _mm256_mul_pd(lc[c], _mm256_broadcast_sd(u0 + c));
       for (int e = 0; e < R; ++e) p[c] = _mm256_fmadd_pd(wc[e], _mm256_broadcast_sd(V + c * R + e), p[c]);
     }
-    for (int j = 0; j < 3; ++j)  // L −= P UT
-      for (int k = 0; k < 3; ++k) lc[j] = _mm256_fnmadd_pd(p[k], _mm256_broadcast_sd(UT + 3 * j + k), lc[j]);
-    for (int j = 0; j < R; ++j)  // W −= P VT
-      for (int k = 0; k < 3; ++k) wc[j] = _mm256_fnmadd_pd(p[k], _mm256_broadcast_sd(VT + 3 * j + k), wc[j]);
+    subtract_columns3(lc, 3, p, UT);  // L −= P UT
+    subtract_columns3(wc, R, p, VT);  // W −= P VT
     store_block3(L, lc);
     store_block3(W, wc);
   }
@@ -249,9 +258,14 @@ ATNET_REFLECTIONS(6, 5)
 ATNET_REFLECTIONS(6, 6)
 #undef ATNET_REFLECTIONS
 
+template <int K>
+void subtract_products_portable(double* x, const int* rows, const double* a, int count,
+                                const double* m);
+
 #define ATNET_BLOCK_KERNELS(K)                                                                  \
-  ATNET_CLONED void subtract_products_portable##K(double* x, const int* rows, const double* a,   \
-                                                 int count, const double* m) {                  \
+  template <>                                                                                   \
+  ATNET_CLONED void subtract_products_portable<K>(double* x, const int* rows, const double* a,  \
+                                                  int count, const double* m) {                 \
     subtract_products_body<K>(x, rows, a, count, m);                                            \
   }
 ATNET_BLOCK_KERNELS(2)
@@ -259,75 +273,60 @@ ATNET_BLOCK_KERNELS(3)
 ATNET_BLOCK_KERNELS(6)
 #undef ATNET_BLOCK_KERNELS
 
+// f(std::integral_constant<int, R>()) for the update's rank R = r (1 ≤ r ≤ K).
+template <int K, class F>
+void with_rank(int r, F&& f) {
+  switch (r) {
+    case 1: return f(std::integral_constant<int, 1>());
+    case 2: if constexpr (K >= 2) return f(std::integral_constant<int, 2>()); break;
+    case 3: if constexpr (K >= 3) return f(std::integral_constant<int, 3>()); break;
+    case 4: if constexpr (K >= 4) return f(std::integral_constant<int, 4>()); break;
+    case 5: if constexpr (K >= 5) return f(std::integral_constant<int, 5>()); break;
+    case 6: if constexpr (K >= 6) return f(std::integral_constant<int, 6>()); break;
+    default: break;
+  }
+}
+
 }  // namespace
 
-template <>
-void subtract_products<2>(double* x, const int* rows, const double* a, int count, const double* m) {
-  subtract_products_portable2(x, rows, a, count, m);
-}
-template <>
-void subtract_products<3>(double* x, const int* rows, const double* a, int count, const double* m) {
+template <int K>
+void subtract_products(double* x, const int* rows, const double* a, int count, const double* m) {
 #ifdef ATNET_HAVE_AVX2_BLOCKS
-  if (avx2()) return subtract_products3_avx2(x, rows, a, count, m);
+  if constexpr (K == 3) {
+    if (avx2()) return subtract_products3_avx2(x, rows, a, count, m);
+  }
+  if constexpr (K == 6) {
+    if (avx2()) return subtract_products6_avx2(x, rows, a, count, m);
+  }
 #endif
-  subtract_products_portable3(x, rows, a, count, m);
-}
-template <>
-void subtract_products<6>(double* x, const int* rows, const double* a, int count, const double* m) {
-#ifdef ATNET_HAVE_AVX2_BLOCKS
-  if (avx2()) return subtract_products6_avx2(x, rows, a, count, m);
-#endif
-  subtract_products_portable6(x, rows, a, count, m);
+  subtract_products_portable<K>(x, rows, a, count, m);
 }
 
 template <int K>
 void apply_reflections(double* l, double* w, const int* rows, int count, int r, const double* u0,
                        const double* V, const double* UT, const double* VT) {
+  with_rank<K>(r, [&](auto rank) {
+    constexpr int R = decltype(rank)::value;
 #ifdef ATNET_HAVE_AVX2_BLOCKS
-  if constexpr (K == 3) {
-    if (avx2()) {
-      switch (r) {
-        case 1: return apply_reflections3_avx2<1>(l, w, rows, count, u0, V, UT, VT);
-        case 2: return apply_reflections3_avx2<2>(l, w, rows, count, u0, V, UT, VT);
-        default: return apply_reflections3_avx2<3>(l, w, rows, count, u0, V, UT, VT);
-      }
+    if constexpr (K == 3) {
+      if (avx2()) return apply_reflections3_avx2<R>(l, w, rows, count, u0, V, UT, VT);
     }
-  }
-  if constexpr (K == 6) {
-    if (avx2()) {
-      switch (r) {
-        case 1: return apply_reflections6_avx2<1>(l, w, rows, count, u0, V, UT, VT);
-        case 2: return apply_reflections6_avx2<2>(l, w, rows, count, u0, V, UT, VT);
-        case 3: return apply_reflections6_avx2<3>(l, w, rows, count, u0, V, UT, VT);
-        case 4: return apply_reflections6_avx2<4>(l, w, rows, count, u0, V, UT, VT);
-        case 5: return apply_reflections6_avx2<5>(l, w, rows, count, u0, V, UT, VT);
-        default: return apply_reflections6_avx2<6>(l, w, rows, count, u0, V, UT, VT);
-      }
+    if constexpr (K == 6) {
+      if (avx2()) return apply_reflections6_avx2<R>(l, w, rows, count, u0, V, UT, VT);
     }
-  }
 #endif
-  switch (r) {
-    case 1: return apply_reflections_rank<K, 1>(l, w, rows, count, u0, V, UT, VT);
-    case 2: return apply_reflections_rank<K, (K >= 2 ? 2 : 1)>(l, w, rows, count, u0, V, UT, VT);
-    default: break;
-  }
-  if constexpr (K >= 3) {
-    if (r == 3) return apply_reflections_rank<K, 3>(l, w, rows, count, u0, V, UT, VT);
-  }
-  if constexpr (K == 6) {
-    switch (r) {
-      case 4: return apply_reflections_rank<6, 4>(l, w, rows, count, u0, V, UT, VT);
-      case 5: return apply_reflections_rank<6, 5>(l, w, rows, count, u0, V, UT, VT);
-      default: return apply_reflections_rank<6, 6>(l, w, rows, count, u0, V, UT, VT);
-    }
-  }
+    apply_reflections_rank<K, R>(l, w, rows, count, u0, V, UT, VT);
+  });
 }
-template void apply_reflections<2>(double*, double*, const int*, int, int, const double*,
-                                   const double*, const double*, const double*);
-template void apply_reflections<3>(double*, double*, const int*, int, int, const double*,
-                                   const double*, const double*, const double*);
-template void apply_reflections<6>(double*, double*, const int*, int, int, const double*,
-                                   const double*, const double*, const double*);
+
+#define ATNET_BLOCK_KERNELS(K)                                                                  \
+  template void subtract_products<K>(double*, const int*, const double*, int, const double*);    \
+  template void apply_reflections<K>(double*, double*, const int*, int, int, const double*,      \
+                                     const double*, const double*, const double*);
+ATNET_BLOCK_KERNELS(2)
+ATNET_BLOCK_KERNELS(3)
+ATNET_BLOCK_KERNELS(6)
+#undef ATNET_BLOCK_KERNELS
 
 bool force_portable_block_kernels_for_testing(bool portable) {
 #ifdef ATNET_HAVE_AVX2_BLOCKS

@@ -1,8 +1,8 @@
 // Internal to libgraph: the two innermost loops of the block factorisations on fixed-size
 // K × K blocks stored by column (as Eigen stores them), on plain arrays of doubles so that each
-// is compiled twice — for the baseline x86-64 and for processors with AVX2 and FMA
-// (x86-64-v3), chosen once at load time. The rest of the library is built for the baseline,
-// where Eigen's products of small fixed-size blocks use two-lane vectors.
+// has versions for processors with AVX2 and FMA beside the baseline x86-64 ones, chosen once
+// per process. The rest of the library is built for the baseline, where Eigen's products of
+// small fixed-size blocks use two-lane vectors.
 #pragma once
 
 namespace atnet::graph::detail {
