@@ -70,7 +70,7 @@ Row run(const graph::Network<Pose>& n, bool ceres, int max_iterations) {
       r.pair_query = since(tq) / q;
       m->all_covariances();
       r.factorize = m->timings().factorize;
-      r.all_covariances = m->timings().to_simplicial + m->timings().inverse_subset;
+      r.all_covariances = m->timings().inverse_subset;
     }
   }
   rusage u{};

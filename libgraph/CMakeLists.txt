@@ -9,6 +9,7 @@ add_library(graph
   src/block_kernels.cpp
   src/incremental_cholesky.cpp
   src/estimate.cpp
+  src/factor_inverse.cpp
   src/marginals.cpp
   src/recursive.cpp
   src/sensing_procedure.cpp

@@ -172,18 +172,11 @@ class FactorOf final : public IncrementalCholesky {
     for (int b : blocks) starts.push_back(pos_[b]);
     const Tree tree{static_cast<int>(col_.size()), this};
     const std::vector<int> path = detail::etree_paths(tree, starts, mark_);
+    // Ŵ = L⁻¹ E along the paths, then H⁻¹ at the blocks = Σ_j Ŵ_jᵀ Ŵ_j.
+    detail::forward_block_paths<K>(tree, starts, path, wide_);
     const std::size_t per = static_cast<std::size_t>(K) * m;
-    grow(wide_, per * col_.size());
     using Wide = Eigen::Map<Eigen::Matrix<double, K, Eigen::Dynamic>>;
     auto at = [&](int row) { return Wide(&wide_[per * row], K, m); };
-    for (int a = 0; a < nb; ++a) at(starts[a]).middleCols(K * a, K) += Block::Identity();
-    // Ŵ = L⁻¹ E along the paths, then H⁻¹ at the blocks = Σ_j Ŵ_jᵀ Ŵ_j.
-    for (int j : path) {
-      const Column& c = col_[j];
-      Wide wj = at(j);
-      c.d.template triangularView<Eigen::Lower>().solveInPlace(wj);
-      for (std::size_t q = 0; q < c.rows.size(); ++q) at(c.rows[q]).noalias() -= c.l[q] * wj;
-    }
     for (int j : path) {
       Wide wj = at(j);
       S.noalias() += wj.transpose() * wj;
@@ -221,11 +214,15 @@ class FactorOf final : public IncrementalCholesky {
     std::vector<int> rows;    // the positions of the blocks below it, increasing
     std::vector<Block> l;     // L_ik for each of them
   };
-  // The elimination tree as path_solve.hpp reads it.
+  // The factor's columns as path_solve.hpp reads them.
   struct Tree {
     int n;
     const FactorOf* f;
     int parent(int j) const { return f->parent(j); }
+    const Block& diagonal(int j) const { return f->col_[j].d; }
+    int below(int j) const { return static_cast<int>(f->col_[j].rows.size()); }
+    const int* rows(int j) const { return f->col_[j].rows.data(); }
+    const Block* blocks(int j) const { return f->col_[j].l.data(); }
   };
 
   int parent(int j) const { return col_[j].rows.empty() ? -1 : col_[j].rows.front(); }

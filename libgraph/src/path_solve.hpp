@@ -1,31 +1,19 @@
-// Internal to libgraph: sparse forward solves with a Cholesky factor along elimination-tree
-// paths — the joint marginals of a few frames. With ŷ = L⁻¹ e, the inverse of the matrix at rows
-// u, v is Σ_k ŷ_u[k] ŷ_v[k], and ŷ is nonzero only on the path from its row to the root. The
-// union of paths serves the batch marginals' scalar factor (CHOLMOD's) and the recursive
-// estimator's block one (IncrementalCholesky); the forward solve here is the scalar one.
+// Internal to libgraph: forward solves with a block Cholesky factor along elimination-tree
+// paths — the joint marginals of a few frames. With Ŵ = L⁻¹ E (E the identity at a block's
+// rows), the inverse of the matrix at blocks u, v is Σ_j Ŵ_u[j]ᵀ Ŵ_v[j], and Ŵ is nonzero only
+// on the path from its block to the root. One implementation serves the batch marginals'
+// factor (FixedBlockCholesky) and the recursive estimator's (IncrementalCholesky).
 #pragma once
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cstddef>
 #include <vector>
 
 namespace atnet::graph::detail {
 
-// A simplicial L Lᵀ factor by column: column j's entries are x[p[j]] .. x[p[j + 1]], the
-// diagonal first, then the rows below in increasing order (i).
-struct FactorColumns {
-  int n = 0;
-  const int* p = nullptr;
-  const int* i = nullptr;
-  const double* x = nullptr;
-
-  int entries(int j) const { return p[j + 1] - p[j]; }
-  // The elimination tree: a column's parent is its first row below the diagonal.
-  int parent(int j) const { return entries(j) > 1 ? i[p[j] + 1] : -1; }
-};
-
-// The union of the elimination-tree paths from the rows `starts` to the root, increasing, in a
-// factor L with L.n columns and L.parent(j). `mark` (all zero) is left zero.
+// The union of the elimination-tree paths from the columns `starts` to the root, increasing, in
+// a factor with L.n columns and L.parent(j) (−1 at a root). `mark` (all zero) is left zero.
 template <class Tree>
 std::vector<int> etree_paths(const Tree& L, const std::vector<int>& starts,
                              std::vector<char>& mark) {
@@ -42,24 +30,29 @@ std::vector<int> etree_paths(const Tree& L, const std::vector<int>& starts,
   return path;
 }
 
-// ŷ_r for every start r at once, on `path` (etree_paths of the same starts): `wide` holds
-// m = starts.size() interleaved values per row (wide[m·row + r]) and must be zero on the path's
-// rows; on return those rows hold ŷ (the caller reads them and sets them back to zero).
-inline void forward_paths(const FactorColumns& L, const std::vector<int>& starts,
-                          const std::vector<int>& path, std::vector<double>& wide) {
-  const std::size_t m = starts.size();
-  if (wide.size() < m * static_cast<std::size_t>(L.n)) wide.assign(m * L.n, 0.0);
-  for (std::size_t r = 0; r < m; ++r) wide[m * starts[r] + r] = 1.0;
+// Ŵ = L⁻¹ E on `path` (etree_paths of the same starts) for a factor of K × K blocks, where E
+// has m = K · starts.size() columns: the identity at the rows of starts[a] in columns K a ...
+// `L` gives, for column j: diagonal(j) (L_jj, lower triangular), below(j) blocks under it at
+// block rows rows(j)[0 ..) with values blocks(j)[0 ..). `wide` holds a K × m block (column-
+// major) per block row, at wide[K m row], and must be zero on the path's rows; on return those
+// rows hold Ŵ (the caller reads them and sets them back to zero).
+template <int K, class Columns>
+void forward_block_paths(const Columns& L, const std::vector<int>& starts,
+                         const std::vector<int>& path, std::vector<double>& wide) {
+  using Block = Eigen::Matrix<double, K, K>;
+  using Wide = Eigen::Map<Eigen::Matrix<double, K, Eigen::Dynamic>>;
+  const int m = K * static_cast<int>(starts.size());
+  const std::size_t per = static_cast<std::size_t>(K) * m;
+  if (wide.size() < per * L.n) wide.resize(std::max(per * L.n, 2 * wide.size()), 0.0);
+  auto at = [&](int row) { return Wide(&wide[per * row], K, m); };
+  for (std::size_t a = 0; a < starts.size(); ++a)
+    at(starts[a]).middleCols(K * static_cast<int>(a), K) += Block::Identity();
   for (int j : path) {
-    double* wj = &wide[m * j];
-    const int b = L.p[j], e = b + L.entries(j);
-    const double inv = 1.0 / L.x[b];  // divide by the pivot, then eliminate
-    for (std::size_t r = 0; r < m; ++r) wj[r] *= inv;
-    for (int q = b + 1; q < e; ++q) {
-      double* wi = &wide[m * L.i[q]];
-      const double l = L.x[q];
-      for (std::size_t r = 0; r < m; ++r) wi[r] -= l * wj[r];
-    }
+    Wide wj = at(j);
+    L.diagonal(j).template triangularView<Eigen::Lower>().solveInPlace(wj);
+    const int* rows = L.rows(j);
+    const Block* l = L.blocks(j);
+    for (int q = 0, e = L.below(j); q < e; ++q) at(rows[q]).noalias() -= l[q] * wj;
   }
 }
 

@@ -60,6 +60,13 @@ void against_dense_inverse(int frames) {
     EXPECT_LT((all[f] - block(f, f)).norm(), 1e-9 * block(f, f).norm()) << f;
   }
   EXPECT_EQ(all[0].norm(), 0.0);  // the reference frame
+  // Every pair an AT couples is on the factor's pattern: read from the inverse subset.
+  for (const auto& at : s.network.ats()) {
+    if (at.from == 0 || at.to == 0) continue;
+    const Eigen::MatrixXd C = m->cross_covariance(at.from, at.to);
+    EXPECT_LT((C - block(at.from, at.to)).norm(), 1e-9 * block(at.from, at.from).norm())
+        << at.from << "," << at.to;
+  }
   for (auto [a, b] : pairs) {
     const Eigen::MatrixXd C = m->cross_covariance(a, b);
     EXPECT_LT((C - block(a, b)).norm(), 1e-9 * block(a, a).norm()) << a << "," << b;

@@ -2,8 +2,8 @@
 /// @brief A symmetric positive-definite block-sparse matrix with a fixed pattern, factored by
 /// CHOLMOD (supernodal, fill-reducing ordering computed once and reused for every refactoring).
 ///
-/// The estimators assemble their normal equations H δ = −g into it block by block; the marginals
-/// read its factor. Only the upper triangle is stored (CHOLMOD stype = 1).
+/// The estimators and the marginals use FixedBlockCholesky; this class gives the AMD orderings
+/// they are analysed in (amd_order). Only the upper triangle is stored (CHOLMOD stype = 1).
 #pragma once
 
 #include <Eigen/Core>

@@ -97,6 +97,8 @@ class FixedBlockCholesky {
   /// and all blocks below the diagonal at the pattern's l_row positions (column i's at
   /// l_start[i] .. l_start[i + 1]).
   const Block& factor_diagonal(int k) const { return l_diag_[k]; }
+  /// Its inverse (lower triangular).
+  const Block& factor_diagonal_inverse(int k) const { return l_diag_inv_[k]; }
   const Block* factor_blocks() const { return l_.data(); }
 
   /// Number of scalar nonzeros of L (its lower triangle, diagonal blocks counted in full).

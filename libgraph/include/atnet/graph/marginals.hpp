@@ -1,13 +1,14 @@
 /// @file
 /// @brief Covariances of the global estimate and the AT between any two frames.
 ///
-/// The information matrix H at the estimate is factored once (CHOLMOD, P H Pᵀ = L Lᵀ) and never
-/// inverted densely:
-/// - the sparse-inverse-subset recursion of Takahashi et al. on L's pattern gives every frame's
-///   covariance and the cross-covariance of every pair of frames on the pattern (computed once,
-///   on first use, in about the time of a few factorisations);
-/// - any other pair is answered from sparse triangular solves: Σ_uv = yᵤᵀ y_v with y = L⁻¹ P e,
-///   whose nonzeros are the elimination-tree path of the column.
+/// The information matrix H at the estimate is factored once (FixedBlockCholesky, the batch
+/// estimator's factor: P H Pᵀ = L Lᵀ in blocks of one frame) and never inverted densely:
+/// - Takahashi's recursion on L's block pattern gives every frame's covariance and the
+///   cross-covariance of every pair of frames on the pattern (computed once, on first use, in
+///   about the time of a few factorisations);
+/// - any other pair is answered from forward solves along elimination-tree paths:
+///   Σ_uv = Σ_j Ŵ_u[j]ᵀ Ŵ_v[j] with Ŵ = L⁻¹ P E, nonzero only on the path of its block.
+/// Only L is kept (one copy, in blocks), so the memory is that of one batch factorisation.
 /// `relative(a, b)` is the AT of frame b relative to frame a: mean Xa⁻¹ Xb, covariance
 /// J [[Σaa, Σab], [Σba, Σbb]] Jᵀ with J the Jacobian of `between` — the paper's parent-frame
 /// convention, cross-covariance included, and independent of the reference (gauge) frame.
@@ -55,8 +56,7 @@ class Marginals {
   /// Where the time went (seconds), for benchmarks.
   struct Timings {
     double linearise = 0.0;
-    double factorize = 0.0;       ///< one numeric supernodal factorisation
-    double to_simplicial = 0.0;   ///< converting the factor for the recursions
+    double factorize = 0.0;       ///< one numeric factorisation
     double inverse_subset = 0.0;  ///< the Takahashi recursion (0 until it has run)
     double factor_nonzeros = 0.0;
   };
