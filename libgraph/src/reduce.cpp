@@ -9,6 +9,7 @@
 #include <memory>
 #include <numeric>
 #include <set>
+#include <tuple>
 #include <unordered_map>
 
 #include "atnet/covariance.hpp"
@@ -233,6 +234,10 @@ class Reducer {
     for (int x = 0; x < frames; ++x) triangle_work_.insert(x);
   }
 
+  // Room for `ats` ATs (the steps never have more alive than they started with, but Delta-Y
+  // kills three before it adds three).
+  void reserve(std::size_t ats) { edges_.reserve(ats + 3); }
+
   // A copy for trying a deletion: same state, no step log.
   Reducer trial() const {
     Reducer r = *this;
@@ -268,8 +273,17 @@ class Reducer {
       touch(v);
       return {};
     }
-    const int id = static_cast<int>(edges_.size());
-    edges_.push_back({u, v, at, expr, true});
+    // A dead AT's slot is reused: the store stays the size of the most ATs alive at once (the
+    // network's), not of every AT the steps ever made.
+    int id;
+    if (!free_.empty()) {
+      id = free_.back();
+      free_.pop_back();
+      edges_[id] = {u, v, at, expr, true};
+    } else {
+      id = static_cast<int>(edges_.size());
+      edges_.push_back({u, v, at, expr, true});
+    }
     pair_[key] = id;
     inc_[u].push_back(id);
     inc_[v].push_back(id);
@@ -285,6 +299,11 @@ class Reducer {
     w.alive = false;
     --degree_[w.u], --degree_[w.v], --alive_;
     pair_.erase(pair_key(w.u, w.v));
+    for (int x : {w.u, w.v}) {  // (so that no list names the slot when it is reused)
+      auto& list = inc_[x];
+      list.erase(std::find(list.begin(), list.end(), e));
+    }
+    free_.push_back(e);
     touch(w.u);
     touch(w.v);
   }
@@ -410,10 +429,18 @@ class Reducer {
     if (steps_) steps_->push_back(step);
   }
 
+  // The alive edges in an order that does not depend on where they are stored: by the first
+  // of the network's ATs below each (the paper's order), then by their frames. Deletion's ties
+  // (real logs repeat one covariance for thousands of ATs) are broken in this order.
   std::vector<int> alive_edge_ids() const {
     std::vector<int> v;
     for (std::size_t e = 0; e < edges_.size(); ++e)
       if (edges_[e].alive) v.push_back(static_cast<int>(e));
+    auto key = [this](int e) {
+      const WorkEdge<Pose>& w = edges_[e];
+      return std::make_tuple(ex_->min_leaf(w.expr), std::min(w.u, w.v), std::max(w.u, w.v));
+    };
+    std::sort(v.begin(), v.end(), [&](int a, int b) { return key(a) < key(b); });
     return v;
   }
   const WorkEdge<Pose>& edge(int e) const { return edges_[e]; }
@@ -450,13 +477,8 @@ class Reducer {
     if (options_.strategy != ReduceStrategy::kDelete) triangle_work_.insert(x);
   }
 
-  // The alive edges at x; compacts x's list as it goes (amortised O(1) per removal).
-  std::vector<int> alive_edges(int x) {
-    auto& list = inc_[x];
-    list.erase(std::remove_if(list.begin(), list.end(), [&](int e) { return !edges_[e].alive; }),
-               list.end());
-    return list;
-  }
+  // The alive edges at x (a copy: the caller may kill them).
+  std::vector<int> alive_edges(int x) const { return inc_[x]; }
 
   Status series(int w) {
     std::vector<int> two = alive_edges(w);
@@ -481,7 +503,8 @@ class Reducer {
 
   std::shared_ptr<Expressions> ex_;
   std::vector<WorkEdge<Pose>> edges_;
-  std::vector<std::vector<int>> inc_;
+  std::vector<int> free_;                // dead slots of edges_
+  std::vector<std::vector<int>> inc_;  // per frame, its alive edges
   std::vector<int> degree_;
   std::unordered_map<std::uint64_t, int> pair_;
   std::vector<int> work_;
@@ -581,7 +604,7 @@ Status finish(Reducer<Pose>& red, Tally& tally, const ReduceOptions& o, bool exh
       for (std::size_t k = 0; k < order.size(); ++k)
         tr[k] = trace_of(red.edge(order[k]).at, o.minimise);
       std::iota(rank.begin(), rank.end(), 0);
-      std::sort(rank.begin(), rank.end(), [&](int a, int b) { return tr[a] < tr[b]; });
+      std::stable_sort(rank.begin(), rank.end(), [&](int a, int b) { return tr[a] < tr[b]; });
       Forest forest(static_cast<int>(red.frame_slots()));
       std::vector<int> outside;  // least certain last
       for (int k : rank) {
@@ -790,6 +813,7 @@ Expected<Reducer<Pose>> start_reduction(const Network<Pose>& net, FrameId from, 
   }
   Reducer<Pose> red(ex, n, from, to, options,
                     options.record_steps && result ? &result->steps : nullptr);
+  red.reserve(keep.size());
   std::vector<char> kept(net.at_count(), 0);
   for (AtId e : keep) kept[e] = 1;
   for (AtId e = 0; e < net.at_count(); ++e) {

@@ -707,7 +707,7 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
   // Room for every record, so the vectors never copy themselves while growing.
   const auto line_count = static_cast<int>(std::count(text_.begin(), text_.end(), '\n')) + 1;
   edges_.reserve(line_count);
-  out_.network.reserve(line_count, line_count);
+  out_.network.reserve(line_count, 0);  // (the ATs: once their records are counted, below)
   by_id_.reserve(line_count);
   try {
     while (lines.next(line)) {
@@ -717,6 +717,7 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
     rep.lines = lines.number();
     auto& net = out_.network;
     const bool defines_vertices = !sniff_.native && rep.vertex_records > 0;
+    net.reserve(net.frame_count(), static_cast<int>(edges_.size()));
     std::vector<int> added_before;  // per index of edges_: ATs added before it
     added_before.reserve(edges_.size() + 1);
     for (auto& e : edges_) {
