@@ -279,6 +279,7 @@ bool FixedBlockCholesky<B>::factor_row(int k) {
 template <int B>
 Status FixedBlockCholesky<B>::factorize() {
   failed_block_ = -1;
+  l_.resize(s_->l_row.size());  // (after release_factor_blocks())
   int failed = -1;  // the first row (in elimination order) whose pivot failed
   if (bins_.empty()) {
     for (int k = 0; k < n_ && failed < 0; ++k)

@@ -36,7 +36,11 @@ class FactorOf final : public IncrementalCholesky {
 
   void begin(int blocks, const std::vector<std::pair<int, int>>& pairs,
              const std::vector<int>& order) override {
-    y_.clear();  // (col_ keeps its columns' storage for factorize() to reuse)
+    y_.clear();
+    // The old factor goes now, before the new one is built: the two together were the
+    // recursive estimator's peak memory.
+    std::vector<Column>().swap(col_);
+    std::vector<Block>().swap(arena_);
     pos_.clear();
     block_at_.clear();
     nonzeros_ = 0.0;
@@ -73,24 +77,28 @@ class FactorOf final : public IncrementalCholesky {
     const int n = p.blocks;
     pos_ = p.pinv;
     block_at_ = p.order;
-    col_.resize(n);  // (the columns' storage is reused)
+    col_.resize(n);
     y_.assign(n, Vec::Zero());
+    // The columns take over the factor's blocks and its pattern's rows as they are (no copy).
+    nonzeros_ = fresh_->factor_nonzeros();
+    arena_ = fresh_->release_factor_blocks();
+    arena_pattern_ = fresh_->pattern();
     for (int k = 0; k < n; ++k) {
       Column& c = col_[k];
       c.d = fresh_->factor_diagonal(k);
-      assign_fitted(c.rows, p.l_row.data() + p.l_start[k], p.l_row.data() + p.l_start[k + 1]);
-      assign_fitted(c.l, fresh_->factor_blocks() + p.l_start[k],
-                    fresh_->factor_blocks() + p.l_start[k + 1]);
+      c.count = p.l_start[k + 1] - p.l_start[k];
+      c.own = false;
+      c.shared_rows = p.l_row.data() + p.l_start[k];
+      c.shared_l = arena_.data() + p.l_start[k];
       y_[k] = -fresh_g_.template segment<K>(K * block_at_[k]);
     }
-    nonzeros_ = fresh_->factor_nonzeros();
     fresh_.reset();
     fresh_g_.resize(0);
     // y = L⁻¹ b, by columns.
     for (int k = 0; k < n; ++k) {
       const Column& c = col_[k];
       c.d.template triangularView<Eigen::Lower>().solveInPlace(y_[k]);
-      for (std::size_t q = 0; q < c.rows.size(); ++q) y_[c.rows[q]].noalias() -= c.l[q] * y_[k];
+      for (int q = 0; q < c.count; ++q) y_[c.rows()[q]].noalias() -= c.l()[q] * y_[k];
     }
     if (seam_fires()) return Error{"a factorisation failed (an injected failure: the test seam)"};
     return {};
@@ -103,6 +111,7 @@ class FactorOf final : public IncrementalCholesky {
     fresh_.reset();
     failed_ = -1;
     block_at_ = order;
+    std::vector<Block>().swap(arena_);
     pos_.assign(blocks, 0);
     for (int k = 0; k < blocks; ++k) pos_[order[k]] = k;
     col_.assign(blocks, Column{});
@@ -209,10 +218,20 @@ class FactorOf final : public IncrementalCholesky {
   }
 
  private:
+  // Column k of L: L_kk (lower triangular) and the blocks L_ik below it at positions i,
+  // increasing. After a rebuild the blocks and rows lie in the rebuild's storage (arena_ and its
+  // pattern); a column that fills in moves them to vectors of its own.
   struct Column {
-    Block d = Block::Zero();  // L_kk, lower triangular
-    std::vector<int> rows;    // the positions of the blocks below it, increasing
-    std::vector<Block> l;     // L_ik for each of them
+    Block d = Block::Zero();
+    int count = 0;  // blocks below the diagonal
+    bool own = true;
+    const int* shared_rows = nullptr;  // while !own
+    Block* shared_l = nullptr;
+    std::vector<int> own_rows;  // while own
+    std::vector<Block> own_l;
+    const int* rows() const { return own ? own_rows.data() : shared_rows; }
+    Block* l() { return own ? own_l.data() : shared_l; }
+    const Block* l() const { return own ? own_l.data() : shared_l; }
   };
   // The factor's columns as path_solve.hpp reads them.
   struct Tree {
@@ -220,25 +239,12 @@ class FactorOf final : public IncrementalCholesky {
     const FactorOf* f;
     int parent(int j) const { return f->parent(j); }
     const Block& diagonal(int j) const { return f->col_[j].d; }
-    int below(int j) const { return static_cast<int>(f->col_[j].rows.size()); }
-    const int* rows(int j) const { return f->col_[j].rows.data(); }
-    const Block* blocks(int j) const { return f->col_[j].l.data(); }
+    int below(int j) const { return f->col_[j].count; }
+    const int* rows(int j) const { return f->col_[j].rows(); }
+    const Block* blocks(int j) const { return f->col_[j].l(); }
   };
 
-  int parent(int j) const { return col_[j].rows.empty() ? -1 : col_[j].rows.front(); }
-
-  // v = [first, last), in storage that keeps at most twice that: a column's position holds a
-  // different column after each reorder, and reusing the storage as it was would leave every
-  // position the capacity of the largest column it ever held (7 times the factor on torus3D).
-  template <class T>
-  static void assign_fitted(std::vector<T>& v, const T* first, const T* last) {
-    const auto n = static_cast<std::size_t>(last - first);
-    if (v.capacity() > 2 * n + 8) {
-      std::vector<T>(first, last).swap(v);
-    } else {
-      v.assign(first, last);
-    }
-  }
+  int parent(int j) const { return col_[j].count == 0 ? -1 : col_[j].rows()[0]; }
 
   // Scratch of at least n entries (new ones value-initialised: zero), grown geometrically as
   // the map grows block by block.
@@ -264,7 +270,7 @@ class FactorOf final : public IncrementalCholesky {
   void back_substitute(int k) const {
     const Column& c = col_[k];
     Vec v = y_[k];
-    for (std::size_t q = 0; q < c.rows.size(); ++q) v.noalias() -= c.l[q].transpose() * x_[c.rows[q]];
+    for (int q = 0; q < c.count; ++q) v.noalias() -= c.l()[q].transpose() * x_[c.rows()[q]];
     c.d.transpose().template triangularView<Eigen::Upper>().solveInPlace(v);
     x_[k] = v;
   }
@@ -275,43 +281,56 @@ class FactorOf final : public IncrementalCholesky {
     for (int k = 0; k < n; ++k) {
       const Column& c = col_[k];
       L.block(K * k, K * k, K, K) = c.d.template triangularView<Eigen::Lower>().toDenseMatrix();
-      for (std::size_t q = 0; q < c.rows.size(); ++q) L.block(K * c.rows[q], K * k, K, K) = c.l[q];
+      for (int q = 0; q < c.count; ++q) L.block(K * c.rows()[q], K * k, K, K) = c.l()[q];
     }
     return L;
   }
 
   // Column k's rows become the union with the (sorted) rows `more` that are not among them yet:
-  // the fill of an update, with zero blocks. Merged in place from the back, so that a column's
-  // storage grows with its own size only (a scratch buffer swapped in would hand every column
-  // the capacity of the largest merged so far).
+  // the fill of an update, with zero blocks. A column in the rebuild's storage moves to storage
+  // of its own first. Merged in place from the back, so that a column's storage grows with its
+  // own size only (a scratch buffer swapped in would hand every column the capacity of the
+  // largest merged so far).
   void fill_in(Column& c, const std::vector<int>& more, std::size_t from) {
+    const int* rows = c.rows();
+    const auto count = static_cast<std::size_t>(c.count);
     std::size_t q = 0, added = 0;
     for (std::size_t a = from; a < more.size(); ++a) {
-      while (q < c.rows.size() && c.rows[q] < more[a]) ++q;
-      if (q == c.rows.size() || c.rows[q] != more[a]) ++added;
+      while (q < count && rows[q] < more[a]) ++q;
+      if (q == count || rows[q] != more[a]) ++added;
     }
     if (added == 0) return;
-    const std::size_t old = c.rows.size();
-    c.rows.resize(old + added);
-    c.l.resize(old + added);
+    const std::size_t old = count;
+    if (!c.own) {
+      c.own_rows.reserve(old + added);
+      c.own_l.reserve(old + added);
+      c.own_rows.assign(c.shared_rows, c.shared_rows + old);
+      c.own_l.assign(c.shared_l, c.shared_l + old);
+      c.own = true;
+    }
+    std::vector<int>& R = c.own_rows;
+    std::vector<Block>& Lb = c.own_l;
+    R.resize(old + added);
+    Lb.resize(old + added);
+    c.count = static_cast<int>(old + added);
     std::size_t k = old + added;  // the next place to fill, from the back
     std::size_t p = old;          // old entries not yet placed: [0, p)
     for (std::size_t a = more.size(); a > from;) {
       const int row = more[a - 1];
-      if (p > 0 && c.rows[p - 1] > row) {
+      if (p > 0 && R[p - 1] > row) {
         --k, --p;
-        c.rows[k] = c.rows[p];
-        c.l[k] = c.l[p];
+        R[k] = R[p];
+        Lb[k] = Lb[p];
         continue;
       }
       --k, --a;
-      if (p > 0 && c.rows[p - 1] == row) {  // already a row: it stays, as it is
+      if (p > 0 && R[p - 1] == row) {  // already a row: it stays, as it is
         --p;
-        c.rows[k] = row;
-        c.l[k] = c.l[p];
+        R[k] = row;
+        Lb[k] = Lb[p];
       } else {
-        c.rows[k] = row;
-        c.l[k].setZero();
+        R[k] = row;
+        Lb[k].setZero();
         nonzeros_ += K * K;
       }
     }
@@ -345,10 +364,10 @@ class FactorOf final : public IncrementalCholesky {
       const int k = active.front();
       Column& c = col_[k];
       fill_in(c, active, 1);
-      for (int t : c.rows)
-        if (!in_[t]) {
-          w_[t].setZero();
-          in_[t] = 1;
+      for (const int* t = c.rows(), *e = t + c.count; t != e; ++t)
+        if (!in_[*t]) {
+          w_[*t].setZero();
+          in_[*t] = 1;
         }
       auto wk = w_[k].template leftCols<R>();
       Vec& yk = y_[k];
@@ -392,14 +411,14 @@ class FactorOf final : public IncrementalCholesky {
       }
       const Eigen::Matrix<double, K, R> VT = T * V.transpose();  // T Vᵀ
       const Block UT = T * u0s.asDiagonal();                       // T diag(u0)
-      if (!c.rows.empty())
-        detail::apply_reflections<K>(c.l.data()->data(), w_.data()->data(), c.rows.data(),
-                                     static_cast<int>(c.rows.size()), R, u0s.data(), V.data(),
+      if (c.count > 0)
+        detail::apply_reflections<K>(c.l()->data(), w_.data()->data(), c.rows(), c.count, R,
+                                     u0s.data(), V.data(),
                                      UT.data(), VT.data());
       wk.setZero();
       in_[k] = 0;
       if (check && bad < 0 && !pivots_positive(c)) bad = k;
-      active.assign(c.rows.begin(), c.rows.end());
+      active.assign(c.rows(), c.rows() + c.count);
     }
     if (bad >= 0) return not_positive_at(bad);
     return {};
@@ -416,6 +435,10 @@ class FactorOf final : public IncrementalCholesky {
   }
 
   std::vector<Column> col_;  // by position (elimination order)
+  // The last rebuild's blocks below the diagonal (FixedBlockCholesky's, taken over) and its
+  // pattern, whose rows they are at: the columns' storage until they fill in.
+  std::vector<Block> arena_;
+  std::shared_ptr<const BlockPattern> arena_pattern_;
   std::vector<Vec> y_;       // y = L⁻¹ b, by position
   std::vector<int> pos_, block_at_;
   double nonzeros_ = 0.0;

@@ -100,6 +100,9 @@ class FixedBlockCholesky {
   /// Its inverse (lower triangular).
   const Block& factor_diagonal_inverse(int k) const { return l_diag_inv_[k]; }
   const Block* factor_blocks() const { return l_.data(); }
+  /// Hands over the blocks below the diagonal (as factor_blocks() laid them out) without a
+  /// copy; the factor is not to be read afterwards (until the next factorize()).
+  std::vector<Block> release_factor_blocks() { return std::move(l_); }
 
   /// Number of scalar nonzeros of L (its lower triangle, diagonal blocks counted in full).
   double factor_nonzeros() const;
