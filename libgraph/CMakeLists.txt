@@ -4,7 +4,7 @@ add_library(graph
   src/noise.cpp
   src/reduce.cpp
   src/residual.cpp
-  src/block_cholesky.cpp
+  src/ordering.cpp
   src/fixed_block_cholesky.cpp
   src/block_kernels.cpp
   src/incremental_cholesky.cpp

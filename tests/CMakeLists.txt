@@ -35,7 +35,7 @@ add_executable(graph_tests
   graph/noise_test.cpp
   graph/reduce_test.cpp
   graph/residual_test.cpp
-  graph/block_cholesky_test.cpp
+  graph/ordering_test.cpp
   graph/incremental_cholesky_test.cpp
   graph/block_kernels_test.cpp
   graph/fixed_block_cholesky_test.cpp

@@ -106,7 +106,7 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
                          std::vector<Pose>& poses, const detail::PatternPtr& pattern) {
   if constexpr (Pose::kDof == 3) {
     using M = Eigen::Matrix2d;
-    LinearSystem<2, 1, FixedBlockCholesky<2>> sys(ix.free, pattern);
+    LinearSystem<2> sys(ix.free, pattern);
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M Mz = e.at.mean.rotation();  // v_j = M_z v_i for v = (cos, sin)
@@ -132,7 +132,7 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
     // R_j = R_i R_z row by row: each row u = R(r, :)ᵀ obeys u_j = R_zᵀ u_i, so the three rows are
     // three right-hand sides of one system of 3 unknowns per frame (the weights are isotropic).
     using M = Eigen::Matrix3d;
-    LinearSystem<3, 3, FixedBlockCholesky<3>> sys(ix.free, pattern);
+    LinearSystem<3, 3> sys(ix.free, pattern);
     for (AtId k = 0; k < net.at_count(); ++k) {
       const auto& e = net.at(k);
       const M RzT = e.at.mean.rotation().transpose();
@@ -337,7 +337,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
   if (!init) return init.error();
   est.poses = std::move(init).value();
 
-  detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value(), pattern);
+  detail::NormalEquations<Pose> ne(net, ix, w.value(), pattern);
   FixedBlockCholesky<B>& chol = ne.chol;
   const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   chol.set_threads(o.threads > 0 ? o.threads : cores);

@@ -6,14 +6,14 @@
 #include <thread>
 
 #include "atnet/detail/small_cholesky.hpp"
-#include "atnet/graph/block_cholesky.hpp"
+#include "atnet/graph/ordering.hpp"
 #include "block_kernels.hpp"
 
 namespace atnet::graph {
 
 std::shared_ptr<const BlockPattern> BlockPattern::analyse(
     int blocks, const std::vector<std::pair<int, int>>& pairs) {
-  return analyse(blocks, pairs, BlockCholesky::amd_order(blocks, pairs));
+  return analyse(blocks, pairs, amd_order(blocks, pairs));
 }
 
 std::shared_ptr<const BlockPattern> BlockPattern::analyse(

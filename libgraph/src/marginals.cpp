@@ -99,13 +99,13 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
     Status st;
     if (w->rotations_exact) {
       constexpr int kT = B == 3 ? 2 : 3;
-      detail::LinearSystem<kT, 1, FixedBlockCholesky<kT>> lin(ix.free, pattern);
+      detail::LinearSystem<kT> lin(ix.free, pattern);
       st = factor(lin.chol_, [&] {
         detail::build_translation_system(
             net, ix, detail::translation_information(net, w.value()), est.poses, lin);
       });
     } else {
-      detail::NormalEquations<Pose, FixedBlockCholesky<B>> ne(net, ix, w.value(), pattern);
+      detail::NormalEquations<Pose> ne(net, ix, w.value(), pattern);
       st = factor(ne.chol, [&] { ne.linearise(est.poses, options.loss, options.loss_scale); });
     }
     if (!st) return Error{st.message()};

@@ -13,7 +13,6 @@
 
 #include "atnet/covariance.hpp"
 #include "atnet/expected.hpp"
-#include "atnet/graph/block_cholesky.hpp"
 #include "atnet/graph/estimate.hpp"
 #include "atnet/graph/fixed_block_cholesky.hpp"
 #include "atnet/graph/network.hpp"
@@ -230,8 +229,8 @@ void add_normal_term(H& h, G& g, int b, int i, int j, SlotOf slot, const JacI& J
   if (i >= 0 && j >= 0 && i != j) h.add(slot(i, j), (Ji.transpose() * WJj).eval());
 }
 
-// A factor of `blocks` blocks of size b on a pattern given as its pairs, or as a FixedBlockCholesky's
-// analysed pattern (shared by the systems of one network).
+// A factor of `blocks` blocks of size b on a pattern given as its pairs, or as its analysed
+// pattern (shared by the systems of one network).
 using PatternPtr = std::shared_ptr<const BlockPattern>;
 template <class Factor>
 Factor make_factor(int b, int blocks, const std::vector<std::pair<int, int>>& pairs) {
@@ -242,15 +241,15 @@ Factor make_factor(int b, int, const PatternPtr& pattern) {
   return Factor(b, pattern);
 }
 
-// H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks, in a Factor
-// (BlockCholesky where CHOLMOD's factor is needed, FixedBlockCholesky<B> otherwise).
-template <class Pose, class Factor = BlockCholesky>
+// H = Σ Jᵀ W J and g = Σ Jᵀ W e at given poses, over the free frames' blocks.
+template <class Pose>
 class NormalEquations {
  public:
   static constexpr int B = Pose::kDof;
+  using Factor = FixedBlockCholesky<B>;
   NormalEquations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w)
       : NormalEquations(net, ix, w, block_pairs(net, ix)) {}
-  // `pattern`: the pairs, or (FixedBlockCholesky) the analysed pattern of them.
+  // `pattern`: the pairs, or the analysed pattern of them.
   template <class Pattern>
   NormalEquations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w,
                   const Pattern& pattern)
@@ -300,12 +299,13 @@ class NormalEquations {
 
 // A linear least-squares problem Σ ‖J_i x_i + J_j x_j − r‖²_W over blocks of size B, solved once;
 // K right-hand sides r (the columns of X) share the one system matrix.
-template <int B, int K = 1, class Factor = BlockCholesky>
+template <int B, int K = 1>
 class LinearSystem {
  public:
+  using Factor = FixedBlockCholesky<B>;
   using Vec = Eigen::Matrix<double, B, K>;
   using Mat = Eigen::Matrix<double, B, B>;
-  // `pattern`: the pairs, or (FixedBlockCholesky) the analysed pattern of them.
+  // `pattern`: the pairs, or the analysed pattern of them.
   template <class Pattern>
   LinearSystem(int blocks, const Pattern& pattern)
       : chol_(make_factor<Factor>(B, blocks, pattern)), g_(Eigen::MatrixXd::Zero(B * blocks, K)) {}
@@ -372,7 +372,7 @@ Status solve_translations(const Network<Pose>& net, const Index& ix,
   constexpr int kT = Pose::kDof == 3 ? 2 : 3;
   using Vec = Eigen::Matrix<double, kT, 1>;
   if (!pattern) pattern = BlockPattern::analyse(ix.free, block_pairs(net, ix));
-  LinearSystem<kT, 1, FixedBlockCholesky<kT>> sys(ix.free, pattern);
+  LinearSystem<kT> sys(ix.free, pattern);
   build_translation_system(net, ix, info_t, poses, sys);
   auto x = sys.solve();
   if (!x) return Error{"translation solve: " + x.error().message};

@@ -143,6 +143,14 @@ const Network<Pose>& RecursiveEstimator<Pose>::network() const {
   return impl_->net;
 }
 template <class Pose>
+void RecursiveEstimator<Pose>::reserve(int frames, int ats) {
+  Impl& m = *impl_;
+  m.net.reserve(frames, ats);
+  m.factors.reserve(static_cast<std::size_t>(ats));
+  m.block.reserve(static_cast<std::size_t>(frames));
+  m.x0.reserve(static_cast<std::size_t>(frames));
+}
+template <class Pose>
 bool RecursiveEstimator<Pose>::started() const {
   return impl_->ref >= 0;
 }

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "atnet/covariance.hpp"
-#include "atnet/graph/block_cholesky.hpp"
+#include "atnet/graph/ordering.hpp"
 #include "atnet/graph/incremental_cholesky.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "problem.hpp"
@@ -211,7 +211,7 @@ struct RecursiveEstimator<Pose>::Impl {
       chol->set_threads(o.threads > 0 ? o.threads
                                       : std::max(1, static_cast<int>(std::thread::hardware_concurrency())));
     }
-    const std::vector<int> order = BlockCholesky::amd_order(blocks, pairs, last);
+    const std::vector<int> order = amd_order(blocks, pairs, last);
     chol->begin(blocks, pairs, order);
     VectorXd e;
     MatrixXd Ji, Jj;

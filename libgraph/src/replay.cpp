@@ -58,6 +58,7 @@ Expected<RecursiveEstimator<Pose>> replay(
   }
   const FrameId ref = default_reference(net).front();
   RecursiveEstimator<Pose> est(options);
+  est.reserve(net.frame_count(), net.at_count() + static_cast<int>(net.polar_sensings().size()));
   if (auto s = est.start(net.frame(ref).name, net.frame(ref).initial.value_or(Pose())); !s)
     return s.error();
   ReplayReport local;

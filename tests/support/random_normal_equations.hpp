@@ -1,6 +1,6 @@
 // Random symmetric positive-definite block matrices for the factor tests: Σ Jᵀ J over the given
 // block pairs with J = [A  B] of random normal entries on blocks (i, j), plus `shift` on the
-// diagonal, assembled block by block into a factor (BlockCholesky or FixedBlockCholesky) and
+// diagonal, assembled block by block into a factor (FixedBlockCholesky) and
 // into a dense copy.
 #pragma once
 

@@ -7,8 +7,9 @@
 /// on whole fixed-size blocks needs no BLAS calls and no per-factorisation permutation of the
 /// matrix. The ordering (AMD on the blocks), the elimination tree and the whole pattern of L,
 /// row by row, are a BlockPattern, analysed once (and shareable); factorize() is numeric only.
-/// The interface is BlockCholesky's (slots, add, factorize, solve), without the factor
-/// modifications, which need CHOLMOD.
+/// The normal equations are assembled into it by slots (slot, add), then factored and solved;
+/// the marginals read the factor (factor_diagonal, factor_blocks). The elimination order comes
+/// from amd_order (ordering.hpp).
 #pragma once
 
 #include <Eigen/Core>
@@ -53,7 +54,7 @@ class FixedBlockCholesky {
 
   /// `pairs` lists the off-diagonal blocks (i ≠ j, either order, duplicates allowed) of a matrix
   /// of `blocks` × `blocks` blocks; diagonal blocks always exist. `block_size` must be B (it
-  /// keeps the constructor BlockCholesky's).
+  /// keeps the constructors alike for the assembly code).
   FixedBlockCholesky(int block_size, int blocks, const std::vector<std::pair<int, int>>& pairs);
   /// On an analysed pattern (shared, not copied).
   FixedBlockCholesky(int block_size, std::shared_ptr<const BlockPattern> pattern);

@@ -183,6 +183,10 @@ class RecursiveEstimator {
 
   /// The ATs and frames seen so far (the sensings that passed their gate included, as ATs named
   /// "sensing<k>"; polar sensings are not ATs and are not in it).
+  /// Room for this many frames and ATs (a replay knows them in advance), so that the map's
+  /// storage is not grown by doubling.
+  void reserve(int frames, int ats);
+
   const Network<Pose>& network() const;
   bool started() const;
   bool linear() const;  ///< the map has no angular error

@@ -19,7 +19,7 @@
 #include <atnet/sensing.hpp>
 #include <atnet/so3.hpp>
 
-#include <atnet/graph/block_cholesky.hpp>
+#include <atnet/graph/ordering.hpp>
 #include <atnet/graph/calibrate.hpp>
 #include <atnet/graph/estimate.hpp>
 #include <atnet/graph/marginals.hpp>
