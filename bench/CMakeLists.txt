@@ -18,7 +18,16 @@ target_link_libraries(query_bench PRIVATE atnet::graph_io)
 target_compile_definitions(query_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   ATNET_BINARY="$<TARGET_FILE:atnet>")
 
+# Whole-process measurement of child programs (time, peak memory, output).
+add_library(bench_child_process STATIC child_process.cpp)
+target_link_libraries(bench_child_process PUBLIC atnet::graph_io)
+
 add_executable(versus_g2o versus_g2o.cpp)
-target_link_libraries(versus_g2o PRIVATE atnet::graph_io)
+target_link_libraries(versus_g2o PRIVATE atnet::graph_io bench_child_process)
 target_compile_definitions(versus_g2o PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  ATNET_BINARY="$<TARGET_FILE:atnet>")
+
+add_executable(scale_bench scale_bench.cpp)
+target_link_libraries(scale_bench PRIVATE atnet::graph_io bench_child_process)
+target_compile_definitions(scale_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   ATNET_BINARY="$<TARGET_FILE:atnet>")

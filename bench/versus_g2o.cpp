@@ -17,10 +17,6 @@
 // The g2o binary comes from --g2o or the environment variable ATNET_G2O (built outside the
 // project; its libraries found through LD_LIBRARY_PATH); without one the benchmark says so and
 // exits 0.
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -36,142 +32,14 @@
 #include <vector>
 
 #include "atnet/io/network_io.hpp"
-
-extern char** environ;
+#include "child_process.hpp"
 
 namespace {
 
-struct Run {
-  double seconds = 0;
-  long peak_kb = 0;
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
-
-// Children are started by a small process forked when the benchmark starts: a child's peak
-// resident memory (wait4's ru_maxrss) counts the memory of the process it was forked from, so
-// children of the benchmark itself, after it has read a large log, would all show at least its
-// size. The spawner reads a request (the output file, then the arguments, each ended by a NUL,
-// and an empty one), runs it and writes back the seconds, the peak in KB and the exit status.
-struct Spawner {
-  int to = -1, from = -1;
-};
-Spawner g_spawner;
-
-bool read_all(int fd, void* p, std::size_t n) {
-  auto* c = static_cast<char*>(p);
-  while (n > 0) {
-    const ssize_t k = read(fd, c, n);
-    if (k <= 0) return false;
-    c += k, n -= static_cast<std::size_t>(k);
-  }
-  return true;
-}
-
-struct Reply {
-  double seconds = 0;
-  long peak_kb = 0;
-  int status = -1;
-};
-
-[[noreturn]] void serve(int in, int out) {
-  for (;;) {
-    std::vector<std::string> fields;
-    std::string cur;
-    char ch = 0;
-    while (read_all(in, &ch, 1)) {
-      if (ch != 0) {
-        cur += ch;
-        continue;
-      }
-      if (cur.empty()) break;
-      fields.push_back(cur);
-      cur.clear();
-    }
-    if (fields.size() < 2) _exit(0);  // the benchmark is done (or gone)
-    const int fd = open(fields[0].c_str(), O_WRONLY | O_TRUNC);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_adddup2(&fa, fd, 1);
-    posix_spawn_file_actions_adddup2(&fa, fd, 2);
-    std::vector<char*> argv;
-    for (std::size_t k = 1; k < fields.size(); ++k) argv.push_back(fields[k].data());
-    argv.push_back(nullptr);
-    Reply r;
-    const auto t0 = std::chrono::steady_clock::now();
-    pid_t pid = 0;
-    if (fd >= 0 && posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) == 0) {
-      int status = 0;
-      rusage u{};
-      wait4(pid, &status, 0, &u);
-      r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      r.peak_kb = u.ru_maxrss;
-      r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-    posix_spawn_file_actions_destroy(&fa);
-    if (fd >= 0) close(fd);
-    if (write(out, &r, sizeof r) != static_cast<ssize_t>(sizeof r)) _exit(1);
-  }
-}
-
-void start_spawner() {
-  int down[2], up[2];
-  if (pipe(down) != 0 || pipe(up) != 0) return;
-  const pid_t pid = fork();
-  if (pid == 0) {
-    close(down[1]);
-    close(up[0]);
-    serve(down[0], up[1]);
-  }
-  close(down[0]);
-  close(up[1]);
-  if (pid > 0) g_spawner = {down[1], up[0]};
-}
-
-// One child process; its wall time, peak memory and output.
-Run run(const std::vector<std::string>& args) {
-  Run r;
-  char out_name[] = "/tmp/versus_g2o.XXXXXX";
-  const int fd = mkstemp(out_name);
-  if (fd < 0 || g_spawner.to < 0) return r;
-  close(fd);
-  std::string request = std::string(out_name) + '\0';
-  for (const auto& a : args) request += a + '\0';
-  request += '\0';
-  Reply reply;
-  if (write(g_spawner.to, request.data(), request.size()) ==
-          static_cast<ssize_t>(request.size()) &&
-      read_all(g_spawner.from, &reply, sizeof reply)) {
-    r.seconds = reply.seconds;
-    r.peak_kb = reply.peak_kb;
-    r.status = reply.status;
-  }
-  std::ifstream in(out_name);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  r.output = ss.str();
-  std::remove(out_name);
-  return r;
-}
-
-// The last number after `key` in the text (NaN if none).
-double last_number_after(const std::string& text, const std::string& key) {
-  double v = std::numeric_limits<double>::quiet_NaN();
-  for (std::size_t at = text.find(key); at != std::string::npos;
-       at = text.find(key, at + key.size())) {
-    const char* s = text.c_str() + at + key.size();
-    while (*s == ' ') ++s;
-    char* end = nullptr;
-    const double x = std::strtod(s, &end);
-    if (end != s) v = x;
-  }
-  return v;
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
-}
+using atnet::bench::last_number_after;
+using atnet::bench::median;
+using atnet::bench::Run;
+using atnet::bench::run;
 
 struct G2oConfig {
   std::string solver;
@@ -191,10 +59,7 @@ struct Row {
 
 std::vector<std::string> g2o_args(const std::string& g2o, const G2oConfig& c,
                                   const std::string& path) {
-  std::vector<std::string> a = {g2o, "-v", "-i", "-1", "-solver", c.solver};
-  if (c.guess) a.push_back("-guess");
-  a.push_back(path);
-  return a;
+  return atnet::bench::g2o_solve_args(g2o, c.solver, c.guess, path);
 }
 
 double g2o_chi2(const Run& r) {
@@ -207,18 +72,14 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
   Row row;
   row.log = log;
   const std::string path = dir + "/" + log;
-  auto net = atnet::io::read_network(path);
-  if (!net) {
-    row.failure = net.error().message;
+  const atnet::bench::LogFacts facts = atnet::bench::read_log_facts(path);
+  if (!facts.error.empty()) {
+    row.failure = facts.error;
     return row;
   }
-  const int dim = std::visit([](const auto& l) { return l.report.dimension; }, net.value());
-  std::visit(
-      [&](const auto& l) {
-        row.frames = l.network.frame_count();
-        row.ats = l.network.at_count();
-      },
-      net.value());
+  const int dim = facts.dim;
+  row.frames = facts.frames;
+  row.ats = facts.ats;
   // atnet's own χ² at full precision (untimed), then g2o's four configurations once each.
   const Run report = run({atnet, "solve", path, "--json"});
   row.atnet_chi2 = last_number_after(report.output, "\"chi2_final\":");
@@ -265,8 +126,11 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
   }
   if (dim == 3) {
     // The same log with unit quaternions, every number at full precision.
-    const auto& l = std::get<atnet::io::Loaded<atnet::Pose3>>(net.value());
-    auto text = atnet::io::write_network(l.network, atnet::io::Format::kG2o);
+    auto net = atnet::io::read_network(path);
+    auto text = net ? atnet::io::write_network(
+                          std::get<atnet::io::Loaded<atnet::Pose3>>(net.value()).network,
+                          atnet::io::Format::kG2o)
+                    : atnet::Expected<std::string>(net.error());
     char name[] = "/tmp/versus_g2o_unit.XXXXXX";
     const int fd = mkstemp(name);
     if (text && fd >= 0) {
@@ -289,32 +153,21 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
 }  // namespace
 
 int main(int argc, char** argv) {
-  start_spawner();  // first, while this process is small
-  std::string dir = ATNET_SHARED_DATA_DIR, atnet = ATNET_BINARY;
-  std::string g2o = std::getenv("ATNET_G2O") ? std::getenv("ATNET_G2O") : "";
-  std::vector<std::string> logs = {"2d/intel.g2o",      "2d/M3500.g2o",         "2d/manhattanOlson3500.g2o",
-                                   "2d/FR079.g2o",      "2d/city10000.g2o",     "2d/MIT.g2o",
-                                   "3d/sphere2500.g2o", "3d/parking-garage.g2o", "3d/torus3D.g2o"};
-  int repeats = 3;
-  bool json = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--g2o" && i + 1 < argc) {
-      g2o = argv[++i];
-    } else if (a == "--atnet" && i + 1 < argc) {
-      atnet = argv[++i];
-    } else if (a == "--repeats" && i + 1 < argc) {
-      repeats = std::max(1, std::atoi(argv[++i]));
-    } else if (a == "--json") {
-      json = true;
-    } else if (a == "--logs" && i + 1 < argc) {
-      logs.clear();
-      std::stringstream ss(argv[++i]);
-      for (std::string s; std::getline(ss, s, ',');) logs.push_back(s);
-    } else {
-      dir = a;
-    }
-  }
+  atnet::bench::start_spawner();  // first, while this process is small
+  atnet::bench::Options defaults;
+  defaults.dir = ATNET_SHARED_DATA_DIR;
+  defaults.atnet = ATNET_BINARY;
+  defaults.logs = {"2d/intel.g2o",      "2d/M3500.g2o",          "2d/manhattanOlson3500.g2o",
+                   "2d/FR079.g2o",      "2d/city10000.g2o",      "2d/MIT.g2o",
+                   "3d/sphere2500.g2o", "3d/parking-garage.g2o", "3d/torus3D.g2o"};
+  defaults.repeats = 3;
+  const auto opt = atnet::bench::parse_options(argc, argv, defaults);
+  const std::string& dir = opt.dir;
+  const std::string& atnet = opt.atnet;
+  const std::string& g2o = opt.g2o;
+  const std::vector<std::string>& logs = opt.logs;
+  const int repeats = opt.repeats;
+  const bool json = opt.json;
   if (g2o.empty() || !std::filesystem::exists(g2o)) {
     std::printf("versus_g2o: no g2o binary (set ATNET_G2O or pass --g2o PATH): skipping\n");
     return 0;
