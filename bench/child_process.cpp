@@ -3,6 +3,7 @@
 #include "atnet/io/network_io.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <spawn.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -26,6 +27,7 @@ struct Spawner {
   int to = -1, from = -1;
 };
 Spawner g_spawner;
+double g_limit_seconds = 0;  // the spawner's copy, set before it forks
 
 bool read_all(int fd, void* p, std::size_t n) {
   auto* c = static_cast<char*>(p);
@@ -72,7 +74,18 @@ struct Reply {
     if (fd >= 0 && posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) == 0) {
       int status = 0;
       rusage u{};
-      wait4(pid, &status, 0, &u);
+      // Polled, so that a child past the time limit can be killed (g2o's -i -1 from a poor
+      // start can iterate for ever).
+      while (wait4(pid, &status, WNOHANG, &u) == 0) {
+        const double s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (g_limit_seconds > 0 && s > g_limit_seconds) {
+          kill(pid, SIGKILL);
+          wait4(pid, &status, 0, &u);
+          break;
+        }
+        usleep(2000);
+      }
       r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       r.peak_kb = u.ru_maxrss;
       r.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
@@ -85,7 +98,8 @@ struct Reply {
 
 }  // namespace
 
-void start_spawner() {
+void start_spawner(double limit_seconds) {
+  g_limit_seconds = limit_seconds;
   int down[2], up[2];
   if (pipe(down) != 0 || pipe(up) != 0) return;
   const pid_t pid = fork();

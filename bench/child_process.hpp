@@ -38,8 +38,9 @@ struct LogFacts {
 };
 LogFacts read_log_facts(const std::string& path);
 
-/// Forks the spawner; call once, before the benchmark grows.
-void start_spawner();
+/// Forks the spawner; call once, before the benchmark grows. A child still running after
+/// `limit_seconds` (0: no limit) is killed; its status is then 128 + SIGKILL.
+void start_spawner(double limit_seconds = 0);
 /// Runs `args` (args[0] a path) through the spawner and waits for it.
 Run run(const std::vector<std::string>& args);
 

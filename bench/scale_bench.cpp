@@ -117,7 +117,9 @@ std::string num(double v) { return std::isfinite(v) ? std::to_string(v) : "null"
 }  // namespace
 
 int main(int argc, char** argv) {
-  atnet::bench::start_spawner();  // first, while this process is small
+  // First, while this process is small. A child running past 60 s is stopped (g2o's -i -1
+  // from a poor start can iterate for ever); its row then shows its status.
+  atnet::bench::start_spawner(60);
   atnet::bench::Options defaults;
   defaults.dir = ATNET_SHARED_DATA_DIR;
   defaults.atnet = ATNET_BINARY;

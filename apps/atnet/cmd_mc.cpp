@@ -353,6 +353,7 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
   std::vector<std::string> warnings;
   auto g = first_order(net, *a, *b, Method::kGlobal, so, &warm, &warnings, c.trust);
   if (!g) return say(file + ": " + g.error().message), kExitFailed;
+  return_freed_memory();  // (the global solve's factor: torus3D's peak 147 -> 122 MB)
   std::vector<Entry> rows;
   rows.push_back({"global", g.value(), ""});
   // The reducer: each strategy that gives a different answer is a row of its own.

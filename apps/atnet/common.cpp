@@ -3,6 +3,9 @@
 #include "atnet/angle.hpp"
 
 #include <unistd.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include <cstdio>
 #include <variant>
@@ -319,5 +322,11 @@ template atnet::Expected<atnet::graph::Estimate<atnet::Pose3>> solve(const atnet
                                                             const SolveOptions&);
 
 bool stderr_is_terminal() { return isatty(2) == 1; }
+
+void return_freed_memory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
 
 }  // namespace atnet::cli

@@ -113,4 +113,9 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
 /// Whether stderr is a terminal (progress bars).
 bool stderr_is_terminal();
 
+/// Hands memory freed so far back to the system (glibc keeps it per thread's arena otherwise, where
+/// another thread cannot reuse it). compare calls it once the global answer's factor is gone,
+/// while the recursive replay keeps growing on its own thread.
+void return_freed_memory();
+
 }  // namespace atnet::cli
