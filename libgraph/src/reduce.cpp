@@ -9,7 +9,6 @@
 #include <memory>
 #include <numeric>
 #include <set>
-#include <tuple>
 #include <unordered_map>
 
 #include "atnet/covariance.hpp"
@@ -222,6 +221,7 @@ struct WorkEdge {
   ApproxTransform<Pose> at;  // u → v
   ExprRef expr;              // for u → v
   bool alive = true;
+  long born = 0;  // when a step made it: the order deletion breaks ties in
 };
 
 template <class Pose>
@@ -279,10 +279,10 @@ class Reducer {
     if (!free_.empty()) {
       id = free_.back();
       free_.pop_back();
-      edges_[id] = {u, v, at, expr, true};
+      edges_[id] = {u, v, at, expr, true, born_++};
     } else {
       id = static_cast<int>(edges_.size());
-      edges_.push_back({u, v, at, expr, true});
+      edges_.push_back({u, v, at, expr, true, born_++});
     }
     pair_[key] = id;
     inc_[u].push_back(id);
@@ -344,8 +344,8 @@ class Reducer {
         edges_between(static_cast<int>(inc_.size()), ends, alive, s_, t_, &bridge);
     std::vector<char> kept(edges_.size(), 0);
     for (int e : keep) kept[e] = 1;
-    for (std::size_t e = 0; e < edges_.size(); ++e)
-      if (edges_[e].alive && !kept[e]) kill(static_cast<int>(e));
+    for (int e : alive_edge_ids())  // (in the order made: the steps that follow depend on it)
+      if (!kept[e]) kill(e);
     return bridge;
   }
 
@@ -429,18 +429,14 @@ class Reducer {
     if (steps_) steps_->push_back(step);
   }
 
-  // The alive edges in an order that does not depend on where they are stored: by the first
-  // of the network's ATs below each (the paper's order), then by their frames. Deletion's ties
-  // (real logs repeat one covariance for thousands of ATs) are broken in this order.
+  // The alive edges in the order they were made (the network's in its order, then each step's),
+  // whatever slots they occupy. Deletion's ties (real logs repeat one covariance for thousands
+  // of ATs) are broken in this order.
   std::vector<int> alive_edge_ids() const {
     std::vector<int> v;
     for (std::size_t e = 0; e < edges_.size(); ++e)
       if (edges_[e].alive) v.push_back(static_cast<int>(e));
-    auto key = [this](int e) {
-      const WorkEdge<Pose>& w = edges_[e];
-      return std::make_tuple(ex_->min_leaf(w.expr), std::min(w.u, w.v), std::max(w.u, w.v));
-    };
-    std::sort(v.begin(), v.end(), [&](int a, int b) { return key(a) < key(b); });
+    std::sort(v.begin(), v.end(), [&](int a, int b) { return edges_[a].born < edges_[b].born; });
     return v;
   }
   const WorkEdge<Pose>& edge(int e) const { return edges_[e]; }
@@ -504,6 +500,7 @@ class Reducer {
   std::shared_ptr<Expressions> ex_;
   std::vector<WorkEdge<Pose>> edges_;
   std::vector<int> free_;                // dead slots of edges_
+  long born_ = 0;
   std::vector<std::vector<int>> inc_;  // per frame, its alive edges
   std::vector<int> degree_;
   std::unordered_map<std::uint64_t, int> pair_;
@@ -604,7 +601,7 @@ Status finish(Reducer<Pose>& red, Tally& tally, const ReduceOptions& o, bool exh
       for (std::size_t k = 0; k < order.size(); ++k)
         tr[k] = trace_of(red.edge(order[k]).at, o.minimise);
       std::iota(rank.begin(), rank.end(), 0);
-      std::stable_sort(rank.begin(), rank.end(), [&](int a, int b) { return tr[a] < tr[b]; });
+      std::sort(rank.begin(), rank.end(), [&](int a, int b) { return tr[a] < tr[b]; });
       Forest forest(static_cast<int>(red.frame_slots()));
       std::vector<int> outside;  // least certain last
       for (int k : rank) {
