@@ -6,7 +6,6 @@
 #include <cmath>
 #include <limits>
 #include <queue>
-#include <thread>
 
 #include "atnet/so3.hpp"
 #include "atnet/graph/fixed_block_cholesky.hpp"
@@ -339,8 +338,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
 
   detail::NormalEquations<Pose> ne(net, ix, w.value(), pattern);
   FixedBlockCholesky<B>& chol = ne.chol;
-  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  chol.set_threads(o.threads > 0 ? o.threads : cores);
+  chol.set_threads(detail::factor_threads(o.threads));
   Eigen::VectorXd& g = ne.g;
 
   auto cost_at = [&](const std::vector<Pose>& poses, double* plain) {

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <stdexcept>
-#include <thread>
 
 #include "atnet/covariance.hpp"
 #include "factor_inverse.hpp"
@@ -78,14 +77,12 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
       t0 = t1;
       return s;
     };
-    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-    const int threads = options.threads > 0 ? options.threads : cores;
     const auto pattern = BlockPattern::analyse(ix.free, detail::block_pairs(net, ix));
     // Assembles H into a factor of K-blocks, factors it and hands it to the inverse.
     auto factor = [&](auto& chol, auto assemble) -> Status {
       assemble();
       impl->timings.linearise = lap();
-      chol.set_threads(threads);
+      chol.set_threads(detail::factor_threads(options.threads));
       if (Status s = chol.factorize(); !s) {
         return Error{"the information matrix is singular at frame '" +
                      detail::frame_of_block(net, ix, chol.failed_block()) +

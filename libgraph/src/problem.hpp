@@ -6,9 +6,11 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "atnet/covariance.hpp"
@@ -227,6 +229,11 @@ void add_normal_term(H& h, G& g, int b, int i, int j, SlotOf slot, const JacI& J
     g.middleRows(b * j, b) += WJj.transpose() * r;
   }
   if (i >= 0 && j >= 0 && i != j) h.add(slot(i, j), (Ji.transpose() * WJj).eval());
+}
+
+// The threads a factorisation uses: `requested` (an options' `threads`), or every core for 0.
+inline int factor_threads(int requested) {
+  return requested > 0 ? requested : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
 
 // A factor of `blocks` blocks of size b on a pattern given as its pairs, or as its analysed

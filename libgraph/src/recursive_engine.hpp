@@ -13,7 +13,6 @@
 #include <memory>
 #include <optional>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "atnet/covariance.hpp"
@@ -208,8 +207,7 @@ struct RecursiveEstimator<Pose>::Impl {
     if (blocks > 1) last.push_back(blocks - 1);
     if (!chol) {
       chol = IncrementalCholesky::make(bs);
-      chol->set_threads(o.threads > 0 ? o.threads
-                                      : std::max(1, static_cast<int>(std::thread::hardware_concurrency())));
+      chol->set_threads(detail::factor_threads(o.threads));
     }
     const std::vector<int> order = amd_order(blocks, pairs, last);
     chol->begin(blocks, pairs, order);

@@ -234,9 +234,9 @@ class Reducer {
     for (int x = 0; x < frames; ++x) triangle_work_.insert(x);
   }
 
-  // Room for `ats` ATs (the steps never have more alive than they started with, but Delta-Y
-  // kills three before it adds three).
-  void reserve(std::size_t ats) { edges_.reserve(ats + 3); }
+  // Room for `ats` ATs: every step kills before it adds and reuses the slots it freed, so the
+  // store never outgrows the ATs it started with.
+  void reserve(std::size_t ats) { edges_.reserve(ats); }
 
   // A copy for trying a deletion: same state, no step log.
   Reducer trial() const {
