@@ -191,6 +191,11 @@ std::vector<std::string> g2o_solve_args(const std::string& g2o, const std::strin
   return a;
 }
 
+double g2o_chi2(const Run& r) {
+  const double v = last_number_after(r.output, "chi2=");
+  return std::isnan(v) ? last_number_after(r.output, "Initial chi2 =") : v;
+}
+
 // The last number after `key` in the text (NaN if none).
 double last_number_after(const std::string& text, const std::string& key) {
   double v = std::numeric_limits<double>::quiet_NaN();

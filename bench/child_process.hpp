@@ -49,6 +49,10 @@ Run run(const std::vector<std::string>& args);
 std::vector<std::string> g2o_solve_args(const std::string& g2o, const std::string& solver,
                                         bool guess, const std::string& path);
 
+/// g2o's final χ² in its -v output: the last "chi2=", or "Initial chi2 =" when it took no
+/// iteration (NaN if neither).
+double g2o_chi2(const Run& r);
+
 /// The last number after `key` in the text (NaN if none).
 double last_number_after(const std::string& text, const std::string& key);
 double median(std::vector<double> v);

@@ -37,8 +37,8 @@ struct Measured {
 };
 
 struct Row {
-  std::string log, first, last, failure;
-  int dim = 0, frames = 0, ats = 0;
+  std::string log, failure;
+  atnet::bench::LogFacts facts;
   Measured load, reduce, compare, g2o;
 };
 
@@ -60,21 +60,20 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
   Row row;
   row.log = log;
   const std::string path = dir + "/" + log;
-  const atnet::bench::LogFacts facts = atnet::bench::read_log_facts(path);
+  row.facts = atnet::bench::read_log_facts(path);
+  const atnet::bench::LogFacts& facts = row.facts;
   row.failure = facts.error;
-  row.dim = facts.dim, row.frames = facts.frames, row.ats = facts.ats;
-  row.first = facts.first, row.last = facts.last;
-  if (row.frames < 2) {
+  if (facts.frames < 2) {
     if (row.failure.empty()) row.failure = "fewer than two frames";
     return row;
   }
-  const std::string solver = row.dim == 2 ? "gn_fix3_2_cholmod" : "gn_fix6_3_cholmod";
+  const std::string solver = facts.dim == 2 ? "gn_fix3_2_cholmod" : "gn_fix6_3_cholmod";
   std::vector<Run> load, reduce, compare, peer[2];  // peer: from the file's poses, from -guess
   for (int k = 0; k < repeats; ++k) {
     std::fprintf(stderr, "scale_bench: %s: run %d of %d\n", log.c_str(), k + 1, repeats);
     load.push_back(run({atnet, "info", path}));
-    reduce.push_back(run({atnet, "reduce", path, row.first, row.last}));
-    compare.push_back(run({atnet, "compare", path, row.first, row.last, "--samples", "0"}));
+    reduce.push_back(run({atnet, "reduce", path, facts.first, facts.last}));
+    compare.push_back(run({atnet, "compare", path, facts.first, facts.last, "--samples", "0"}));
     if (g2o.empty()) continue;
     for (int guess = 0; guess < 2; ++guess)
       peer[guess].push_back(run(atnet::bench::g2o_solve_args(g2o, solver, guess, path)));
@@ -87,7 +86,7 @@ Row measure(const std::string& atnet, const std::string& g2o, const std::string&
   for (int guess = 0; guess < 2; ++guess) {
     chi2[guess] = peer[guess].empty() || peer[guess].back().status != 0
                       ? NAN
-                      : atnet::bench::last_number_after(peer[guess].back().output, "chi2=");
+                      : atnet::bench::g2o_chi2(peer[guess].back());
     if (chi2[guess] < best) best = chi2[guess];
   }
   for (int guess = 0; guess < 2; ++guess) {
@@ -157,14 +156,14 @@ int main(int argc, char** argv) {
   std::vector<Row> rows;
   for (const auto& log : logs) {
     Row r = measure(atnet, g2o, dir, log, repeats);
-    if (r.frames < 2) {
+    if (r.facts.frames < 2) {
       std::fprintf(stderr, "scale_bench: %s: not measured: %s\n", log.c_str(), r.failure.c_str());
       continue;
     }
     rows.push_back(r);
     if (json) continue;
     std::printf("%-36s %6d %6d | %7s | %7s %7s %5s | %7s %7s %5s | %7s %7s | %7s %7s | %d %d %d%s%s\n",
-                r.log.c_str(), r.frames, r.ats, fmt(r.load.mb, "%.1f").c_str(),
+                r.log.c_str(), r.facts.frames, r.facts.ats, fmt(r.load.mb, "%.1f").c_str(),
                 fmt(r.reduce.seconds, "%.2f").c_str(), fmt(r.reduce.mb, "%.1f").c_str(),
                 fmt(r.reduce.mb / r.load.mb, "%.2f").c_str(),
                 fmt(r.compare.seconds, "%.2f").c_str(), fmt(r.compare.mb, "%.1f").c_str(),
@@ -184,7 +183,7 @@ int main(int argc, char** argv) {
       };
       std::printf("%s\n {\"log\":\"%s\",\"frames\":%d,\"ats\":%d,\"first\":\"%s\",\"last\":\"%s\","
                   "\"load\":%s,\"reduce\":%s,\"compare\":%s,\"g2o\":%s}",
-                  k ? "," : "", r.log.c_str(), r.frames, r.ats, r.first.c_str(), r.last.c_str(),
+                  k ? "," : "", r.log.c_str(), r.facts.frames, r.facts.ats, r.facts.first.c_str(), r.facts.last.c_str(),
                   m(r.load).c_str(), m(r.reduce).c_str(), m(r.compare).c_str(), m(r.g2o).c_str());
     }
     std::printf("\n]\n");

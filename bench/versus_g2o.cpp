@@ -36,6 +36,7 @@
 
 namespace {
 
+using atnet::bench::g2o_chi2;
 using atnet::bench::last_number_after;
 using atnet::bench::median;
 using atnet::bench::Run;
@@ -62,10 +63,6 @@ std::vector<std::string> g2o_args(const std::string& g2o, const G2oConfig& c,
   return atnet::bench::g2o_solve_args(g2o, c.solver, c.guess, path);
 }
 
-double g2o_chi2(const Run& r) {
-  const double v = last_number_after(r.output, "chi2=");
-  return std::isnan(v) ? last_number_after(r.output, "Initial chi2 =") : v;
-}
 
 Row measure(const std::string& atnet, const std::string& g2o, const std::string& dir,
             const std::string& log, int repeats) {
