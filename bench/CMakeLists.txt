@@ -31,3 +31,7 @@ add_executable(scale_bench scale_bench.cpp)
 target_link_libraries(scale_bench PRIVATE atnet::graph_io bench_child_process)
 target_compile_definitions(scale_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   ATNET_BINARY="$<TARGET_FILE:atnet>")
+
+add_executable(outlier_bench outlier_bench.cpp)
+target_link_libraries(outlier_bench PRIVATE atnet::graph_io bench_child_process)
+target_compile_definitions(outlier_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

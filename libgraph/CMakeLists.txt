@@ -19,6 +19,7 @@ add_library(graph
   src/network_monte_carlo.cpp
   src/solution.cpp
   src/calibrate.cpp
+  src/outliers.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -48,6 +48,7 @@ add_executable(graph_tests
   graph/trust_test.cpp
   graph/solution_test.cpp
   graph/calibrate_test.cpp
+  graph/outliers_test.cpp
   graph/io/network_io_test.cpp
 )
 target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)

@@ -36,11 +36,13 @@ const char* kPlotHelp =
     "  --svg OUT         the picture's file (kept if it exists, unless --force)\n"
     "  --confidence P    probability of the ellipses (default 0.9)\n"
     "  --no-ellipses     skip the covariances (large logs)\n"
+    "  --outliers        solve without the false ATs ('atnet solve --outliers'), drawn in red\n"
     "  --skip-bad, and the estimator's options of 'atnet solve'\n";
 
 template <class Pose>
 int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& so, double P,
-         bool ellipses, const std::optional<std::string>& svg, bool force) {
+         bool ellipses, const std::optional<std::string>& svg, bool force,
+         const OutlierReport* rejected) {
   auto e = solve(net, so);
   if (!e) return say(file + ": " + e.error().message), kExitFailed;
   std::vector<typename Pose::Covariance> cov;
@@ -67,6 +69,14 @@ int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& 
     pic.line(planar_position(e->poses[a.from]), planar_position(e->poses[a.to]),
              odometry ? "#555" : "#e9b96e", odometry ? 1.0 : 0.7, odometry ? 0.9 : 0.6);
   }
+  // --outliers: the rejected ATs in red (drawn at the solution without them).
+  if (rejected) {
+    for (const auto& o : rejected->rejected) {
+      auto a = net.find_frame(o.from), b = net.find_frame(o.to);
+      if (a && b)
+        pic.line(planar_position(e->poses[*a]), planar_position(e->poses[*b]), "#ef2929", 1.2, 0.9);
+    }
+  }
   const bool labels = net.frame_count() <= 60;
   for (int f = 0; f < net.frame_count(); ++f) {
     const Eigen::Vector2d p = planar_position(e->poses[f]);
@@ -84,6 +94,9 @@ int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& 
   pic.label(50, 24,
             file + ": " + std::to_string(net.frame_count()) + " frames, " +
                 std::to_string(net.at_count()) + " ATs, chi2 " + fmt(e->chi2_final, 6) +
+                (rejected ? "; " + std::to_string(rejected->rejected.size()) +
+                                " false ATs rejected (red)"
+                          : "") +
                 (ellipses ? "; " + fmt(100 * P, 3) + "% position ellipses" +
                                 (stride > 1 ? " (one frame in " + std::to_string(stride) + ")" : "")
                           : "") +
@@ -120,7 +133,7 @@ const char* kSimulateHelp =
 }  // namespace
 
 int run_plot(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "skip-bad", "force", "no-ellipses"},
+  Args a(argv, with_solve_flags({"help", "skip-bad", "force", "no-ellipses"}),
          with_solve_options({"svg", "confidence"}));
   if (a.flag("help")) return std::fputs(kPlotHelp, stdout), kExitOk;
   Common c;
@@ -133,9 +146,15 @@ int run_plot(const std::vector<std::string>& argv) {
   auto net = load(a.positional()[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
   return std::visit(
-      [&](const auto& l) {
+      [&](auto& l) {
+        std::optional<OutlierReport> rejected;
+        if (so.outliers) {
+          auto r = remove_outliers_in_place(l.network, so, a.positional()[0]);
+          if (!r) return say(r.error().message), kExitFailed;
+          rejected = std::move(r).value();
+        }
         return plot(l.network, a.positional()[0], so, c.print.confidence, !a.flag("no-ellipses"),
-                    a.option("svg"), a.flag("force"));
+                    a.option("svg"), a.flag("force"), rejected ? &*rejected : nullptr);
       },
       *net);
 }

@@ -151,6 +151,8 @@ const char* kCompareHelp =
     "                    --help'); with the default strategy, every strategy that answers\n"
     "                    differently is a row, and where Delta-Y was used, the other means too\n"
     "  --calibrate       calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
+    "  --outliers        compare on the network without its false ATs (as 'atnet solve\n"
+    "                    --outliers' finds them; they are listed on stderr)\n"
     "  --degrees --json --skip-bad, and the estimator's options of 'atnet solve'\n";
 
 // --samples N (a fixed number of draws) or --mc-seconds T (a time budget, the default of
@@ -505,7 +507,7 @@ int run_mc(const std::vector<std::string>& argv) {
 }
 
 int run_compare(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "degrees", "skip-bad", "verbose", "calibrate"},
+  Args a(argv, with_solve_flags({"help", "json", "degrees", "skip-bad", "verbose", "calibrate"}),
          with_reduce_options(
              with_solve_options({"samples", "mc-seconds", "seed", "confidence", "max-angle-sigma"})));
   if (a.flag("help")) return std::fputs(kCompareHelp, stdout), kExitOk;
@@ -529,6 +531,13 @@ int run_compare(const std::vector<std::string>& argv) {
         if (auto f = calibrate_in_place(l.network, so, p[0])) {
           say(f->message);
           return f->usage ? kExitUsage : kExitFailed;
+        }
+        // --outliers: every row is of the network without its false ATs (the recursive rows
+        // replay that network; `atnet replay --outliers` gates online).
+        if (so.outliers) {
+          auto r = remove_outliers_in_place(l.network, so, p[0]);
+          if (!r) return say(r.error().message), kExitFailed;
+          so.recursive.gate_loop_closures = false;
         }
         return compare(l.network, p[0], p[1], p[2], so, c, budget, ra);
       },

@@ -26,10 +26,15 @@ const char* kReplayHelp =
     "\n"
     "options:\n"
     "  --gate P              the gate's probability (default 0.99)\n"
+    "  --outliers            gate every loop closure too (an AT between frames already in the\n"
+    "                        map, odometry excepted): the AT against the map's prediction, the\n"
+    "                        two covariances summed; a rejected one leaves the map unchanged and\n"
+    "                        is listed (JSON key outliers: name line from to d2 threshold)\n"
+    "  --suspect-odometry    with --outliers: gate the odometry (consecutive frames) as well\n"
     "  --relinearise-threshold T --relinearise-interval N   as for 'atnet query'\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
-    "  --json                keys: file steps [{line kind name from to ...}] rejected frames ats\n"
-    "                        sensings_applied chi2_online chi2_final warnings\n";
+    "  --json                keys: file steps [{line kind name from to ...}] rejected outliers\n"
+    "                        frames ats sensings_applied chi2_online chi2_final warnings\n";
 
 struct Step {
   int line = 0;
@@ -56,7 +61,9 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
   if (!map) return say(file + ": " + map.error().message), kExitFailed;
   for (const auto& o : report.sensings) {
     Step s;
-    s.line = o.line, s.kind = "sensing", s.name = o.name, s.sensing = &o;
+    s.line = o.line, s.kind = o.loop_closure ? "loop closure" : "sensing", s.name = o.name;
+    s.sensing = &o;
+    if (o.at >= 0) s.from = net.frame(net.at(o.at).from).name, s.to = net.frame(net.at(o.at).to).name;
     steps.push_back(s);
   }
   std::stable_sort(steps.begin(), steps.end(),
@@ -68,8 +75,12 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
   // (the final re-linearisation at its iteration limit, an implausible χ²)
   const auto warnings = atnet::graph::solution_warnings(map->network(), map->estimate());
   say_warnings(warnings);
-  int applied = 0;
-  for (const auto& o : report.sensings) applied += o.applied;
+  int applied = 0, sensings = 0, closures_rejected = 0;
+  for (const auto& o : report.sensings) {
+    applied += o.applied && !o.loop_closure;
+    sensings += !o.loop_closure;
+    closures_rejected += o.loop_closure && !o.applied;
+  }
   const auto rejected = rejected_sensings(report, so.recursive.gate_probability);
   if (json) {
     Json j;
@@ -92,6 +103,16 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
     }
     j.end_array();
     json_rejected(j, report);
+    // --outliers: the loop closures the gate kept out (the batch solve's key, with the gate's d²).
+    j.key("outliers").begin_array();
+    for (const auto& o : report.sensings) {
+      if (!o.loop_closure || o.applied) continue;
+      const auto& e = net.at(o.at);
+      j.begin_object().key("name").value(o.name).key("line").value(o.line);
+      j.key("from").value(net.frame(e.from).name).key("to").value(net.frame(e.to).name);
+      j.key("d2").value(o.distance_squared).key("threshold").value(o.threshold).end_object();
+    }
+    j.end_array();
     j.key("frames").value(map->network().frame_count()).key("ats").value(map->network().at_count());
     j.key("sensings_applied").value(applied);
     j.key("chi2_online").value(online).key("chi2_final").value(final_chi2);
@@ -109,7 +130,8 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
       continue;
     }
     const auto& o = *s.sensing;
-    out += std::string(o.polar ? "range-bearing sensing " : "sensing ") + o.name;
+    out += std::string(o.polar ? "range-bearing sensing " : o.loop_closure ? "loop closure " : "sensing ") + o.name;
+    if (o.loop_closure) out += " (" + s.from + " -> " + s.to + ")";
     if (o.merged > 1) out += " (" + std::to_string(o.merged) + " merged)";
     if (!o.note.empty()) {
       out += ": " + o.note;
@@ -126,7 +148,9 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
   }
   out += file + ": " + std::to_string(map->network().frame_count()) + " frames, " +
          std::to_string(map->network().at_count()) + " ATs in the map, " + std::to_string(applied) +
-         " of " + std::to_string(report.sensings.size()) + " sensings applied; chi2 " +
+         " of " + std::to_string(sensings) + " sensings applied" +
+         (so.outliers ? ", " + std::to_string(closures_rejected) + " loop closures rejected" : "") +
+         "; chi2 " +
          fmt(online, 7) + " online, " + fmt(final_chi2, 7) + " after the final re-linearisation\n";
   std::fputs(out.c_str(), stdout);
   for (const auto& r : rejected) say(r);
@@ -136,7 +160,7 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
 }  // namespace
 
 int run_replay(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "skip-bad"}, with_solve_options({}));
+  Args a(argv, with_solve_flags({"help", "json", "skip-bad"}), with_solve_options({}));
   if (a.flag("help")) return std::fputs(kReplayHelp, stdout), kExitOk;
   SolveOptions so;
   std::string err;

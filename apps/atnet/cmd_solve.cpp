@@ -45,6 +45,14 @@ const char* kSolveHelp =
     "                        their chi2 is lower), file, tree or chordal\n"
     "  --algorithm A         gn (Gauss-Newton, default) or lm (Levenberg-Marquardt)\n"
     "  --robust L            huber or cauchy (default none); --robust-scale S (default 1)\n"
+    "  --outliers            find false ATs (wrong loop closures) and solve without them:\n"
+    "                        graduated non-convexity with a truncated least-squares cost, then\n"
+    "                        the ordinary solve of the ATs kept; each AT whose chi2 at the\n"
+    "                        solution exceeds the --outlier-quantile (default 0.99) of its\n"
+    "                        dimension is rejected and listed (stderr; JSON key outliers: name\n"
+    "                        line from to chi2 threshold); --out writes the network without them\n"
+    "  --suspect-odometry    with --outliers: judge the odometry (ATs between consecutive\n"
+    "                        frames) too; by default it is trusted\n"
     "  --max-iterations N    default 100\n"
     "  --threads N           threads for the factorisation (default: the machine's cores; the\n"
     "                        answer is bitwise the same for every count)\n"
@@ -53,7 +61,7 @@ const char* kSolveHelp =
     "  --calibrate           calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --json                one JSON object per file (an array for several): file frames ats\n"
     "                        iterations chi2_initial chi2_final converged stop_reason warnings\n"
-    "                        seconds (marginals)\n"
+    "                        seconds (outliers) (marginals)\n"
     "Warnings (stderr and JSON): a final χ² implausible for its degrees of freedom, an iteration\n"
     "limit reached.\n";
 
@@ -108,6 +116,10 @@ const char* kQueryHelp =
     "  --relinearise-interval N   recursive: ... at most every N ATs (default 50)\n"
     "  --gate P              recursive: the χ² gate of the file's sensings (default 0.99);\n"
     "                        rejected ones are reported (JSON key rejected)\n"
+    "  --outliers            answer from the network without its false ATs (as 'atnet solve\n"
+    "                        --outliers' finds them; JSON key outliers); with --method\n"
+    "                        recursive, every loop closure is gated online instead (as 'atnet\n"
+    "                        replay --outliers'; JSON key rejected)\n"
     "  --max-angle-sigma A   warn past this angular standard deviation (default 8°, see README)\n"
     "  --confidence P        probability of the ellipse (default 0.9)\n"
     "  --degrees             print angles in degrees (and read --max-angle-sigma in degrees)\n"
@@ -157,7 +169,7 @@ template <class Pose>
 void json_answer(Json& j, const std::string& file, const Pair& p, const std::string& method,
                  const atnet::ApproxTransform<Pose>& result, const std::string& expression,
                  const std::vector<std::string>& warnings, const Common& c,
-                 const atnet::graph::ReplayReport* replayed) {
+                 const atnet::graph::ReplayReport* replayed, const OutlierReport* rejected) {
   j.begin_object().key("file").value(file).key("from").value(p.from).key("to").value(p.to);
   j.key("method").value(method);
   json_at(j, result, c.print);
@@ -175,6 +187,7 @@ void json_answer(Json& j, const std::string& file, const Pair& p, const std::str
   if (!expression.empty()) j.key("expression").value(expression);
   json_warnings(j, warnings);
   if (replayed) json_rejected(j, *replayed);
+  if (rejected) json_outliers(j, *rejected);
   j.end_object();
 }
 
@@ -197,7 +210,8 @@ std::string text_answer(const Pair& p, const std::string& method,
 
 template <class Pose>
 int query(const Network<Pose>& net, const std::string& file, const std::vector<Pair>& pairs,
-          bool as_list, const std::string& method, const SolveOptions& so, const Common& c) {
+          bool as_list, const std::string& method, const SolveOptions& so, const Common& c,
+          const OutlierReport* rejected) {
   // Every pair is checked before anything is solved.
   std::vector<std::pair<atnet::graph::FrameId, atnet::graph::FrameId>> ids;
   for (const auto& p : pairs) {
@@ -281,7 +295,7 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
     w.insert(w.end(), own.begin(), own.end());
     if (c.json)
       json_answer(j, file, pairs[k], method, results[k], expressions[k], w, c,
-                  method == "recursive" ? &replayed : nullptr);
+                  method == "recursive" ? &replayed : nullptr, rejected);
     else
       text += (k ? "\n" : "") + text_answer(pairs[k], method, results[k], expressions[k], c);
   }
@@ -293,7 +307,7 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
 }  // namespace
 
 int run_solve(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "skip-bad", "force", "covariances", "calibrate"},
+  Args a(argv, with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate"}),
          with_solve_options({"out", "jobs"}));
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
   SolveOptions so;
@@ -349,6 +363,8 @@ int run_solve(const std::vector<std::string>& argv) {
   for (std::size_t k = 0; k < files.size(); ++k) {
     if (!done[k]) continue;
     const Outcome& o = outcomes[k];
+    if (o.outliers)
+      for (const auto& line : outlier_lines(o.file, *o.outliers)) say(line);
     for (const auto& w : o.warnings) say("warning: " + o.file + ": " + w);
     if (!o.ok) {
       say(o.error);
@@ -359,9 +375,12 @@ int run_solve(const std::vector<std::string>& argv) {
     if (a.flag("json")) {
       json.push_back(json_of(o));
     } else if (o.ok) {
-      std::printf("%s: %d frames, %d ATs, %d iterations, chi2 %.6g -> %.6g, %s, %.3f s\n",
+      const std::string rejected =
+          o.outliers ? ", " + std::to_string(o.outliers->rejected.size()) + " outliers rejected"
+                     : "";
+      std::printf("%s: %d frames, %d ATs, %d iterations, chi2 %.6g -> %.6g, %s%s, %.3f s\n",
                   o.file.c_str(), o.frames, o.ats, o.iterations, o.chi2_initial, o.chi2_final,
-                  o.reason.c_str(), o.seconds);
+                  o.reason.c_str(), rejected.c_str(), o.seconds);
     }
   }
   if (a.flag("json")) {
@@ -385,7 +404,7 @@ int run_solve(const std::vector<std::string>& argv) {
 }
 
 int run_query(const std::vector<std::string>& argv) {
-  Args a(argv, {"help", "json", "degrees", "skip-bad", "calibrate"},
+  Args a(argv, with_solve_flags({"help", "json", "degrees", "skip-bad", "calibrate"}),
          with_solve_options({"method", "confidence", "pairs", "max-angle-sigma"}));
   if (a.flag("help")) return std::fputs(kQueryHelp, stdout), kExitOk;
   Common c;
@@ -419,7 +438,13 @@ int run_query(const std::vector<std::string>& argv) {
           say(f->message);
           return f->usage ? kExitUsage : kExitFailed;
         }
-        return query(l.network, p[0], pairs, as_list, method, so, c);
+        std::optional<OutlierReport> rejected;
+        if (so.outliers && method != "recursive") {
+          auto r = remove_outliers_in_place(l.network, so, p[0]);
+          if (!r) return say(r.error().message), kExitFailed;
+          rejected = std::move(r).value();
+        }
+        return query(l.network, p[0], pairs, as_list, method, so, c, rejected ? &*rejected : nullptr);
       },
       *net);
 }

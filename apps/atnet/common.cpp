@@ -83,9 +83,15 @@ bool read_common(Args& a, Common& c, std::string& error) {
 std::set<std::string> with_solve_options(std::set<std::string> s) {
   for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
                         "threads", "reference", "relinearise-threshold", "relinearise-interval",
-                        "gate", "groups"}) {
+                        "gate", "groups", "outlier-quantile"}) {
     s.insert(n);
   }
+  return s;
+}
+
+std::set<std::string> with_solve_flags(std::set<std::string> s) {
+  s.insert("outliers");
+  s.insert("suspect-odometry");
   return s;
 }
 
@@ -173,8 +179,89 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
     if (!(*g > 0 && *g < 1)) return error = "--gate must be a probability in (0, 1)", false;
     s.recursive.gate_probability = *g;
   }
+  s.outliers = a.flag("outliers");
+  if (a.flag("suspect-odometry")) {
+    if (!s.outliers) return error = "--suspect-odometry goes with --outliers", false;
+    s.outlier.trust_odometry = false;
+  }
+  if (auto q = a.number("outlier-quantile")) {
+    if (!s.outliers) return error = "--outlier-quantile goes with --outliers", false;
+    if (!(*q > 0 && *q < 1)) return error = "--outlier-quantile must be a probability in (0, 1)", false;
+    s.outlier.probability = *q;
+  }
+  s.recursive.gate_loop_closures = s.outliers;
+  s.recursive.trust_odometry = s.outlier.trust_odometry;
   if (!a.ok()) return error = a.error(), false;
   return true;
+}
+
+template <class Pose>
+OutlierReport outlier_report(const atnet::graph::Network<Pose>& net,
+                             const atnet::graph::RobustEstimate<Pose>& r) {
+  OutlierReport rep;
+  rep.trusted = r.trusted;
+  rep.judged = net.at_count() - r.trusted;
+  rep.settled = r.settled;
+  for (const auto& o : r.outliers) {
+    const auto& e = net.at(o.at);
+    rep.rejected.push_back(
+        {e.name, net.frame(e.from).name, net.frame(e.to).name, e.line, o.chi2, o.threshold});
+  }
+  return rep;
+}
+
+void json_outliers(Json& j, const OutlierReport& report) {
+  j.key("outliers").begin_array();
+  for (const auto& o : report.rejected) {
+    j.begin_object().key("name").value(o.name).key("line").value(o.line);
+    j.key("from").value(o.from).key("to").value(o.to);
+    j.key("chi2").value(o.chi2).key("threshold").value(o.threshold).end_object();
+  }
+  j.end_array();
+}
+
+std::vector<std::string> outlier_lines(const std::string& file, const OutlierReport& r) {
+  std::vector<std::string> out;
+  std::string s = file + ": " + std::to_string(r.rejected.size()) + " false AT" +
+                  (r.rejected.size() == 1 ? "" : "s") + " rejected of " + std::to_string(r.judged) +
+                  " judged" + (r.trusted > 0 ? " (" + std::to_string(r.trusted) + " odometry ATs trusted)" : "");
+  for (std::size_t k = 0; k < r.rejected.size() && k < 10; ++k) {
+    const auto& o = r.rejected[k];
+    s += std::string(k ? ", " : ": ") + "'" + o.name + "' (" +
+         (o.line > 0 ? "line " + std::to_string(o.line) + ", " : "") + o.from + " -> " + o.to +
+         ", χ² " + fmt(o.chi2, 4) + " > " + fmt(o.threshold, 4) + ")";
+  }
+  if (r.rejected.size() > 10) s += ", ... (" + std::to_string(r.rejected.size() - 10) + " more)";
+  out.push_back(s);
+  if (!r.settled) {
+    out.push_back(file + ": the set of rejected ATs still changed at the last re-judgement; the "
+                         "answer is the solve of the ATs kept then");
+  }
+  return out;
+}
+
+template <class Pose>
+atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(
+    const atnet::graph::Network<Pose>& net, const SolveOptions& s) {
+  atnet::graph::EstimateOptions o = s.estimate;
+  if (!s.reference_name.empty()) {
+    auto f = net.find_frame(s.reference_name);
+    if (!f) return atnet::Error{"no frame named '" + s.reference_name + "' (--reference)"};
+    o.reference = {*f};
+  }
+  return atnet::graph::estimate_without_outliers(net, o, s.outlier);
+}
+
+template <class Pose>
+atnet::Expected<OutlierReport> remove_outliers_in_place(atnet::graph::Network<Pose>& net,
+                                                        const SolveOptions& s,
+                                                        const std::string& file) {
+  auto r = solve_robust(net, s);
+  if (!r) return atnet::Error{file + ": --outliers: " + r.error().message};
+  OutlierReport rep = outlier_report(net, r.value());
+  for (const auto& line : outlier_lines(file, rep)) say(line);
+  net = std::move(r->inliers);
+  return rep;
 }
 
 template <class Pose>
@@ -264,7 +351,8 @@ std::vector<std::string> rejected_sensings(const atnet::graph::ReplayReport& rep
   std::vector<std::string> out;
   for (const auto& o : report.sensings) {
     if (o.applied) continue;
-    std::string s = "sensing '" + o.name + "'" + (o.line ? " (line " + std::to_string(o.line) + ")" : "");
+    std::string s = std::string(o.loop_closure ? "loop closure '" : "sensing '") + o.name + "'" +
+                    (o.line ? " (line " + std::to_string(o.line) + ")" : "");
     if (!o.note.empty()) {
       s += ": " + o.note;
     } else {
@@ -282,6 +370,7 @@ void json_rejected(Json& j, const atnet::graph::ReplayReport& report) {
     if (o.applied) continue;
     j.begin_object().key("name").value(o.name).key("line").value(o.line);
     j.key("merged").value(o.merged).key("polar").value(o.polar);
+    j.key("loop_closure").value(o.loop_closure);
     if (o.note.empty()) {
       j.key("d2").value(o.distance_squared).key("threshold").value(o.threshold);
     } else {
@@ -310,7 +399,13 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
       const atnet::graph::Network<Pose>&, const SolveOptions&, bool, atnet::graph::ReplayReport*,   \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);           \
   template atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEstimator<Pose>&, \
-                                                      const std::string&);
+                                                      const std::string&);                     \
+  template OutlierReport outlier_report(const atnet::graph::Network<Pose>&,                       \
+                                        const atnet::graph::RobustEstimate<Pose>&);              \
+  template atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(                      \
+      const atnet::graph::Network<Pose>&, const SolveOptions&);                                   \
+  template atnet::Expected<OutlierReport> remove_outliers_in_place(                              \
+      atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&);
 
 ATNET_INSTANTIATE(atnet::Pose2)
 ATNET_INSTANTIATE(atnet::Pose3)

@@ -11,6 +11,7 @@
 #include "atnet/expected.hpp"
 #include "atnet/graph/calibrate.hpp"
 #include "atnet/graph/estimate.hpp"
+#include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "atnet/graph/trust.hpp"
 #include "atnet/io/network_io.hpp"
@@ -62,10 +63,53 @@ struct SolveOptions {
   /// calibrated before anything else (atnet calibrate).
   bool calibrate = false;
   std::string groups = atnet::graph::kDefaultGroups;
+  /// --outliers (--suspect-odometry, --outlier-quantile P): false ATs found and left out by the
+  /// robust solve (atnet/graph/outliers.hpp) before anything else; with the recursive method,
+  /// every loop closure gated online instead (recursive.gate_loop_closures).
+  bool outliers = false;
+  atnet::graph::OutlierOptions outlier;
 };
 bool read_solve_options(Args& a, SolveOptions& s, std::string& error);
 /// `s` plus the option names read_solve_options understands (for Args).
 std::set<std::string> with_solve_options(std::set<std::string> s);
+/// `s` plus the flags read_solve_options understands (--outliers, --suspect-odometry).
+std::set<std::string> with_solve_flags(std::set<std::string> s);
+
+/// The ATs a robust solve left out, as the reports name them.
+struct RejectedAt {
+  std::string name, from, to;
+  int line = 0;
+  double chi2 = 0, threshold = 0;
+};
+struct OutlierReport {
+  std::vector<RejectedAt> rejected;
+  int judged = 0;   ///< ATs that could be rejected (not trusted odometry)
+  int trusted = 0;  ///< odometry taken as known inliers
+  bool settled = true;
+};
+/// The report of a robust solve of `net`.
+template <class Pose>
+OutlierReport outlier_report(const atnet::graph::Network<Pose>& net,
+                             const atnet::graph::RobustEstimate<Pose>& r);
+/// An "outliers" key: [{name line from to chi2 threshold}, ...].
+void json_outliers(Json& j, const OutlierReport& report);
+/// "FILE: N false ATs rejected of M loop closures judged (odometry trusted): 'a' (line 12, 3 ->
+/// 90, χ² 4410 > 11.34), ..." (the first 10 named), and a note when the kept set did not settle.
+std::vector<std::string> outlier_lines(const std::string& file, const OutlierReport& report);
+
+/// The robust solve with the command line's options (--reference, the estimator's options).
+template <class Pose>
+atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(
+    const atnet::graph::Network<Pose>& net, const SolveOptions& s);
+
+/// With --outliers (and not the recursive method, which gates online): `net` becomes the network
+/// without its false ATs, at the robust solution's poses (so a later solve starts at the
+/// optimum), and the rejected ATs are said on stderr and returned. An Error (exit 1) when the
+/// robust solve fails.
+template <class Pose>
+atnet::Expected<OutlierReport> remove_outliers_in_place(atnet::graph::Network<Pose>& net,
+                                                        const SolveOptions& s,
+                                                        const std::string& file);
 
 /// With --calibrate: the network's noise models calibrated in place, and one note on stderr of
 /// the scales found. An Error (exit 2 for a --groups that matches nothing, else 1) otherwise.

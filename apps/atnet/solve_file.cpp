@@ -25,6 +25,7 @@ std::string json_of(const Outcome& o) {
   j.key("converged").value(o.converged).key("stop_reason").value(o.reason);
   json_warnings(j, o.warnings);
   j.key("seconds").value(o.seconds);
+  if (o.outliers) json_outliers(j, *o.outliers);
   if (!o.frames_json.empty()) j.key("marginals").raw(o.frames_json);  // last: it can be long
   j.end_object();
   return j.str();
@@ -82,21 +83,36 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   std::visit(
       [&](auto& l) {
+        using Pose = typename std::decay_t<decltype(l.network)>::PoseType;
         report_read(l.report);
         if (auto f = calibrate_in_place(l.network, so, file)) {
           o.error = f->message;
           o.input_error = f->usage;
           return;
         }
-        const auto& net = l.network;
-        o.frames = net.frame_count();
-        o.ats = net.at_count();
-        if (!so.reference_name.empty() && !net.find_frame(so.reference_name)) {
+        o.frames = l.network.frame_count();
+        o.ats = l.network.at_count();
+        if (!so.reference_name.empty() && !l.network.find_frame(so.reference_name)) {
           o.error = file + ": no frame named '" + so.reference_name + "' (--reference)";
           o.input_error = true;  // bad usage for this file, not a failed computation
           return;
         }
-        auto e = solve(net, so);
+        // With --outliers the robust solve's answer, and from here on the network is the one
+        // without the rejected ATs (its marginals, its written file).
+        atnet::Expected<Estimate<Pose>> e = atnet::Error{""};
+        if (so.outliers) {
+          auto r = solve_robust(l.network, so);
+          if (r) {
+            o.outliers = outlier_report(l.network, r.value());
+            l.network = std::move(r->inliers);
+            e = std::move(r->estimate);
+          } else {
+            e = r.error();
+          }
+        } else {
+          e = solve(l.network, so);
+        }
+        const auto& net = l.network;
         o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (!e) {
           o.error = file + ": " + e.error().message;

@@ -32,13 +32,14 @@ struct Outcome {
   std::string reason;
   std::vector<std::string> warnings;  ///< solution_warnings
   std::string frames_json;            ///< with covariances: every frame's pose and covariance
+  std::optional<OutlierReport> outliers;  ///< with --outliers: the ATs left out
 };
 
 /// Solves one file; never throws, never prints except the reader's warnings (report_read).
 Outcome solve_file(const std::string& file, const SolveFileOptions& options);
 
 /// `atnet solve --json`'s object for the outcome: file frames ats iterations chi2_initial
-/// chi2_final converged stop_reason warnings seconds (marginals), or file error.
+/// chi2_final converged stop_reason warnings seconds (outliers) (marginals), or file error.
 std::string json_of(const Outcome& o);
 
 /// Creates the output folder if missing; an Error if it exists and is not a folder.

@@ -42,7 +42,9 @@ std::string nonfinite_chi2_culprit(const Network<Pose>& net, const std::vector<P
   return "χ² is not finite";
 }
 
-// ---- connectivity, reference, tree ------------------------------------------------------------
+}  // namespace
+
+namespace detail {
 
 template <class Pose>
 Status check_connected(const Network<Pose>& net, const std::vector<FrameId>& ref) {
@@ -59,6 +61,12 @@ Status check_connected(const Network<Pose>& net, const std::vector<FrameId>& ref
   return Error{detail::not_connected_message(count, "frame(s) are", net.frame(ref.front()).name,
                                              lost)};
 }
+
+}  // namespace detail
+
+namespace {
+
+using detail::check_connected;
 
 // Prim's algorithm outward from the reference frames over the most certain ATs (smallest
 // covariance trace first); poses by compounding. Frames already placed keep their pose.
@@ -98,8 +106,10 @@ void grow_tree(const Network<Pose>& net, const std::vector<FrameId>& ref,
 
 // ---- the linear solves of the chordal relaxation and the no-angular-error case --------------
 
-// Chordal relaxation of the rotations: R_j = R_i R_z is linear in the rotations' entries (2-D:
-// (cos, sin); 3-D: the 9 entries); solved in least squares, then projected back onto rotations.
+}  // namespace
+
+namespace detail {
+
 template <class Pose>
 Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w,
                          std::vector<Pose>& poses, const detail::PatternPtr& pattern) {
@@ -164,7 +174,16 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
   return {};
 }
 
-}  // namespace
+template Status check_connected(const Network<Pose2>&, const std::vector<FrameId>&);
+template Status check_connected(const Network<Pose3>&, const std::vector<FrameId>&);
+template Status chordal_rotations(const Network<Pose2>&, const Index&, const Weights<Pose2>&,
+                                  std::vector<Pose2>&, const PatternPtr&);
+template Status chordal_rotations(const Network<Pose3>&, const Index&, const Weights<Pose3>&,
+                                  std::vector<Pose3>&, const PatternPtr&);
+
+}  // namespace detail
+
+using detail::chordal_rotations;
 
 std::string stop_reason_name(StopReason r) {
   switch (r) {

@@ -231,6 +231,19 @@ void add_normal_term(H& h, G& g, int b, int i, int j, SlotOf slot, const JacI& J
   if (i >= 0 && j >= 0 && i != j) h.add(slot(i, j), (Ji.transpose() * WJj).eval());
 }
 
+// Every frame connected to a reference frame by a chain of ATs, or an Error naming the first
+// few that are not (estimate.cpp).
+template <class Pose>
+Status check_connected(const Network<Pose>& net, const std::vector<FrameId>& ref);
+
+// Chordal relaxation of the rotations (estimate.cpp): R_j = R_i R_z is linear in the rotations'
+// entries (2-D: (cos, sin); 3-D: the 9 entries), weighted by each AT's rotational information;
+// solved in least squares, then projected back onto rotations. Sets the free frames' rotations
+// in `poses` (their translations are kept); the reference frames' are read.
+template <class Pose>
+Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weights<Pose>& w,
+                         std::vector<Pose>& poses, const std::shared_ptr<const BlockPattern>& pattern);
+
 // The threads a factorisation uses: `requested` (an options' `threads`), or every core for 0.
 inline int factor_threads(int requested) {
   return requested > 0 ? requested : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));

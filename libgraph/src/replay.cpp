@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include "atnet/gaussian.hpp"
+#include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "problem.hpp"
 
@@ -36,6 +38,31 @@ Expected<SensingOutcome> sense_group(RecursiveEstimator<Pose>& est, const Networ
   out.applied = r->applied;
   out.distance_squared = r->gate.distance_squared;
   out.threshold = r->gate.threshold;
+  return out;
+}
+
+// The gate of a loop closure: the AT `k` against the map's prediction of its relation (both
+// frames in the map), the two covariances summed; not applied here (the caller adds it).
+template <class Pose>
+Expected<SensingOutcome> gate_closure(const RecursiveEstimator<Pose>& est,
+                                      const Network<Pose>& net, AtId k, double gate) {
+  const auto& e = net.at(k);
+  const auto& map = est.network();
+  const auto a = map.find_frame(net.frame(e.from).name), b = map.find_frame(net.frame(e.to).name);
+  auto pred = est.relative(*a, *b);
+  const std::string where = e.line > 0 ? "line " + std::to_string(e.line) + ": " : std::string();
+  if (!pred) return Error{where + "loop closure '" + e.name + "': " + pred.error().message};
+  const Eigen::VectorXd nu = minus(e.at.mean, pred->mean);
+  const GateResult g = chi2_gate(nu, pred->cov + e.at.cov, gate);
+  SensingOutcome out;
+  out.name = e.name;
+  out.line = e.line;
+  out.at = k;
+  out.loop_closure = true;
+  out.applied = g.accepted;
+  out.distance_squared = g.distance_squared;
+  out.threshold = g.threshold;
+  if (!g.accepted) out.note = "loop closure rejected by the gate: the map is unchanged";
   return out;
 }
 
@@ -120,6 +147,7 @@ Expected<RecursiveEstimator<Pose>> replay(
       auto o = sense_group<Pose>(est, net, first.from, first.to, group, {}, first.name, first.line,
                                  options.gate_probability);
       if (!o) return o.error();
+      o->at = k;
       rep_out.sensings.push_back(o.value());
       k = j - 1;
       continue;
@@ -134,6 +162,16 @@ Expected<RecursiveEstimator<Pose>> replay(
         waiting[e.from].push_back(j);
         waiting[e.to].push_back(j);
         continue;
+      }
+      if (options.gate_loop_closures && known[e.from] && known[e.to] && !est.linear() &&
+          !(options.trust_odometry && is_odometry(net, j))) {
+        auto o = gate_closure(est, net, j, options.gate_probability);
+        if (!o) return o.error();
+        if (!o->applied) {
+          done[j] = 1;
+          rep_out.sensings.push_back(o.value());
+          continue;
+        }
       }
       auto rep = est.add(e.name, net.frame(e.from).name, net.frame(e.to).name, e.at, e.file_noise);
       if (!rep) {

@@ -69,8 +69,9 @@ std::vector<std::string> solution_warnings(const Network<Pose>& net, const Estim
       w.push_back("the final χ² " + num(est.chi2_final, 7) + " is implausible for " +
                   std::to_string(dof) + " degrees of freedom (above the " +
                   num(100 * o.chi2_probability, 4) + "% quantile, " + num(limit, 7) +
-                  "): a local minimum or a wrong noise model; try --init chordal, a robust loss "
-                  "(--robust cauchy), or check the ATs' covariances");
+                  "): false ATs (wrong loop closures) are a likely cause — solve with --outliers "
+                  "to find and leave them out (estimate_without_outliers) — or a local minimum "
+                  "(try --init chordal) or a wrong noise model (check the ATs' covariances)");
     }
   }
   return w;

@@ -20,6 +20,7 @@ struct Solution {
   std::variant<std::shared_ptr<const graph::Solution2>, std::shared_ptr<const graph::Solution3>> s;
   double seconds = 0.0;
   io::Format format = io::Format::kNative;
+  std::optional<cli::OutlierReport> outliers;  // solve(outliers=True): the ATs left out
 };
 
 struct Reduced {
@@ -54,6 +55,17 @@ Solution solve(const Network& net, const py::kwargs& kwargs) {
         using Pose = typename std::decay_t<decltype(*n)>::PoseType;
         py::gil_scoped_release unlocked;
         const auto t0 = std::chrono::steady_clock::now();
+        if (so.outliers) {
+          // The solution is of the network without the rejected ATs.
+          auto r = unwrap(cli::solve_robust(*n, so));
+          auto report = cli::outlier_report(*n, r);
+          auto inliers = std::make_shared<const graph::Network<Pose>>(std::move(r.inliers));
+          const double seconds =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          auto s = unwrap(graph::Solution<Pose>::of(inliers, std::move(r.estimate), so.estimate));
+          return Solution{std::make_shared<const graph::Solution<Pose>>(std::move(s)), seconds,
+                          net.report.format, std::move(report)};
+        }
         auto e = unwrap(cli::solve(*n, so));
         const double seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -162,7 +174,9 @@ void bind_network(py::module_& m) {
       .def("solve", &solve,
            "Solves with the global-frame estimator. Keywords are atnet solve's options: backend "
            "(native, ceres), init (auto, file, tree, chordal), algorithm (gn, lm), robust (huber, "
-           "cauchy), robust_scale, max_iterations, reference")
+           "cauchy), robust_scale, max_iterations, reference; outliers=True finds the false ATs "
+           "and solves without them (suspect_odometry=True, outlier_quantile=P as the command "
+           "line's; Solution.outliers lists them)")
       .def("__repr__", [](const Network& n) {
         return std::visit(
             [&](const auto& x) {
@@ -216,6 +230,21 @@ void bind_network(py::module_& m) {
             s.s);
       })
       .def_property_readonly("seconds", [](const Solution& s) { return s.seconds; })
+      .def_property_readonly(
+          "outliers",
+          [](const Solution& s) -> py::object {
+            if (!s.outliers) return py::none();
+            py::list out;
+            for (const auto& o : s.outliers->rejected) {
+              py::dict d;
+              d["name"] = o.name, d["line"] = o.line, d["from"] = o.from, d["to"] = o.to;
+              d["chi2"] = o.chi2, d["threshold"] = o.threshold;
+              out.append(d);
+            }
+            return out;
+          },
+          "solve(outliers=True): the rejected ATs, as dicts {name line from to chi2 threshold} "
+          "(the JSON key outliers of atnet solve); None otherwise")
       .def_property_readonly("warnings", [](const Solution& s) {
         return std::visit([](const auto& x) { return x->warnings(); }, s.s);
       })

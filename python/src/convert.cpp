@@ -102,10 +102,16 @@ std::vector<std::string> as_arguments(const py::kwargs& kwargs,
       throw py::type_error("unknown option '" + name + "' (options: " + list + ")");
     }
     if (value.is_none()) continue;
-    if (py::isinstance<py::bool_>(value)) {
-      throw py::type_error("option '" + name + "' takes a value, not True/False");
+    const bool flag = name == "outliers" || name == "suspect_odometry";  // (flags)
+    if (py::isinstance<py::bool_>(value) != flag) {
+      throw py::type_error(flag ? "option '" + name + "' is True or False"
+                                : "option '" + name + "' takes a value, not True/False");
     }
     for (auto& c : name) c = c == '_' ? '-' : c;
+    if (flag) {
+      if (value.cast<bool>()) argv.push_back("--" + name);
+      continue;
+    }
     argv.push_back("--" + name);
     argv.push_back(py::str(value).cast<std::string>());
   }
@@ -115,8 +121,9 @@ std::vector<std::string> as_arguments(const py::kwargs& kwargs,
 cli::SolveOptions solve_options(const py::kwargs& kwargs) {
   static const std::vector<std::string> known = {
       "backend", "init", "algorithm", "robust", "robust_scale", "max_iterations",
-      "reference", "relinearise_threshold", "relinearise_interval", "gate"};
-  cli::Args a(as_arguments(kwargs, known), {}, cli::with_solve_options({}));
+      "reference", "relinearise_threshold", "relinearise_interval", "gate", "outliers",
+      "suspect_odometry", "outlier_quantile"};
+  cli::Args a(as_arguments(kwargs, known), cli::with_solve_flags({}), cli::with_solve_options({}));
   cli::SolveOptions s;
   std::string error;
   if (!a.ok()) throw py::value_error(pythonic(a.error()));

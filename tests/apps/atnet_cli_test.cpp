@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <set>
 #include <sstream>
 
 #include "atnet/gaussian.hpp"
@@ -1069,6 +1070,78 @@ TEST(Cli, FullDimensionalCheckAndUnscentedChains) {
   EXPECT_TRUE(found);
   EXPECT_NE(cmp.err.find("first order does not describe the Monte Carlo sample"),
             std::string::npos) << cmp.err;
+}
+
+}  // namespace
+
+namespace {
+
+// --outliers on a log with false loop closures planted by the library: the JSON names them by
+// their lines in the file, --out writes the log without them (re-solving it gives the same χ²),
+// query and replay take the option, and the plain solve's warning points to it.
+TEST(Cli, OutliersAreNamedByLineAndLeftOut) {
+  TempDir t;
+  atnet::graph::ManhattanOptions mo;
+  mo.poses = 600;
+  mo.loop_closure_probability = 1.0;
+  const auto world = atnet::graph::manhattan_world(mo).value();
+  atnet::graph::FalseClosureOptions fo;
+  fo.fraction = 0.2;
+  const auto c = atnet::graph::add_false_closures(world.network, fo).value();
+  const std::string log = (t.path / "false.g2o").string();
+  std::ofstream(log) << atnet::io::write_network(c.network, atnet::io::Format::kG2o).value();
+  const auto read = atnet::io::read_network<atnet::Pose2>(log).value();
+  std::set<int> false_lines;
+  for (auto k : c.false_ats) false_lines.insert(read.network.at(k).line);
+
+  const Outcome plain = atnet("solve " + log + " --json");
+  EXPECT_NE(plain.err.find("--outliers"), std::string::npos) << plain.err;
+  const Outcome r = atnet("solve " + log + " --outliers --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const JsonValue j = json(r);
+  std::set<int> named;
+  for (const auto& o : j["outliers"].array) {
+    named.insert(static_cast<int>(o["line"].number));
+    EXPECT_GT(o["chi2"].number, o["threshold"].number);
+  }
+  // Every false one, and at most 2% of the real loop closures (the truncation's own rate: a
+  // real AT past the 0.99 quantile of its χ² goes too).
+  for (int line : false_lines) EXPECT_TRUE(named.count(line)) << line;
+  const int real_closures = world.loop_closures;
+  EXPECT_LE(named.size() - false_lines.size(), std::max<std::size_t>(1, real_closures / 50));
+  EXPECT_EQ(j["warnings"].array.size(), 0u);
+  EXPECT_NE(r.err.find(std::to_string(named.size()) + " false ATs rejected"), std::string::npos)
+      << r.err;
+  const Outcome text = atnet("solve " + log + " --outliers");
+  EXPECT_NE(text.out.find(std::to_string(named.size()) + " outliers rejected"), std::string::npos)
+      << text.out;
+
+  const std::string out = (t.path / "out").string();
+  ASSERT_EQ(atnet("solve " + log + " --outliers --out " + out).code, 0);
+  const auto kept = atnet::io::read_network<atnet::Pose2>(out + "/false.g2o");
+  ASSERT_TRUE(kept);
+  EXPECT_EQ(kept->network.at_count(), c.network.at_count() - static_cast<int>(named.size()));
+  const JsonValue again = json(atnet("solve " + out + "/false.g2o --json"));
+  EXPECT_NEAR(again["chi2_final"].number, j["chi2_final"].number, 1e-6 * j["chi2_final"].number);
+  const JsonValue report = json([&] {
+    Outcome o;
+    std::ifstream f(out + "/false.g2o.json");
+    o.out.assign(std::istreambuf_iterator<char>(f), {});
+    return o;
+  }());
+  EXPECT_EQ(report["outliers"].array.size(), named.size());
+
+  const Outcome q = atnet("query " + log + " 0 599 --outliers --json");
+  ASSERT_EQ(q.code, 0) << q.err;
+  EXPECT_EQ(json(q)["outliers"].array.size(), named.size());
+  const Outcome rp = atnet("replay " + log + " --outliers --json");
+  ASSERT_EQ(rp.code, 0) << rp.err;
+  const JsonValue jr = json(rp);
+  int online = 0;
+  for (const auto& o : jr["outliers"].array) online += false_lines.count(static_cast<int>(o["line"].number));
+  EXPECT_GE(online, static_cast<int>(0.9 * false_lines.size()));
+  EXPECT_EQ(atnet("solve " + log + " --outlier-quantile 0.99").code, 2);  // needs --outliers
+  EXPECT_EQ(atnet("solve " + log + " --outliers --outlier-quantile 1.5").code, 2);
 }
 
 }  // namespace

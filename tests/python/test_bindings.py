@@ -323,3 +323,30 @@ def test_shared_logs_solve_and_answer_as_the_cli(log, pair):
     at = sol.relative(*pair)
     close(at.mean, q["mean"])
     close(at.covariance, q["covariance"])
+
+
+def test_solve_with_outliers_names_the_false_closures_as_the_cli(tmp_path):
+    # Ten false loop closures appended to the bundled log (far-off relations between random
+    # frames, each with the information of the log's first loop closure).
+    lines = open(MANHATTAN).read().splitlines()
+    closure = next(l for l in lines if l.startswith("EDGE_SE2") and
+                   abs(int(l.split()[1]) - int(l.split()[2])) > 1)
+    info = closure.split()[6:]
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        i, j = rng.choice(400, 2, replace=False)
+        lines.append("EDGE_SE2 %d %d %.3f %.3f %.3f %s" % (
+            i, j, rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-3, 3), " ".join(info)))
+    log = tmp_path / "false.g2o"
+    log.write_text("\n".join(lines) + "\n")
+    sol = atnet.read(str(log)).solve(outliers=True)
+    ref = cli_json("solve", log, "--outliers")
+    assert [o["line"] for o in sol.outliers] == [o["line"] for o in ref["outliers"]]
+    assert sorted(o["line"] for o in sol.outliers) == list(range(len(lines) - 9, len(lines) + 1))
+    close(sol.chi2, ref["chi2_final"])
+    assert atnet.read(MANHATTAN).solve().outliers is None
+    # The answers are those of the network without them.
+    clean = atnet.read(MANHATTAN).solve()
+    close(sol.relative("0", "399").mean, clean.relative("0", "399").mean, 1e-6)
+    with pytest.raises(TypeError):
+        atnet.read(str(log)).solve(outliers="yes")

@@ -64,6 +64,13 @@ struct RecursiveOptions {
   int threads = 0;
   /// replay(): the χ² gate's probability for the log's sensings (Section 6.2, step 2).
   double gate_probability = 0.99;
+  /// replay(): every loop closure (an AT between two frames already in the map) passes the same
+  /// gate when it arrives: the squared Mahalanobis distance of the AT from the map's prediction,
+  /// with the two covariances summed, against the χ² quantile of gate_probability; a rejected
+  /// one leaves the map unchanged and is reported (the online form of outliers.hpp).
+  bool gate_loop_closures = false;
+  /// ... except odometry (ATs between consecutive frames, is_odometry()), unless this is false.
+  bool trust_odometry = true;
 };
 
 enum class StepKind {
@@ -229,6 +236,8 @@ class RecursiveEstimator {
 struct SensingOutcome {
   std::string name;  ///< the first sensing's name (with "+N" when N more were merged)
   int line = 0;
+  AtId at = -1;      ///< the (first) AT of the network, −1 for a range-bearing sensing
+  bool loop_closure = false;  ///< a loop closure gated by gate_loop_closures (not a sensing)
   int merged = 1;
   bool polar = false;
   bool applied = false;  ///< false: rejected by the gate (or not usable), the map unchanged
@@ -250,7 +259,8 @@ struct ReplayReport {
 /// sensing leaves the map unchanged and is reported in `report`. A sensing that reaches a new
 /// frame (a first sighting) enters as an AT. `after_each` (may be empty) is called after every
 /// AT added with its index and report. Errors name the AT and its line; ATs never reached from
-/// the reference are an error listing them.
+/// the reference are an error listing them. With options.gate_loop_closures, the loop closures
+/// are gated too; the rejected ones (only) are reported, marked loop_closure.
 template <class Pose>
 Expected<RecursiveEstimator<Pose>> replay(
     const Network<Pose>& network, const RecursiveOptions& options = {},

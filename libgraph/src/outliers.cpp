@@ -1,0 +1,403 @@
+// The robust solve: graduated non-convexity with the truncated least-squares cost on the chordal
+// relaxation's two linear stages and the nonlinear problem, then the nonlinear problem on the ATs
+// kept, re-judged until they settle (outliers.hpp).
+#include "atnet/graph/outliers.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <optional>
+
+#include "atnet/gaussian.hpp"
+#include "problem.hpp"
+
+namespace atnet::graph {
+namespace {
+
+using detail::Index;
+using detail::PatternPtr;
+using detail::Weights;
+
+// The weight GNC gives a residual r² at the surrogate's μ for the threshold c² (Yang et al.,
+// the truncated least-squares case): 1 inside μ/(μ+1)·c², 0 past (μ+1)/μ·c², in between
+// c·√(μ(μ+1))/r − μ. As μ grows the band narrows to c² and the weights become 0 or 1.
+double tls_weight(double r2, double c2, double mu) {
+  if (r2 <= mu / (mu + 1.0) * c2) return 1.0;
+  if (r2 >= (mu + 1.0) / mu * c2) return 0.0;
+  return std::sqrt(c2 * mu * (mu + 1.0) / r2) - mu;
+}
+
+// A weight that is neither (near) 0 nor 1: the surrogate has not reached the truncated cost.
+bool undecided(double w) { return w > 1e-6 && w < 1.0 - 1e-6; }
+
+// Graduated non-convexity over the ATs marked `candidate` (the others keep their weight: 1 for a
+// known inlier, 0 for one an earlier stage rejected). `solve(weight)` solves the weighted problem
+// and gives every AT's r². On return the candidates' weights are 1 where r² ≤ c² at the last
+// solve and 0 elsewhere; the count of solves is returned.
+template <class Solve>
+Expected<int> graduated(std::vector<double>& weight, const std::vector<char>& candidate, double c2,
+                        const OutlierOptions& o, double mu_factor, Solve&& solve) {
+  auto r2 = solve(weight);
+  if (!r2) return r2.error();
+  int steps = 1;
+  double worst = 0.0;
+  for (std::size_t k = 0; k < weight.size(); ++k)
+    if (candidate[k]) worst = std::max(worst, r2.value()[k]);
+  if (worst > c2) {
+    // μ₀ makes the surrogate convex over every residual seen (Yang et al., Remark 5).
+    double mu = c2 / (2.0 * worst - c2);
+    for (int s = 0; s < o.max_steps; ++s) {
+      bool open = false;
+      for (std::size_t k = 0; k < weight.size(); ++k) {
+        if (!candidate[k]) continue;
+        weight[k] = tls_weight(r2.value()[k], c2, mu);
+        open = open || undecided(weight[k]);
+      }
+      r2 = solve(weight);
+      if (!r2) return r2.error();
+      ++steps;
+      if (!open) break;
+      mu *= mu_factor;
+    }
+  }
+  for (std::size_t k = 0; k < weight.size(); ++k)
+    if (candidate[k]) weight[k] = r2.value()[k] <= c2 ? 1.0 : 0.0;
+  return steps;
+}
+
+// The information over the two parts of an AT's error: the rotation's marginal (the translation
+// left free, as in the rotation stage) and the translation's given the rotation.
+template <class Pose>
+struct PartInformation {
+  static constexpr int kT = Pose::kDof == 3 ? 2 : 3, kR = Pose::kDof - kT;
+  std::vector<Eigen::Matrix<double, kR, kR>> rotation;
+  std::vector<Eigen::Matrix<double, kT, kT>> translation;
+};
+
+template <class Pose>
+PartInformation<Pose> part_information(const Weights<Pose>& w) {
+  using P = PartInformation<Pose>;
+  constexpr int kT = P::kT, kR = P::kR;
+  P out;
+  out.rotation.resize(w.information.size());
+  out.translation.resize(w.information.size());
+  for (std::size_t k = 0; k < w.information.size(); ++k) {
+    const auto& W = w.information[k];
+    const typename Pose::Covariance S = W.inverse();
+    out.rotation[k] = Eigen::Matrix<double, kR, kR>(S.template bottomRightCorner<kR, kR>()).inverse();
+    out.translation[k] = W.template topLeftCorner<kT, kT>();
+  }
+  return out;
+}
+
+// Each AT's χ² of one part of its error at the poses, with that part's information.
+enum class Part { kRotation, kTranslation };
+template <class Pose>
+std::vector<double> part_chi2(const Network<Pose>& net, const PartInformation<Pose>& parts,
+                              const std::vector<Pose>& poses, Part part) {
+  constexpr int kT = PartInformation<Pose>::kT, kR = PartInformation<Pose>::kR;
+  std::vector<double> r2(net.at_count());
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const auto& e = net.at(k);
+    const auto err = measurement_error(e.at.mean, poses[e.from], poses[e.to]);
+    if (part == Part::kRotation) {
+      const Eigen::Matrix<double, kR, 1> er = err.template tail<kR>();
+      r2[k] = er.dot(parts.rotation[k] * er);
+    } else {
+      const Eigen::Matrix<double, kT, 1> et = err.template head<kT>();
+      r2[k] = et.dot(parts.translation[k] * et);
+    }
+  }
+  return r2;
+}
+
+// Each AT's χ² at the poses (g2o's error, the file's information).
+template <class Pose>
+std::vector<double> at_chi2(const Network<Pose>& net, const Weights<Pose>& w,
+                            const std::vector<Pose>& poses) {
+  std::vector<double> r2(net.at_count());
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    const auto& e = net.at(k);
+    const auto err = measurement_error(e.at.mean, poses[e.from], poses[e.to]);
+    r2[k] = err.dot(w.information[k] * err);
+  }
+  return r2;
+}
+
+// The ATs a stage's solves use. Where the trusted ATs hold every frame to the reference, an AT
+// whose weight has reached 0 leaves the system: a false closure between distant frames would
+// otherwise fill the factor (with half the closures false, the factorisations took 90% of the
+// time). Elsewhere every AT stays, at a floored weight.
+template <class Pose>
+struct Active {
+  Network<Pose> net;
+  std::vector<AtId> of;  // net.at(i) is the full network's AT of[i]
+  std::vector<char> in;  // per AT of the full network: in `net`
+  Weights<Pose> w;       // the full weights of those ATs, scaled by their GNC weights
+  PatternPtr pattern;
+  bool droppable = false;
+  int version = 0;  // counts rebuilds
+};
+
+template <class Pose>
+void rebuild(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
+             const std::vector<double>& weight, const Index& ix) {
+  std::vector<char> keep(net.at_count(), 1);
+  if (a.droppable)
+    for (AtId k = 0; k < net.at_count(); ++k) keep[k] = weight[k] > 0.0;
+  a.net = subnetwork(net, keep);
+  a.in = keep;
+  a.of.clear();
+  a.w.information.clear();
+  a.w.regular.clear();
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (!keep[k]) continue;
+    a.of.push_back(k);
+    a.w.information.push_back(w.information[k]);
+    a.w.regular.push_back(1);
+  }
+  a.w.rotations_exact = false;
+  a.pattern = BlockPattern::analyse(ix.free, detail::block_pairs(a.net, ix));
+  ++a.version;
+}
+
+// Rebuilds when a tenth of the active ATs have weight 0 or an AT left out has regained weight;
+// then scales the weights.
+template <class Pose>
+void update(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
+            const std::vector<double>& weight, const Index& ix) {
+  if (a.droppable) {
+    std::size_t zero = 0;
+    bool back = false;
+    for (AtId k = 0; k < net.at_count(); ++k) {
+      if (a.in[k])
+        zero += weight[k] == 0.0;
+      else
+        back = back || weight[k] > 0.0;
+    }
+    if (back || (zero > 0 && 10 * zero >= a.of.size())) rebuild(a, net, w, weight, ix);
+  }
+  for (std::size_t i = 0; i < a.of.size(); ++i)
+    a.w.information[i] = std::max(weight[a.of[i]], 1e-6) * w.information[a.of[i]];
+}
+
+
+// A frame held only by rejected ATs would leave the kept network disconnected: the rejected ATs
+// that join what the kept ones leave apart come back, the best-fitting (lowest r²) first. (At the
+// optimum such an AT fits exactly: nothing else pulls on the frames it alone holds.)
+template <class Pose>
+void keep_connected(const Network<Pose>& net, std::vector<char>& keep,
+                    const std::vector<double>& r2) {
+  std::vector<int> parent(net.frame_count());
+  for (int f = 0; f < net.frame_count(); ++f) parent[f] = f;
+  auto root = [&](int f) {
+    while (parent[f] != f) f = parent[f] = parent[parent[f]];
+    return f;
+  };
+  for (AtId k = 0; k < net.at_count(); ++k)
+    if (keep[k]) parent[root(net.at(k).from)] = root(net.at(k).to);
+  std::vector<AtId> out;
+  for (AtId k = 0; k < net.at_count(); ++k)
+    if (!keep[k]) out.push_back(k);
+  std::sort(out.begin(), out.end(), [&](AtId a, AtId b) { return r2[a] < r2[b]; });
+  for (AtId k : out) {
+    const int a = root(net.at(k).from), b = root(net.at(k).to);
+    if (a == b) continue;
+    parent[a] = b;
+    keep[k] = 1;
+  }
+}
+
+}  // namespace
+
+template <class Pose>
+bool is_odometry(const Network<Pose>& net, AtId at) {
+  const auto& e = net.at(at);
+  return std::abs(e.from - e.to) == 1;
+}
+
+template <class Pose>
+Network<Pose> subnetwork(const Network<Pose>& net, const std::vector<char>& keep,
+                         const std::vector<Pose>* poses) {
+  Network<Pose> out;
+  const int n = static_cast<int>(std::count(keep.begin(), keep.end(), 1));
+  out.reserve(net.frame_count(), n);
+  for (FrameId f = 0; f < net.frame_count(); ++f) {
+    const auto& fr = net.frame(f);
+    (void)out.add_frame(fr.name, poses ? std::optional<Pose>((*poses)[f]) : fr.initial);
+    out.frames()[f].fixed = fr.fixed;
+    out.frames()[f].field_of_view = fr.field_of_view;
+  }
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (!keep[k]) continue;
+    const auto& e = net.at(k);
+    (void)out.add_at(e.name, e.from, e.to, e.at, e.file_noise, e.line);
+    out.ats().back().kind = e.kind;
+    out.ats().back().tag = e.tag;
+  }
+  out.polar_sensings() = net.polar_sensings();
+  return out;
+}
+
+template <class Pose>
+Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& net,
+                                                         const EstimateOptions& options,
+                                                         const OutlierOptions& o) {
+  constexpr int B = Pose::kDof, kT = B == 3 ? 2 : 3, kR = B - kT;
+  if (!(o.probability > 0.0 && o.probability < 1.0))
+    return Error{"the outlier threshold's probability must be in (0, 1)"};
+  if (!(o.mu_factor > 1.0)) return Error{"GNC's growth of mu must be above 1"};
+  if (net.frame_count() == 0) return Error{"the network is empty"};
+  if (net.at_count() == 0) return Error{"the network has no ATs"};
+  const std::vector<FrameId> ref =
+      options.reference.empty() ? default_reference(net) : options.reference;
+  for (FrameId f : ref)
+    if (f < 0 || f >= net.frame_count()) return Error{"reference frame id out of range"};
+  if (Status s = detail::check_connected(net, ref); !s) return Error{s.message()};
+  auto w = detail::weights_of(net);
+  if (!w) return w.error();
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (!w->regular[k]) {
+      const auto& e = net.at(k);
+      return Error{"AT '" + e.name + "' (" + net.frame(e.from).name + " -> " +
+                   net.frame(e.to).name +
+                   ") has no angular error or a singular covariance: an AT's χ² can be judged only "
+                   "with a full information matrix, so outliers cannot be sought in this network"};
+    }
+  }
+
+  RobustEstimate<Pose> out;
+  out.threshold = chi2_quantile(o.probability, B);
+  const int n = net.at_count();
+  std::vector<char> trusted(n, 0), candidate(n, 0);
+  for (AtId k = 0; k < n; ++k) {
+    trusted[k] = o.trust_odometry && is_odometry(net, k);
+    candidate[k] = !trusted[k];
+    out.trusted += trusted[k];
+  }
+  std::vector<double> weight(n, 1.0);
+  const Index ix = detail::index_frames(net.frame_count(), ref);
+  std::vector<Pose> poses(net.frame_count());
+  for (FrameId f : ref) poses[f] = net.frame(f).initial.value_or(Pose());
+  if (ix.free > 0 && out.trusted < n) {
+    const auto parts = part_information(w.value());
+    Active<Pose> active;
+    {
+      std::vector<char> held(n, 0);
+      for (AtId k = 0; k < n; ++k) held[k] = trusted[k];
+      active.droppable = detail::check_connected(subnetwork(net, held), ref).ok();
+    }
+    rebuild(active, net, w.value(), weight, ix);
+    // Stage 1: the rotations, each step one linear solve of the chordal relaxation.
+    auto rotations = [&](const std::vector<double>& wt) -> Expected<std::vector<double>> {
+      update(active, net, w.value(), wt, ix);
+      if (Status s = detail::chordal_rotations(active.net, ix, active.w, poses, active.pattern); !s)
+        return Error{s.message()};
+      return part_chi2(net, parts, poses, Part::kRotation);
+    };
+    auto s1 = graduated(weight, candidate, chi2_quantile(o.probability, kR), o, o.mu_factor, rotations);
+    if (!s1) return Error{"outliers, rotation stage: " + s1.error().message};
+    // Stage 2: the translations given those rotations (linear), GNC over the ATs stage 1 kept.
+    std::vector<char> left(n, 0);
+    for (AtId k = 0; k < n; ++k) left[k] = candidate[k] && weight[k] > 0.5;
+    auto translations = [&](const std::vector<double>& wt) -> Expected<std::vector<double>> {
+      update(active, net, w.value(), wt, ix);
+      if (Status s = detail::solve_translations(
+              active.net, ix, detail::translation_information(active.net, active.w), poses,
+              active.pattern);
+          !s) {
+        return Error{s.message()};
+      }
+      return part_chi2(net, parts, poses, Part::kTranslation);
+    };
+    auto st = graduated(weight, left, chi2_quantile(o.probability, kT), o, o.mu_factor, translations);
+    if (!st) return Error{"outliers, translation stage: " + st.error().message};
+    // Stage 3: the full problem, GNC over the ATs stage 1 kept (stage 2's verdicts the first
+    // weights), one Gauss-Newton step per μ from the previous step's poses.
+    std::optional<detail::NormalEquations<Pose>> ne;
+    int ne_version = -1;
+    auto full = [&](const std::vector<double>& wt) -> Expected<std::vector<double>> {
+      update(active, net, w.value(), wt, ix);
+      if (ne_version != active.version) {
+        ne.emplace(active.net, ix, active.w, active.pattern);
+        ne->chol.set_threads(detail::factor_threads(options.threads));
+        ne_version = active.version;
+      }
+      ne->linearise(poses, RobustLoss::kNone, 1.0);
+      if (Status s = ne->chol.factorize(); !s) return Error{s.message()};
+      const Eigen::VectorXd delta = ne->chol.solve(-ne->g);
+      if (!delta.allFinite()) return Error{"the Gauss-Newton step is not finite"};
+      for (FrameId f = 0; f < net.frame_count(); ++f) {
+        const int b = ix.block[f];
+        if (b >= 0) poses[f] = plus(poses[f], typename Pose::Tangent(delta.template segment<B>(B * b)));
+      }
+      return at_chi2(net, w.value(), poses);
+    };
+    auto s2 = graduated(weight, left, out.threshold, o, o.mu_factor, full);
+    if (!s2) return Error{"outliers, nonlinear stage: " + s2.error().message};
+    out.gnc_steps = s1.value() + st.value() + s2.value();
+  } else if (ix.free > 0) {
+    // Nothing to judge: the start is the ordinary one.
+    auto init = initial_values(net, ref, Initialisation::kChordal);
+    if (!init) return init.error();
+    poses = std::move(init).value();
+  }
+
+  // Stage 3: the nonlinear problem on the ATs kept, re-judged at each optimum until the set of
+  // kept ATs stops changing.
+  std::vector<char> keep(n, 0);
+  for (AtId k = 0; k < n; ++k) keep[k] = trusted[k] || weight[k] > 0.5;
+  keep_connected(net, keep, at_chi2(net, w.value(), poses));
+  EstimateOptions inner = options;
+  inner.initialisation = Initialisation::kFile;
+  inner.loss = RobustLoss::kNone;
+  inner.reference = ref;
+  out.settled = false;
+  for (int round = 1; round <= o.max_rounds; ++round) {
+    auto e = estimate(subnetwork(net, keep, &poses), inner);
+    if (!e) return Error{"outliers, solving the ATs kept: " + e.error().message};
+    out.rounds = round;
+    poses = std::move(e.value().poses);
+    const auto r2 = at_chi2(net, w.value(), poses);
+    std::vector<char> next(n, 0);
+    for (AtId k = 0; k < n; ++k) next[k] = trusted[k] || r2[k] <= out.threshold;
+    keep_connected(net, next, r2);
+    if (next == keep) {
+      out.settled = true;
+      break;
+    }
+    keep = std::move(next);
+  }
+
+  // The answer: the ordinary solve of the network without the rejected ATs (the caller's start,
+  // which with auto or file is the optimum just reached).
+  out.inliers = subnetwork(net, keep, &poses);
+  EstimateOptions final_options = options;
+  final_options.loss = RobustLoss::kNone;
+  final_options.reference = ref;
+  auto e = estimate(out.inliers, final_options);
+  if (!e) return Error{"outliers, the final solve: " + e.error().message};
+  out.estimate = std::move(e).value();
+  for (FrameId f = 0; f < net.frame_count(); ++f) out.inliers.frames()[f].initial = out.estimate.poses[f];
+  const auto r2 = at_chi2(net, w.value(), out.estimate.poses);
+  for (AtId k = 0; k < n; ++k) {
+    if (keep[k])
+      out.kept.push_back(k);
+    else
+      out.outliers.push_back({k, r2[k], out.threshold});
+  }
+  return out;
+}
+
+#define AT_INSTANTIATE(Pose)                                                                 \
+  template bool is_odometry(const Network<Pose>&, AtId);                                    \
+  template Network<Pose> subnetwork(const Network<Pose>&, const std::vector<char>&,          \
+                                    const std::vector<Pose>*);                               \
+  template Expected<RobustEstimate<Pose>> estimate_without_outliers(                         \
+      const Network<Pose>&, const EstimateOptions&, const OutlierOptions&);
+AT_INSTANTIATE(Pose2)
+AT_INSTANTIATE(Pose3)
+#undef AT_INSTANTIATE
+
+}  // namespace atnet::graph
+
