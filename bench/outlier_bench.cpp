@@ -9,7 +9,9 @@
 //
 // usage: outlier_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--kinds random,local,grouped]
 //                      [--fractions 0.1,0.3,0.5] [--seed N] [--gtsam PATH] [--gtsam-limit S]
-//                      [--no-online] [--json]
+//                      [--no-online] [--noise file|data] [--json]
+// --noise data: atnet's threshold scaled by the noise the loop closures show
+// (OutlierOptions::scale_from_data, the command line's --outlier-noise data).
 // PATH (or the environment variable ATNET_GTSAM_GNC) is a program built on GTSAM outside the
 // project (bench/peers/README.md): `PATH IN.g2o OUT.g2o` solves IN with GNC and writes OUT.
 #include <algorithm>
@@ -92,6 +94,7 @@ struct Row {
   int real_closures = 0, false_closures = 0;
   double clean_s = 0;
   Decisions atnet, online, gtsam;
+  double tls_ratio = NAN;  // the answer's truncated cost over the clean optimum's
   bool have_online = false, have_gtsam = false;
 };
 
@@ -106,7 +109,9 @@ template <class Pose>
 void run_log(const std::string& path, const graph::Network<Pose>& clean,
              const std::vector<std::string>& kinds, const std::vector<double>& fractions,
              std::uint64_t seed, const std::string& gtsam, double gtsam_limit, bool online,
-             std::vector<Row>& rows) {
+             bool noise_from_data, std::vector<Row>& rows) {
+  graph::OutlierOptions oo;
+  oo.scale_from_data = noise_from_data;
   const std::string name = std::filesystem::path(path).stem().string();
   graph::EstimateOptions eo;
   // The clean optimum and its time (best of three).
@@ -129,7 +134,7 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
   {
     Row row{name, "clean", 0.0, real_closures, 0, clean_s};
     const auto t0 = Clock::now();
-    auto r = graph::estimate_without_outliers(clean, eo);
+    auto r = graph::estimate_without_outliers(clean, eo, oo);
     row.atnet.seconds = since(t0);
     if (!r) {
       row.atnet.error = r.error().message;
@@ -168,7 +173,7 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
       const std::set<graph::AtId> planted(c->false_ats.begin(), c->false_ats.end());
       row.false_closures = static_cast<int>(planted.size());
       const auto t0 = Clock::now();
-      auto r = graph::estimate_without_outliers(c->network, eo);
+      auto r = graph::estimate_without_outliers(c->network, eo, oo);
       const double s = since(t0);
       if (!r) {
         row.atnet.error = r.error().message;
@@ -177,6 +182,19 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
         for (const auto& o : r->outliers) rej.push_back(o.at);
         row.atnet = judge(rej, planted);
         row.atnet.ate = ate(r->estimate.poses, opt.poses);
+        // The truncated cost of the answer against the clean optimum's (each false AT at c²):
+        // below 1, the noise model itself prefers the answer (false ATs it cannot tell apart).
+        auto tls = [&](const std::vector<Pose>& p) {
+          double t = 0;
+          for (graph::AtId k = 0; k < c->network.at_count(); ++k) {
+            const auto& e = c->network.at(k);
+            const auto err = graph::measurement_error(e.at.mean, p[e.from], p[e.to]);
+            const double x = err.dot(e.file_noise->information * err);
+            t += graph::is_odometry(c->network, k) ? x : std::min(x, r->threshold);
+          }
+          return t;
+        };
+        row.tls_ratio = tls(r->estimate.poses) / tls(opt.poses);
       }
       row.atnet.seconds = s;
       if (online) {
@@ -254,6 +272,9 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
   }
 }
 
+// A number for the JSON output (null when not finite).
+std::string jnum(double v) { return std::isfinite(v) ? fmt(v, 9) : "null"; }
+
 std::string cell(const Decisions& d, int planted, bool show) {
   if (!show) return "| | | | ";
   if (!d.error.empty()) return "| " + d.error + " | | | ";
@@ -274,7 +295,7 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   std::string gtsam = std::getenv("ATNET_GTSAM_GNC") ? std::getenv("ATNET_GTSAM_GNC") : "";
   double gtsam_limit = 300;
-  bool json = false, online = true;
+  bool json = false, online = true, noise_from_data = false;
   for (int k = 1; k < argc; ++k) {
     const std::string a = argv[k];
     auto next = [&]() -> std::string { return k + 1 < argc ? argv[++k] : ""; };
@@ -287,6 +308,7 @@ int main(int argc, char** argv) {
     else if (a == "--gtsam") gtsam = next();
     else if (a == "--gtsam-limit") gtsam_limit = std::stod(next());
     else if (a == "--no-online") online = false;
+    else if (a == "--noise") noise_from_data = next() == "data";
     else if (a == "--json") json = true;
     else if (a.rfind("--", 0) == 0) {
       std::fprintf(stderr, "outlier_bench: unknown option %s\n", a.c_str());
@@ -309,7 +331,8 @@ int main(int argc, char** argv) {
       continue;
     }
     std::visit([&](const auto& l) {
-      run_log(path, l.network, kinds, fractions, seed, gtsam, gtsam_limit, online, rows);
+      run_log(path, l.network, kinds, fractions, seed, gtsam, gtsam_limit, online, noise_from_data,
+              rows);
     }, r.value());
   }
   if (json) {
@@ -318,15 +341,15 @@ int main(int argc, char** argv) {
       const Row& r = rows[k];
       auto obj = [](const Decisions& d) {
         return "{\"false_named\": " + std::to_string(d.false_named) + ", \"real_rejected\": " +
-               std::to_string(d.real_rejected) + ", \"ate_rms\": " + fmt(d.ate.rms, 6) +
-               ", \"ate_max\": " + fmt(d.ate.max, 6) + ", \"seconds\": " + fmt(d.seconds, 6) +
+               std::to_string(d.real_rejected) + ", \"ate_rms\": " + jnum(d.ate.rms) +
+               ", \"ate_max\": " + jnum(d.ate.max) + ", \"seconds\": " + jnum(d.seconds) +
                ", \"error\": \"" + d.error + "\"}";
       };
       std::printf("%s{\"log\": \"%s\", \"kind\": \"%s\", \"fraction\": %g, \"real_closures\": %d, "
                   "\"false_closures\": %d, \"clean_s\": %g, \"atnet\": %s, \"online\": %s, "
                   "\"gtsam\": %s}",
                   k ? ",\n " : "", r.log.c_str(), r.kind.c_str(), r.fraction, r.real_closures,
-                  r.false_closures, r.clean_s, obj(r.atnet).c_str(),
+                  r.false_closures, r.clean_s, jnum(r.tls_ratio).c_str(), obj(r.atnet).c_str(),
                   r.have_online ? obj(r.online).c_str() : "null",
                   r.have_gtsam ? obj(r.gtsam).c_str() : "null");
     }
@@ -334,14 +357,15 @@ int main(int argc, char** argv) {
     return 0;
   }
   std::printf("| log | case | closures real / false | clean solve s | atnet named | real rejected | "
-              "ATE rms (max) m | s | × clean | online named | real rejected | ATE rms (max) | s "
+              "ATE rms (max) m | s | × clean | TLS cost / clean's | online named | real rejected | ATE rms (max) | s "
               "| GTSAM GNC named | real rejected | ATE rms (max) | s | GTSAM / atnet |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Row& r : rows) {
     const std::string kase = r.kind == "clean" ? "clean" : r.kind + " " + fmt(100 * r.fraction) + "%";
-    std::printf("| %s | %s | %d / %d | %s %s| %s %s%s| %s |\n", r.log.c_str(), kase.c_str(),
+    std::printf("| %s | %s | %d / %d | %s %s| %s | %s %s%s| %s |\n", r.log.c_str(), kase.c_str(),
                 r.real_closures, r.false_closures, fmt(r.clean_s, 3).c_str(),
                 cell(r.atnet, r.false_closures, true).c_str(), fmt(r.atnet.seconds / r.clean_s, 3).c_str(),
+                fmt(r.tls_ratio, 4).c_str(),
                 cell(r.online, r.false_closures, r.have_online).c_str(),
                 cell(r.gtsam, r.false_closures, r.have_gtsam).c_str(),
                 r.have_gtsam && r.gtsam.error.empty() ? fmt(r.gtsam.seconds / r.atnet.seconds, 3).c_str()

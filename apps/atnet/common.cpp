@@ -83,7 +83,7 @@ bool read_common(Args& a, Common& c, std::string& error) {
 std::set<std::string> with_solve_options(std::set<std::string> s) {
   for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
                         "threads", "reference", "relinearise-threshold", "relinearise-interval",
-                        "gate", "groups", "outlier-quantile"}) {
+                        "gate", "groups", "outlier-quantile", "outlier-noise"}) {
     s.insert(n);
   }
   return s;
@@ -188,6 +188,13 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
     if (!s.outliers) return error = "--outlier-quantile goes with --outliers", false;
     if (!(*q > 0 && *q < 1)) return error = "--outlier-quantile must be a probability in (0, 1)", false;
     s.outlier.probability = *q;
+  }
+  if (auto v = a.option("outlier-noise")) {
+    if (!s.outliers) return error = "--outlier-noise goes with --outliers", false;
+    if (*v == "data")
+      s.outlier.scale_from_data = true;
+    else if (*v != "file")
+      return error = "--outlier-noise must be file or data", false;
   }
   s.recursive.gate_loop_closures = s.outliers;
   s.recursive.trust_odometry = s.outlier.trust_odometry;

@@ -239,10 +239,13 @@ Network<Pose> subnetwork(const Network<Pose>& net, const std::vector<char>& keep
   return out;
 }
 
+namespace {
+
+// The robust solve with every threshold scaled by `scale` (the noise's scale, 1 for the file's).
 template <class Pose>
-Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& net,
-                                                         const EstimateOptions& options,
-                                                         const OutlierOptions& o) {
+Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
+                                            const EstimateOptions& options,
+                                            const OutlierOptions& o, double scale) {
   constexpr int B = Pose::kDof, kT = B == 3 ? 2 : 3, kR = B - kT;
   if (!(o.probability > 0.0 && o.probability < 1.0))
     return Error{"the outlier threshold's probability must be in (0, 1)"};
@@ -267,7 +270,8 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
   }
 
   RobustEstimate<Pose> out;
-  out.threshold = chi2_quantile(o.probability, B);
+  out.noise_scale = scale;
+  out.threshold = scale * chi2_quantile(o.probability, B);
   const int n = net.at_count();
   std::vector<char> trusted(n, 0), candidate(n, 0);
   for (AtId k = 0; k < n; ++k) {
@@ -275,6 +279,56 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
     candidate[k] = !trusted[k];
     out.trusted += trusted[k];
   }
+  // The ATs kept, solved and re-judged at each optimum until the set of kept ATs stops changing.
+  // Each round is the ordinary solve of the ATs kept (the caller's start, with the last round's
+  // poses as the file's: with auto, whichever of them and the chordal start of the kept ATs has
+  // the lower χ²), so the last round is the answer.
+  EstimateOptions inner = options;
+  inner.loss = RobustLoss::kNone;
+  inner.reference = ref;
+  struct State {
+    std::vector<char> keep;
+    Estimate<Pose> estimate;
+    std::vector<double> r2;
+    double cost = 0.0;  // the truncated cost Σ min(χ², c²) (odometry untruncated) at the optimum
+    bool settled = false;
+  };
+  auto settle = [&](std::vector<char> keep, std::vector<Pose> start) -> Expected<State> {
+    State st;
+    for (int round = 1; round <= o.max_rounds; ++round) {
+      auto e = estimate(subnetwork(net, keep, &start), inner);
+      if (!e) return Error{"outliers, solving the ATs kept: " + e.error().message};
+      ++out.rounds;
+      start = e.value().poses;
+      st.estimate = std::move(e).value();
+      st.r2 = at_chi2(net, w.value(), start);
+      std::vector<char> next(n, 0);
+      for (AtId k = 0; k < n; ++k) next[k] = trusted[k] || st.r2[k] <= out.threshold;
+      keep_connected(net, next, st.r2);
+      if (next == keep) {
+        st.settled = true;
+        break;
+      }
+      keep = std::move(next);
+      if (round == o.max_rounds) {  // the last kept set, solved
+        auto last = estimate(subnetwork(net, keep, &start), inner);
+        if (!last) return Error{"outliers, solving the ATs kept: " + last.error().message};
+        st.estimate = std::move(last).value();
+        st.r2 = at_chi2(net, w.value(), st.estimate.poses);
+      }
+    }
+    st.keep = std::move(keep);
+    for (AtId k = 0; k < n; ++k) st.cost += trusted[k] ? st.r2[k] : std::min(st.r2[k], out.threshold);
+    return st;
+  };
+  // A stage's verdicts (weights 0/1), settled from its poses.
+  auto settle_verdicts = [&](const std::vector<double>& wt, const std::vector<Pose>& at) {
+    std::vector<char> keep(n, 0);
+    for (AtId k = 0; k < n; ++k) keep[k] = trusted[k] || wt[k] > 0.5;
+    keep_connected(net, keep, at_chi2(net, w.value(), at));
+    return settle(std::move(keep), at);
+  };
+  Expected<State> best = Error{"no stage ran"};
   std::vector<double> weight(n, 1.0);
   const Index ix = detail::index_frames(net.frame_count(), ref);
   std::vector<Pose> poses(net.frame_count());
@@ -295,7 +349,7 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
         return Error{s.message()};
       return part_chi2(net, parts, poses, Part::kRotation);
     };
-    auto s1 = graduated(weight, candidate, chi2_quantile(o.probability, kR), o, o.mu_factor, rotations);
+    auto s1 = graduated(weight, candidate, scale * chi2_quantile(o.probability, kR), o, o.mu_factor, rotations);
     if (!s1) return Error{"outliers, rotation stage: " + s1.error().message};
     // Stage 2: the translations given those rotations (linear), GNC over the ATs stage 1 kept.
     std::vector<char> left(n, 0);
@@ -310,8 +364,13 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
       }
       return part_chi2(net, parts, poses, Part::kTranslation);
     };
-    auto st = graduated(weight, left, chi2_quantile(o.probability, kT), o, o.mu_factor, translations);
+    auto st = graduated(weight, left, scale * chi2_quantile(o.probability, kT), o, o.mu_factor, translations);
     if (!st) return Error{"outliers, translation stage: " + st.error().message};
+    // The linear stages' verdicts are one candidate answer; the nonlinear stage's another (each
+    // wins on some logs: measured on M3500, intel and FR079 with random, local and grouped false
+    // closures); the lower truncated cost is taken.
+    best = settle_verdicts(weight, poses);
+    if (!best) return best.error();
     // Stage 3: the full problem, GNC over the ATs stage 1 kept (stage 2's verdicts the first
     // weights), one Gauss-Newton step per μ from the previous step's poses.
     std::optional<detail::NormalEquations<Pose>> ne;
@@ -336,50 +395,34 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
     auto s2 = graduated(weight, left, out.threshold, o, o.mu_factor, full);
     if (!s2) return Error{"outliers, nonlinear stage: " + s2.error().message};
     out.gnc_steps = s1.value() + st.value() + s2.value();
-  } else if (ix.free > 0) {
-    // Nothing to judge: the start is the ordinary one.
-    auto init = initial_values(net, ref, Initialisation::kChordal);
-    if (!init) return init.error();
-    poses = std::move(init).value();
+    auto other = settle_verdicts(weight, poses);
+    if (!other) return other.error();
+    if (other->cost < best->cost) best = std::move(other);
+  } else {
+    // Nothing to judge: the ordinary solve (from the caller's start).
+    best = settle_verdicts(weight, poses);
+    if (!best) return best.error();
   }
 
-  // Stage 3: the nonlinear problem on the ATs kept, re-judged at each optimum until the set of
-  // kept ATs stops changing.
-  std::vector<char> keep(n, 0);
-  for (AtId k = 0; k < n; ++k) keep[k] = trusted[k] || weight[k] > 0.5;
-  keep_connected(net, keep, at_chi2(net, w.value(), poses));
-  EstimateOptions inner = options;
-  inner.initialisation = Initialisation::kFile;
-  inner.loss = RobustLoss::kNone;
-  inner.reference = ref;
-  out.settled = false;
-  for (int round = 1; round <= o.max_rounds; ++round) {
-    auto e = estimate(subnetwork(net, keep, &poses), inner);
-    if (!e) return Error{"outliers, solving the ATs kept: " + e.error().message};
-    out.rounds = round;
-    poses = std::move(e.value().poses);
-    const auto r2 = at_chi2(net, w.value(), poses);
-    std::vector<char> next(n, 0);
-    for (AtId k = 0; k < n; ++k) next[k] = trusted[k] || r2[k] <= out.threshold;
-    keep_connected(net, next, r2);
-    if (next == keep) {
-      out.settled = true;
-      break;
+  // A local search on the truncated cost: the rejected ATs nearest the threshold come back
+  // together (a set of real closures each a little past it at an optimum bent without them), the
+  // kept set settles again, and the new optimum is taken where its truncated cost is lower.
+  for (double factor : {4.0, 16.0, 64.0}) {
+    std::vector<char> trial = best->keep;
+    bool any = false;
+    for (AtId k = 0; k < n; ++k) {
+      if (!trial[k] && best->r2[k] <= factor * out.threshold) trial[k] = 1, any = true;
     }
-    keep = std::move(next);
+    if (!any) continue;
+    auto s = settle(std::move(trial), best->estimate.poses);
+    if (!s) return s.error();
+    if (s->cost < best->cost * (1 - 1e-9)) best = std::move(s);
   }
-
-  // The answer: the ordinary solve of the network without the rejected ATs (the caller's start,
-  // which with auto or file is the optimum just reached).
-  out.inliers = subnetwork(net, keep, &poses);
-  EstimateOptions final_options = options;
-  final_options.loss = RobustLoss::kNone;
-  final_options.reference = ref;
-  auto e = estimate(out.inliers, final_options);
-  if (!e) return Error{"outliers, the final solve: " + e.error().message};
-  out.estimate = std::move(e).value();
-  for (FrameId f = 0; f < net.frame_count(); ++f) out.inliers.frames()[f].initial = out.estimate.poses[f];
-  const auto r2 = at_chi2(net, w.value(), out.estimate.poses);
+  const std::vector<char>& keep = best->keep;
+  const std::vector<double>& r2 = best->r2;
+  out.settled = best->settled;
+  out.estimate = std::move(best->estimate);
+  out.inliers = subnetwork(net, keep, &out.estimate.poses);
   for (AtId k = 0; k < n; ++k) {
     if (keep[k])
       out.kept.push_back(k);
@@ -387,6 +430,32 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
       out.outliers.push_back({k, r2[k], out.threshold});
   }
   return out;
+}
+
+}  // namespace
+
+template <class Pose>
+Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& net,
+                                                         const EstimateOptions& options,
+                                                         const OutlierOptions& o) {
+  auto first = robust_solve(net, options, o, 1.0);
+  if (!first || !o.scale_from_data) return first;
+  // The noise's scale from the data: the median χ² of every loop closure at the first answer
+  // (robust while fewer than half of them are false) over the χ² distribution's median; then
+  // the whole search again at thresholds of that scale.
+  std::vector<double> judged;
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (o.trust_odometry && is_odometry(net, k)) continue;
+    const auto& e = net.at(k);
+    const auto err = measurement_error(e.at.mean, first->estimate.poses[e.from],
+                                       first->estimate.poses[e.to]);
+    judged.push_back(err.dot(detail::edge_weight(e).information * err));
+  }
+  if (judged.size() < 10) return first;
+  std::nth_element(judged.begin(), judged.begin() + judged.size() / 2, judged.end());
+  const double scale =
+      std::clamp(judged[judged.size() / 2] / chi2_quantile(0.5, Pose::kDof), 1e-6, 1e6);
+  return robust_solve(net, options, o, scale);
 }
 
 #define AT_INSTANTIATE(Pose)                                                                 \

@@ -319,3 +319,39 @@ TEST(Outliers, TheRecursiveGateKeepsFalseClosuresOutOnline) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Outliers, TheNoiseScaleFromTheDataSeesThroughOverstatedCovariances) {
+  // A log whose covariances are 100 times its noise (σ 10× overstated): false closures 1–5 m off
+  // over a few steps hide inside them; with the scale the loop closures show, they do not.
+  auto net = manhattan(1000, 12);
+  for (auto& e : net.ats()) e.at.cov *= 100.0;
+  graph::FalseClosureOptions fo;
+  fo.kind = graph::FalseClosureKind::kLocal;
+  fo.fraction = 0.2;
+  fo.seed = 5;
+  auto c = graph::add_false_closures(net, fo).value();
+  const std::set<AtId> planted(c.false_ats.begin(), c.false_ats.end());
+  auto named = [&](const graph::RobustEstimate<Pose2>& r) {
+    int n = 0;
+    for (const auto& o : r.outliers) n += planted.count(o.at);
+    return n;
+  };
+  auto file = graph::estimate_without_outliers(c.network).value();
+  graph::OutlierOptions data;
+  data.scale_from_data = true;
+  auto scaled = graph::estimate_without_outliers(c.network, {}, data).value();
+  EXPECT_LT(named(file), static_cast<int>(planted.size()));
+  EXPECT_EQ(named(scaled), static_cast<int>(planted.size()));
+  // The scale found is the overstatement (the covariances' 100, within the median's spread).
+  EXPECT_NEAR(std::log10(1.0 / scaled.noise_scale), 2.0, 0.3);
+  EXPECT_NEAR(scaled.threshold, scaled.noise_scale * 11.345, 1e-3 * scaled.threshold);
+  // The price: the median's own spread (and a noise model only as right as its shape) costs a
+  // few real closures more than the file's threshold would (at most 5% here).
+  int real = static_cast<int>(scaled.outliers.size()) - named(scaled), closures = 0;
+  for (AtId k = 0; k < net.at_count(); ++k) closures += !graph::is_odometry(net, k);
+  EXPECT_LE(real, std::max(1, closures / 20)) << real << " of " << closures;
+}
+
+}  // namespace

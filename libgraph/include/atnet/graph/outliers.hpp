@@ -39,6 +39,12 @@ struct OutlierOptions {
   int max_steps = 200;
   /// At most this many nonlinear solves of the kept ATs (each followed by a re-judgement).
   int max_rounds = 10;
+  /// Scale the threshold by the noise the loop closures show (their median χ² over the χ²
+  /// distribution's median: robust while fewer than half are false), for logs whose
+  /// covariances are far from their residuals: the
+  /// file's covariances overstated by a factor k let false ATs within √k of their standard
+  /// deviations through. Off: the file's covariances as they are.
+  bool scale_from_data = false;
 };
 
 /// A rejected AT: its id in the network given, its χ² at the solution of the network without the
@@ -60,7 +66,8 @@ struct RobustEstimate {
   std::vector<Outlier> outliers;
   /// The ordinary solve of `inliers` (the caller's options), poses per frame.
   Estimate<Pose> estimate;
-  double threshold = 0.0;     ///< c² for one AT (its dimension's quantile)
+  double threshold = 0.0;     ///< c² for one AT (its dimension's quantile, × noise_scale)
+  double noise_scale = 1.0;   ///< scale_from_data: the scale found (1 otherwise)
   int trusted = 0;            ///< ATs taken as known inliers (odometry)
   int gnc_steps = 0;          ///< weighted linear solves of the two relaxed stages
   int rounds = 0;             ///< nonlinear solves of the kept ATs
