@@ -134,7 +134,7 @@ const char* kSimulateHelp =
 
 int run_plot(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "skip-bad", "force", "no-ellipses"}),
-         with_solve_options({"svg", "confidence"}));
+         with_outlier_options(with_solve_options({"svg", "confidence"})));
   if (a.flag("help")) return std::fputs(kPlotHelp, stdout), kExitOk;
   Common c;
   SolveOptions so;

@@ -152,7 +152,7 @@ const char* kCompareHelp =
     "                    differently is a row, and where Delta-Y was used, the other means too\n"
     "  --calibrate       calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --outliers        compare on the network without its false ATs (as 'atnet solve\n"
-    "                    --outliers' finds them; they are listed on stderr)\n"
+    "                    --outliers' finds them; listed on stderr and in JSON key outliers)\n"
     "  --degrees --json --skip-bad, and the estimator's options of 'atnet solve'\n";
 
 // --samples N (a fixed number of draws) or --mc-seconds T (a time budget, the default of
@@ -309,7 +309,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
 template <class Pose>
 int compare(const Network<Pose>& net, const std::string& file, const std::string& from,
             const std::string& to, const SolveOptions& so, const Common& c, const McBudget& budget,
-            const ReduceArgs& ra) {
+            const ReduceArgs& ra, const OutlierReport* rejected) {
   auto a = frame_named(net, from, file), b = frame_named(net, to, file);
   if (!a || !b) return kExitUsage;
   auto ro = reduce_options<Pose>(ra);
@@ -437,6 +437,7 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
     Json j;
     j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
     json_warnings(j, warnings);
+    if (rejected) json_outliers(j, *rejected);
     j.key("methods").begin_array();
     for (const auto& e : rows) {
       j.begin_object().key("method").value(e.name);
@@ -508,8 +509,8 @@ int run_mc(const std::vector<std::string>& argv) {
 
 int run_compare(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "json", "degrees", "skip-bad", "verbose", "calibrate"}),
-         with_reduce_options(
-             with_solve_options({"samples", "mc-seconds", "seed", "confidence", "max-angle-sigma"})));
+         with_reduce_options(with_outlier_options(
+             with_solve_options({"samples", "mc-seconds", "seed", "confidence", "max-angle-sigma"}))));
   if (a.flag("help")) return std::fputs(kCompareHelp, stdout), kExitOk;
   Common c;
   SolveOptions so;
@@ -534,12 +535,15 @@ int run_compare(const std::vector<std::string>& argv) {
         }
         // --outliers: every row is of the network without its false ATs (the recursive rows
         // replay that network; `atnet replay --outliers` gates online).
+        std::optional<OutlierReport> rejected;
         if (so.outliers) {
           auto r = remove_outliers_in_place(l.network, so, p[0]);
           if (!r) return say(r.error().message), kExitFailed;
+          rejected = std::move(r).value();
           so.recursive.gate_loop_closures = false;
         }
-        return compare(l.network, p[0], p[1], p[2], so, c, budget, ra);
+        return compare(l.network, p[0], p[1], p[2], so, c, budget, ra,
+                       rejected ? &*rejected : nullptr);
       },
       *net);
 }

@@ -31,6 +31,8 @@ const char* kReplayHelp =
     "                        two covariances summed; a rejected one leaves the map unchanged and\n"
     "                        is listed (JSON key outliers: name line from to d2 threshold)\n"
     "  --suspect-odometry    with --outliers: gate the odometry (consecutive frames) as well\n"
+    "                        (one that brings in a new frame has no prediction to be gated\n"
+    "                        against: only repeated odometry is)\n"
     "  --relinearise-threshold T --relinearise-interval N   as for 'atnet query'\n"
     "  --skip-bad            skip bad ATs (each reported) instead of failing\n"
     "  --json                keys: file steps [{line kind name from to ...}] rejected outliers\n"

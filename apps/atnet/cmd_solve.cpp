@@ -312,7 +312,7 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
 
 int run_solve(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate"}),
-         with_solve_options({"out", "jobs"}));
+         with_outlier_options(with_solve_options({"out", "jobs"})));
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
   SolveOptions so;
   std::string err;
@@ -409,7 +409,7 @@ int run_solve(const std::vector<std::string>& argv) {
 
 int run_query(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "json", "degrees", "skip-bad", "calibrate"}),
-         with_solve_options({"method", "confidence", "pairs", "max-angle-sigma"}));
+         with_outlier_options(with_solve_options({"method", "confidence", "pairs", "max-angle-sigma"})));
   if (a.flag("help")) return std::fputs(kQueryHelp, stdout), kExitOk;
   Common c;
   SolveOptions so;
@@ -420,6 +420,10 @@ int run_query(const std::vector<std::string>& argv) {
   const std::string method = a.option("method").value_or("global");
   if (method != "global" && method != "reduce" && method != "recursive" && method != "unscented")
     return usage_error("--method must be global, reduce, recursive or unscented", kQueryHelp);
+  if (method == "recursive" && (a.option("outlier-quantile") || a.option("outlier-noise")))
+    return usage_error("--method recursive gates each loop closure online at --gate P; "
+                       "--outlier-quantile and --outlier-noise are the batch search's",
+                       kQueryHelp);
   const auto& p = a.positional();
   const auto pairs_file = a.option("pairs");
   if (p.empty() || p.size() % 2 != 1 || (p.size() == 1 && !pairs_file))

@@ -83,7 +83,7 @@ bool read_common(Args& a, Common& c, std::string& error) {
 std::set<std::string> with_solve_options(std::set<std::string> s) {
   for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
                         "threads", "reference", "relinearise-threshold", "relinearise-interval",
-                        "gate", "groups", "outlier-quantile", "outlier-noise"}) {
+                        "gate", "groups"}) {
     s.insert(n);
   }
   return s;
@@ -92,6 +92,12 @@ std::set<std::string> with_solve_options(std::set<std::string> s) {
 std::set<std::string> with_solve_flags(std::set<std::string> s) {
   s.insert("outliers");
   s.insert("suspect-odometry");
+  return s;
+}
+
+std::set<std::string> with_outlier_options(std::set<std::string> s) {
+  s.insert("outlier-quantile");
+  s.insert("outlier-noise");
   return s;
 }
 
@@ -196,6 +202,11 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
     else if (*v != "file")
       return error = "--outlier-noise must be file or data", false;
   }
+  if (s.outliers && s.ceres)
+    return error = "--outliers solves with the native estimator (not --backend ceres)", false;
+  if (s.outliers && s.estimate.loss != RobustLoss::kNone)
+    return error = "--outliers replaces a robust loss (the truncation is its loss): drop --robust",
+           false;
   s.recursive.gate_loop_closures = s.outliers;
   s.recursive.trust_odometry = s.outlier.trust_odometry;
   if (!a.ok()) return error = a.error(), false;
@@ -209,6 +220,8 @@ OutlierReport outlier_report(const atnet::graph::Network<Pose>& net,
   rep.trusted = r.trusted;
   rep.judged = net.at_count() - r.trusted;
   rep.settled = r.settled;
+  rep.noise_scale = r.noise_scale;
+  rep.note = r.note;
   for (const auto& o : r.outliers) {
     const auto& e = net.at(o.at);
     rep.rejected.push_back(
@@ -232,11 +245,14 @@ std::vector<std::string> outlier_lines(const std::string& file, const OutlierRep
   std::string s = file + ": " + std::to_string(r.rejected.size()) + " false AT" +
                   (r.rejected.size() == 1 ? "" : "s") + " rejected of " + std::to_string(r.judged) +
                   " judged" + (r.trusted > 0 ? " (" + std::to_string(r.trusted) + " odometry ATs trusted)" : "");
+  if (r.noise_scale != 1.0)
+    s += ", thresholds at the loop closures' noise (x" + fmt(r.noise_scale, 4) + " the file's)";
   for (std::size_t k = 0; k < r.rejected.size() && k < 10; ++k) {
     const auto& o = r.rejected[k];
     s += std::string(k ? ", " : ": ") + "'" + o.name + "' (" +
          (o.line > 0 ? "line " + std::to_string(o.line) + ", " : "") + o.from + " -> " + o.to +
-         ", χ² " + fmt(o.chi2, 4) + " > " + fmt(o.threshold, 4) + ")";
+         ", χ² " + fmt(o.chi2, 4) + (o.chi2 > o.threshold ? " > " : " <= ") +
+         fmt(o.threshold, 4) + ")";
   }
   if (r.rejected.size() > 10) s += ", ... (" + std::to_string(r.rejected.size() - 10) + " more)";
   out.push_back(s);
@@ -244,6 +260,7 @@ std::vector<std::string> outlier_lines(const std::string& file, const OutlierRep
     out.push_back(file + ": the set of rejected ATs still changed at the last re-judgement; the "
                          "answer is the solve of the ATs kept then");
   }
+  if (!r.note.empty()) out.push_back(file + ": " + r.note);
   return out;
 }
 

@@ -74,6 +74,9 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error);
 std::set<std::string> with_solve_options(std::set<std::string> s);
 /// `s` plus the flags read_solve_options understands (--outliers, --suspect-odometry).
 std::set<std::string> with_solve_flags(std::set<std::string> s);
+/// `s` plus the batch outlier search's options (--outlier-quantile, --outlier-noise), for the
+/// commands that run it (not replay, whose online gate is --gate).
+std::set<std::string> with_outlier_options(std::set<std::string> s);
 
 /// The ATs a robust solve left out, as the reports name them.
 struct RejectedAt {
@@ -86,6 +89,8 @@ struct OutlierReport {
   int judged = 0;   ///< ATs that could be rejected (not trusted odometry)
   int trusted = 0;  ///< odometry taken as known inliers
   bool settled = true;
+  double noise_scale = 1.0;  ///< --outlier-noise data: the scale of the thresholds
+  std::string note;          ///< the search's note (an option it could not follow)
 };
 /// The report of a robust solve of `net`.
 template <class Pose>

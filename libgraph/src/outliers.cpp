@@ -125,7 +125,7 @@ std::vector<double> at_chi2(const Network<Pose>& net, const Weights<Pose>& w,
 }
 
 // The ATs a stage's solves use. Where the trusted ATs hold every frame to the reference, an AT
-// whose weight has reached 0 leaves the system: a false closure between distant frames would
+// whose weight is negligible leaves the system: a false closure between distant frames would
 // otherwise fill the factor (with half the closures false, the factorisations took 90% of the
 // time). Elsewhere every AT stays, at a floored weight.
 template <class Pose>
@@ -139,12 +139,16 @@ struct Active {
   int version = 0;  // counts rebuilds
 };
 
+// A GNC weight below this counts as 0 for the systems' pattern (its pull is below a thousandth of
+// a kept AT's of the same information).
+constexpr double kNegligible = 1e-3;
+
 template <class Pose>
 void rebuild(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
              const std::vector<double>& weight, const Index& ix) {
   std::vector<char> keep(net.at_count(), 1);
   if (a.droppable)
-    for (AtId k = 0; k < net.at_count(); ++k) keep[k] = weight[k] > 0.0;
+    for (AtId k = 0; k < net.at_count(); ++k) keep[k] = weight[k] > kNegligible;
   a.net = subnetwork(net, keep);
   a.in = keep;
   a.of.clear();
@@ -171,29 +175,34 @@ void update(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
     bool back = false;
     for (AtId k = 0; k < net.at_count(); ++k) {
       if (a.in[k])
-        zero += weight[k] == 0.0;
+        zero += weight[k] <= kNegligible;
       else
-        back = back || weight[k] > 0.0;
+        back = back || weight[k] > 10 * kNegligible;  // (hysteresis: no rebuild per flicker)
     }
-    if (back || (zero > 0 && 10 * zero >= a.of.size())) rebuild(a, net, w, weight, ix);
+    if (back || (zero > 0 && 100 * zero >= a.of.size())) rebuild(a, net, w, weight, ix);
   }
-  for (std::size_t i = 0; i < a.of.size(); ++i)
-    a.w.information[i] = std::max(weight[a.of[i]], 1e-6) * w.information[a.of[i]];
+  for (std::size_t i = 0; i < a.of.size(); ++i) {
+    const double wt = weight[a.of[i]];
+    a.w.information[i] = (a.droppable && wt <= kNegligible ? 0.0 : std::max(wt, 1e-6)) *
+                         w.information[a.of[i]];
+  }
 }
 
 
-// A frame held only by rejected ATs would leave the kept network disconnected: the rejected ATs
-// that join what the kept ones leave apart come back, the best-fitting (lowest r²) first. (At the
-// optimum such an AT fits exactly: nothing else pulls on the frames it alone holds.)
+// A frame held only by rejected ATs would be cut off from the reference frames: the rejected ATs
+// that join a part the kept ones leave apart come back, the best-fitting (lowest r²) first. (At
+// the optimum such an AT fits exactly: nothing else pulls on the frames it alone holds.) The
+// reference frames count as joined: two parts each held by a reference frame stay apart.
 template <class Pose>
-void keep_connected(const Network<Pose>& net, std::vector<char>& keep,
-                    const std::vector<double>& r2) {
+void keep_connected(const Network<Pose>& net, const std::vector<FrameId>& ref,
+                    std::vector<char>& keep, const std::vector<double>& r2) {
   std::vector<int> parent(net.frame_count());
   for (int f = 0; f < net.frame_count(); ++f) parent[f] = f;
   auto root = [&](int f) {
     while (parent[f] != f) f = parent[f] = parent[parent[f]];
     return f;
   };
+  for (FrameId f : ref) parent[root(f)] = root(ref.front());
   for (AtId k = 0; k < net.at_count(); ++k)
     if (keep[k]) parent[root(net.at(k).from)] = root(net.at(k).to);
   std::vector<AtId> out;
@@ -235,7 +244,12 @@ Network<Pose> subnetwork(const Network<Pose>& net, const std::vector<char>& keep
     out.ats().back().kind = e.kind;
     out.ats().back().tag = e.tag;
   }
+  // The range-bearing sensings keep their place among the ATs kept.
+  std::vector<int> kept_before(net.at_count() + 1, 0);
+  for (AtId k = 0; k < net.at_count(); ++k) kept_before[k + 1] = kept_before[k] + (keep[k] != 0);
   out.polar_sensings() = net.polar_sensings();
+  for (auto& p : out.polar_sensings())
+    p.after_ats = kept_before[std::clamp(p.after_ats, 0, net.at_count())];
   return out;
 }
 
@@ -250,6 +264,8 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
   if (!(o.probability > 0.0 && o.probability < 1.0))
     return Error{"the outlier threshold's probability must be in (0, 1)"};
   if (!(o.mu_factor > 1.0)) return Error{"GNC's growth of mu must be above 1"};
+  if (o.max_steps < 1 || o.max_rounds < 1)
+    return Error{"the outlier search needs at least one GNC step and one round"};
   if (net.frame_count() == 0) return Error{"the network is empty"};
   if (net.at_count() == 0) return Error{"the network has no ATs"};
   const std::vector<FrameId> ref =
@@ -293,10 +309,17 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
     double cost = 0.0;  // the truncated cost Σ min(χ², c²) (odometry untruncated) at the optimum
     bool settled = false;
   };
-  auto settle = [&](std::vector<char> keep, std::vector<Pose> start) -> Expected<State> {
+  // `start`: the poses to start from (none: the network's own initial poses).
+  auto settle = [&](std::vector<char> keep,
+                    std::optional<std::vector<Pose>> given) -> Expected<State> {
     State st;
+    std::vector<Pose> start;
     for (int round = 1; round <= o.max_rounds; ++round) {
-      auto e = estimate(subnetwork(net, keep, &start), inner);
+      // (after the first round the start is an optimum: no chordal start to compare with)
+      EstimateOptions each = inner;
+      if (round > 1) each.initialisation = Initialisation::kFile;
+      const std::vector<Pose>* from = round > 1 ? &start : given ? &*given : nullptr;
+      auto e = estimate(subnetwork(net, keep, from), each);
       if (!e) return Error{"outliers, solving the ATs kept: " + e.error().message};
       ++out.rounds;
       start = e.value().poses;
@@ -304,7 +327,7 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
       st.r2 = at_chi2(net, w.value(), start);
       std::vector<char> next(n, 0);
       for (AtId k = 0; k < n; ++k) next[k] = trusted[k] || st.r2[k] <= out.threshold;
-      keep_connected(net, next, st.r2);
+      keep_connected(net, ref, next, st.r2);
       if (next == keep) {
         st.settled = true;
         break;
@@ -325,7 +348,7 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
   auto settle_verdicts = [&](const std::vector<double>& wt, const std::vector<Pose>& at) {
     std::vector<char> keep(n, 0);
     for (AtId k = 0; k < n; ++k) keep[k] = trusted[k] || wt[k] > 0.5;
-    keep_connected(net, keep, at_chi2(net, w.value(), at));
+    keep_connected(net, ref, keep, at_chi2(net, w.value(), at));
     return settle(std::move(keep), at);
   };
   Expected<State> best = Error{"no stage ran"};
@@ -399,8 +422,8 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
     if (!other) return other.error();
     if (other->cost < best->cost) best = std::move(other);
   } else {
-    // Nothing to judge: the ordinary solve (from the caller's start).
-    best = settle_verdicts(weight, poses);
+    // Nothing to judge: the ordinary solve, from the caller's start and the file's poses.
+    best = settle(std::vector<char>(n, 1), std::nullopt);
     if (!best) return best.error();
   }
 
@@ -451,7 +474,11 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
                                        first->estimate.poses[e.to]);
     judged.push_back(err.dot(detail::edge_weight(e).information * err));
   }
-  if (judged.size() < 10) return first;
+  if (judged.size() < 10) {
+    first->note = "the noise's scale needs at least 10 loop closures (there are " +
+                  std::to_string(judged.size()) + "): the file's covariances were used";
+    return first;
+  }
   std::nth_element(judged.begin(), judged.begin() + judged.size() / 2, judged.end());
   const double scale =
       std::clamp(judged[judged.size() / 2] / chi2_quantile(0.5, Pose::kDof), 1e-6, 1e6);

@@ -1,9 +1,11 @@
 // Replaying a logged network through the recursive estimator in its order (the ATs as motions
 // and measurements, the sensings through Section 6.2's procedure), as a robot would have met it.
 #include <algorithm>
+#include <limits>
 #include <string>
 #include <vector>
 
+#include "atnet/covariance.hpp"
 #include "atnet/gaussian.hpp"
 #include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
@@ -52,8 +54,23 @@ Expected<SensingOutcome> gate_closure(const RecursiveEstimator<Pose>& est,
   auto pred = est.relative(*a, *b);
   const std::string where = e.line > 0 ? "line " + std::to_string(e.line) + ": " : std::string();
   if (!pred) return Error{where + "loop closure '" + e.name + "': " + pred.error().message};
+  if (Status c = check_covariance(e.at.cov); !c)
+    return Error{where + "loop closure '" + e.name + "': " + c.message()};
   const Eigen::VectorXd nu = minus(e.at.mean, pred->mean);
-  const GateResult g = chi2_gate(nu, pred->cov + e.at.cov, gate);
+  const Eigen::MatrixXd S = pred->cov + e.at.cov;
+  GateResult g;
+  if (est.linear()) {
+    // Rotations exactly known: the gate is on the translation, and a rotation that differs from
+    // the map's fails it (as the sensing procedure's).
+    constexpr int kT = Pose::kDof == 3 ? 2 : 3, kR = Pose::kDof - kT;
+    g = chi2_gate(nu.head(kT), S.topLeftCorner(kT, kT), gate);
+    if (nu.tail(kR).norm() > 1e-9) {
+      g.accepted = false;
+      g.distance_squared = std::numeric_limits<double>::infinity();
+    }
+  } else {
+    g = chi2_gate(nu, S, gate);
+  }
   SensingOutcome out;
   out.name = e.name;
   out.line = e.line;
@@ -62,7 +79,6 @@ Expected<SensingOutcome> gate_closure(const RecursiveEstimator<Pose>& est,
   out.applied = g.accepted;
   out.distance_squared = g.distance_squared;
   out.threshold = g.threshold;
-  if (!g.accepted) out.note = "loop closure rejected by the gate: the map is unchanged";
   return out;
 }
 
@@ -163,8 +179,8 @@ Expected<RecursiveEstimator<Pose>> replay(
         waiting[e.to].push_back(j);
         continue;
       }
-      if (options.gate_loop_closures && known[e.from] && known[e.to] && !est.linear() &&
-          !(options.trust_odometry && is_odometry(net, j))) {
+      if (options.gate_loop_closures && known[e.from] && known[e.to] &&
+          e.kind != AtKind::kSensing && !(options.trust_odometry && is_odometry(net, j))) {
         auto o = gate_closure(est, net, j, options.gate_probability);
         if (!o) return o.error();
         if (!o->applied) {
@@ -181,7 +197,7 @@ Expected<RecursiveEstimator<Pose>> replay(
       done[j] = 1;
       if (e.kind == AtKind::kSensing) {
         SensingOutcome o;
-        o.name = e.name, o.line = e.line, o.applied = true;
+        o.name = e.name, o.line = e.line, o.at = j, o.applied = true;
         o.note = "first sighting: taken as an AT (no prediction to gate it against)";
         rep_out.sensings.push_back(o);
       }

@@ -1,5 +1,6 @@
 #include "atnet/graph/simulate.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <string>
@@ -195,20 +196,40 @@ Expected<CorruptedNetwork<Pose>> add_false_closures(const Network<Pose>& net,
   CorruptedNetwork<Pose> out;
   out.network = subnetwork(net, std::vector<char>(net.at_count(), 0));  // the frames
   out.network.reserve(frames, net.at_count() + count);
-  auto put = [&](int p) {
+  // A false AT's name: "false<k>", or with a further suffix where the network has that name.
+  auto name_of = [&](int p) {
+    std::string name = "false" + std::to_string(p);
+    while (net.find_at(name)) name += "'";
+    return name;
+  };
+  auto put = [&](int p) -> Status {
     const auto& m = net.at(planted[p].model);
-    auto id = out.network.add_at("false" + std::to_string(p), planted[p].i, planted[p].j,
+    auto id = out.network.add_at(name_of(p), planted[p].i, planted[p].j,
                                  ApproxTransform<Pose>{planted[p].mean, m.at.cov}, m.file_noise);
-    if (id) out.false_ats.push_back(id.value());
+    if (!id) return Error{"planting a false loop closure: " + id.error().message};
+    out.false_ats.push_back(id.value());
+    return {};
   };
   for (AtId k = 0; k < net.at_count(); ++k) {
     const auto& e = net.at(k);
-    (void)out.network.add_at(e.name, e.from, e.to, e.at, e.file_noise, e.line);
+    auto id = out.network.add_at(e.name, e.from, e.to, e.at, e.file_noise, e.line);
+    if (!id) return Error{"copying AT '" + e.name + "': " + id.error().message};
     out.network.ats().back().kind = e.kind;
     out.network.ats().back().tag = e.tag;
-    for (int p : after[k]) put(p);
+    for (int p : after[k])
+      if (Status s = put(p); !s) return Error{s.message()};
   }
-  for (int p : after[net.at_count()]) put(p);
+  for (int p : after[net.at_count()])
+    if (Status s = put(p); !s) return Error{s.message()};
+  // The range-bearing sensings keep their place in the log: after as many original ATs.
+  std::vector<int> inserted_before(net.at_count() + 1, 0);
+  for (AtId k = 0; k < net.at_count(); ++k)
+    inserted_before[k + 1] = inserted_before[k] + static_cast<int>(after[k].size());
+  out.network.polar_sensings() = net.polar_sensings();
+  for (auto& p : out.network.polar_sensings()) {
+    const int a = std::clamp(p.after_ats, 0, net.at_count());
+    p.after_ats = a + inserted_before[a];
+  }
   return out;
 }
 

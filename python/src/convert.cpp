@@ -102,14 +102,18 @@ std::vector<std::string> as_arguments(const py::kwargs& kwargs,
       throw py::type_error("unknown option '" + name + "' (options: " + list + ")");
     }
     if (value.is_none()) continue;
-    const bool flag = name == "outliers" || name == "suspect_odometry";  // (flags)
-    if (py::isinstance<py::bool_>(value) != flag) {
+    // The command line's flags take True or False (numpy's bool too), every other option a value.
+    const bool flag = name == "outliers" || name == "suspect_odometry";
+    const bool boolean = py::isinstance<py::bool_>(value) ||
+                         py::str(py::type::of(value)).cast<std::string>().find("numpy.bool") !=
+                             std::string::npos;
+    if (boolean != flag) {
       throw py::type_error(flag ? "option '" + name + "' is True or False"
                                 : "option '" + name + "' takes a value, not True/False");
     }
     for (auto& c : name) c = c == '_' ? '-' : c;
     if (flag) {
-      if (value.cast<bool>()) argv.push_back("--" + name);
+      if (value.attr("__bool__")().cast<bool>()) argv.push_back("--" + name);
       continue;
     }
     argv.push_back("--" + name);
@@ -122,8 +126,9 @@ cli::SolveOptions solve_options(const py::kwargs& kwargs) {
   static const std::vector<std::string> known = {
       "backend", "init", "algorithm", "robust", "robust_scale", "max_iterations",
       "reference", "relinearise_threshold", "relinearise_interval", "gate", "outliers",
-      "suspect_odometry", "outlier_quantile"};
-  cli::Args a(as_arguments(kwargs, known), cli::with_solve_flags({}), cli::with_solve_options({}));
+      "suspect_odometry", "outlier_quantile", "outlier_noise"};
+  cli::Args a(as_arguments(kwargs, known), cli::with_solve_flags({}),
+              cli::with_outlier_options(cli::with_solve_options({})));
   cli::SolveOptions s;
   std::string error;
   if (!a.ok()) throw py::value_error(pythonic(a.error()));

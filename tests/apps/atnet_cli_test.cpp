@@ -1107,8 +1107,9 @@ TEST(Cli, OutliersAreNamedByLineAndLeftOut) {
   // Every false one, and at most 2% of the real loop closures (the truncation's own rate: a
   // real AT past the 0.99 quantile of its χ² goes too).
   for (int line : false_lines) EXPECT_TRUE(named.count(line)) << line;
-  const int real_closures = world.loop_closures;
-  EXPECT_LE(named.size() - false_lines.size(), std::max<std::size_t>(1, real_closures / 50));
+  int real = 0;
+  for (int line : named) real += !false_lines.count(line);
+  EXPECT_LE(real, std::max(1, world.loop_closures / 50));
   EXPECT_EQ(j["warnings"].array.size(), 0u);
   EXPECT_NE(r.err.find(std::to_string(named.size()) + " false ATs rejected"), std::string::npos)
       << r.err;
@@ -1138,8 +1139,23 @@ TEST(Cli, OutliersAreNamedByLineAndLeftOut) {
   ASSERT_EQ(rp.code, 0) << rp.err;
   const JsonValue jr = json(rp);
   int online = 0;
-  for (const auto& o : jr["outliers"].array) online += false_lines.count(static_cast<int>(o["line"].number));
+  for (const auto& o : jr["outliers"].array) {
+    online += false_lines.count(static_cast<int>(o["line"].number));
+    EXPECT_GT(o["d2"].number, o["threshold"].number);
+  }
   EXPECT_GE(online, static_cast<int>(0.9 * false_lines.size()));
+  // The rejected loop closures are in the key rejected too, with their gate's d².
+  int listed = 0;
+  for (const auto& o : jr["rejected"].array) {
+    if (!o["loop_closure"].boolean) continue;
+    ++listed;
+    EXPECT_GT(o["d2"].number, o["threshold"].number);
+  }
+  EXPECT_EQ(listed, static_cast<int>(jr["outliers"].array.size()));
+  EXPECT_EQ(atnet("replay " + log + " --outliers --outlier-quantile 0.9").code, 2);  // --gate
+  EXPECT_EQ(atnet("solve " + log + " --outliers --backend ceres").code, 2);
+  const JsonValue jc = json(atnet("compare " + log + " 0 599 --outliers --samples 0 --json"));
+  EXPECT_EQ(jc["outliers"].array.size(), named.size());
   EXPECT_EQ(atnet("solve " + log + " --outlier-quantile 0.99").code, 2);  // needs --outliers
   EXPECT_EQ(atnet("solve " + log + " --outliers --outlier-quantile 1.5").code, 2);
 }

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "atnet/graph/estimate.hpp"
+#include "atnet/graph/noise.hpp"
 #include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "atnet/graph/residual.hpp"
@@ -67,7 +68,10 @@ template <class Pose>
 double at_chi2(const graph::Edge<Pose>& e, const std::vector<Pose>& poses) {
   const auto err = graph::measurement_error(e.at.mean, poses[e.from], poses[e.to]);
   const typename Pose::Covariance W =
-      e.file_noise ? e.file_noise->information : typename Pose::Covariance(e.at.cov.inverse());
+      e.file_noise ? e.file_noise->information
+                   : graph::information_from_covariance(e.at.mean, e.at.cov,
+                                                        graph::NoiseModel::kG2oLocal)
+                         .value();
   return err.dot(W * err);
 }
 
@@ -247,15 +251,19 @@ TEST(FalseClosures, CountInformationOrderAndGroups) {
   EXPECT_EQ(static_cast<int>(c.false_ats.size()), static_cast<int>(std::lround(0.25 * closures)));
   EXPECT_EQ(c.network.at_count(), net.at_count() + static_cast<int>(c.false_ats.size()));
   std::set<AtId> planted(c.false_ats.begin(), c.false_ats.end());
-  // Each comes after the first AT that reaches its later frame, and no earlier.
+  // Each comes right after the first AT that reaches its later frame (other false ATs aside):
+  // the last original AT before it is that frame's first.
   std::vector<AtId> enters(c.network.frame_count(), -1);
+  AtId last_original = -1;
   for (AtId k = 0; k < c.network.at_count(); ++k) {
     const auto& e = c.network.at(k);
     if (planted.count(k)) {
-      EXPECT_GE(enters[e.from], 0) << e.name;
-      EXPECT_GE(enters[e.to], 0) << e.name;
+      ASSERT_GE(enters[e.from], 0) << e.name;
+      ASSERT_GE(enters[e.to], 0) << e.name;
+      EXPECT_EQ(std::max(enters[e.from], enters[e.to]), last_original) << e.name;
       continue;
     }
+    last_original = k;
     for (auto f : {e.from, e.to})
       if (enters[f] < 0) enters[f] = k;
   }
@@ -305,6 +313,10 @@ TEST(Outliers, TheRecursiveGateKeepsFalseClosuresOutOnline) {
   int named = 0;
   for (AtId k : rejected) named += planted.count(k);
   EXPECT_GE(named, static_cast<int>(0.9 * planted.size()));
+  int closures = 0;
+  for (AtId k = 0; k < c.network.at_count(); ++k)
+    closures += !graph::is_odometry(c.network, k) && !planted.count(k);
+  EXPECT_LE(static_cast<int>(rejected.size()) - named, std::max(1, closures / 20));
   // The map holds exactly the ATs it accepted, and after the final re-linearisation it is the
   // batch optimum of those.
   EXPECT_EQ(map->network().at_count(), c.network.at_count() - static_cast<int>(rejected.size()));

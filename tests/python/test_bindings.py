@@ -333,8 +333,12 @@ def test_solve_with_outliers_names_the_false_closures_as_the_cli(tmp_path):
                    abs(int(l.split()[1]) - int(l.split()[2])) > 1)
     info = closure.split()[6:]
     rng = np.random.default_rng(3)
-    for _ in range(10):
+    added = 0
+    while added < 10:
         i, j = rng.choice(400, 2, replace=False)
+        if abs(int(i) - int(j)) <= 1:  # (consecutive frames: odometry, trusted)
+            continue
+        added += 1
         lines.append("EDGE_SE2 %d %d %.3f %.3f %.3f %s" % (
             i, j, rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-3, 3), " ".join(info)))
     log = tmp_path / "false.g2o"

@@ -33,8 +33,11 @@ struct OutlierOptions {
   double probability = 0.99;
   /// ATs between consecutive frames (odometry, is_odometry()) are known inliers.
   bool trust_odometry = true;
-  /// GNC's growth of μ per step (the paper's 1.4) ...
-  double mu_factor = 1.4;
+  /// GNC's growth of μ per step ... (the paper's is 1.4; 2 was measured better here: with the
+  /// settling after each stage, on M3500, intel and FR079 with 10–50% random, local and grouped
+  /// false closures it named as many or more in every case, all of them at 50% random on M3500
+  /// and intel where 1.4 kept 3 and 1, and took less time in 17 of the 18 cases)
+  double mu_factor = 2.0;
   /// ... for at most this many steps per stage.
   int max_steps = 200;
   /// At most this many nonlinear solves of the kept ATs (each followed by a re-judgement).
@@ -69,9 +72,12 @@ struct RobustEstimate {
   double threshold = 0.0;     ///< c² for one AT (its dimension's quantile, × noise_scale)
   double noise_scale = 1.0;   ///< scale_from_data: the scale found (1 otherwise)
   int trusted = 0;            ///< ATs taken as known inliers (odometry)
-  int gnc_steps = 0;          ///< weighted linear solves of the two relaxed stages
-  int rounds = 0;             ///< nonlinear solves of the kept ATs
+  int gnc_steps = 0;          ///< weighted solves of the three GNC stages (of the last search)
+  int rounds = 0;             ///< ordinary solves of kept sets (of the last search)
   bool settled = true;        ///< false: the kept set still changed at max_rounds
+  /// Said when an option could not be followed (e.g. too few loop closures for the noise's
+  /// scale: the file's covariances were used); empty otherwise.
+  std::string note;
 };
 
 /// True for an AT between frames adjacent in the network's order (ids differing by one: the
@@ -80,9 +86,11 @@ template <class Pose>
 bool is_odometry(const Network<Pose>& network, AtId at);
 
 /// The robust solve. `options` are the ordinary solve's (its start, algorithm, gauge; a robust
-/// loss is not used: the truncation replaces it). Errors: those of estimate(), a probability
-/// outside (0, 1), and a network whose ATs have no angular error or a singular covariance
-/// (their χ² cannot be judged).
+/// loss is not used: the truncation replaces it). The answer is the ordinary solve of the ATs
+/// kept, from the search's poses (with the auto start, the chordal start of the ATs kept where its
+/// χ² is lower): re-solving `inliers` gives it again. Errors: those of estimate(), a probability
+/// outside (0, 1), a growth of μ not above 1, no step or round allowed, and a network whose ATs
+/// have no angular error or a singular covariance (their χ² cannot be judged).
 template <class Pose>
 Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& network,
                                                          const EstimateOptions& options = {},
