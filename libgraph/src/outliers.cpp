@@ -405,8 +405,17 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
         ne->chol.set_threads(detail::factor_threads(options.threads));
         ne_version = active.version;
       }
-      ne->linearise(poses, RobustLoss::kNone, 1.0);
-      if (Status s = ne->chol.factorize(); !s) return Error{s.message()};
+      // A step whose normal equations are not positive definite (far from the optimum, in 3-D)
+      // is damped, as Levenberg-Marquardt would, until they are.
+      Status f = Error{""};
+      for (double damping : {0.0, 1e-8, 1e-6, 1e-4, 1e-2, 1.0}) {
+        ne->linearise(poses, RobustLoss::kNone, 1.0);
+        if (damping > 0)
+          for (int k = 0; k < B * ix.free; ++k)
+            ne->chol.add_diagonal(k, damping * std::max(ne->chol.diagonal(k), 1e-12));
+        if ((f = ne->chol.factorize())) break;
+      }
+      if (!f) return Error{f.message()};
       const Eigen::VectorXd delta = ne->chol.solve(-ne->g);
       if (!delta.allFinite()) return Error{"the Gauss-Newton step is not finite"};
       for (FrameId f = 0; f < net.frame_count(); ++f) {
@@ -416,11 +425,16 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
       return at_chi2(net, w.value(), poses);
     };
     auto s2 = graduated(weight, left, out.threshold, o, o.mu_factor, full);
-    if (!s2) return Error{"outliers, nonlinear stage: " + s2.error().message};
-    out.gnc_steps = s1.value() + st.value() + s2.value();
-    auto other = settle_verdicts(weight, poses);
-    if (!other) return other.error();
-    if (other->cost < best->cost) best = std::move(other);
+    out.gnc_steps = s1.value() + st.value() + (s2 ? s2.value() : 0);
+    if (s2) {
+      auto other = settle_verdicts(weight, poses);
+      if (!other) return other.error();
+      if (other->cost < best->cost) best = std::move(other);
+    } else {
+      // (the linear stages' candidate stands)
+      out.note = "the nonlinear stage failed (" + s2.error().message +
+                 "): the answer is the linear stages' verdicts, settled";
+    }
   } else {
     // Nothing to judge: the ordinary solve, from the caller's start and the file's poses.
     best = settle(std::vector<char>(n, 1), std::nullopt);
