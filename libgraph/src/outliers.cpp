@@ -319,7 +319,14 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
       EstimateOptions each = inner;
       if (round > 1) each.initialisation = Initialisation::kFile;
       const std::vector<Pose>* from = round > 1 ? &start : given ? &*given : nullptr;
-      auto e = estimate(subnetwork(net, keep, from), each);
+      const auto kept = subnetwork(net, keep, from);
+      auto e = estimate(kept, each);
+      if (!e && each.algorithm == Algorithm::kGaussNewton) {
+        // Gauss-Newton can meet singular normal equations far from the optimum (parking-garage
+        // with false closures kept, at its third iteration): Levenberg-Marquardt's damping can't.
+        each.algorithm = Algorithm::kLevenbergMarquardt;
+        e = estimate(kept, each);
+      }
       if (!e) return Error{"outliers, solving the ATs kept: " + e.error().message};
       ++out.rounds;
       start = e.value().poses;

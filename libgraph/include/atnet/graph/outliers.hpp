@@ -46,7 +46,9 @@ struct OutlierOptions {
   /// distribution's median: robust while fewer than half are false), for logs whose
   /// covariances are far from their residuals: the
   /// file's covariances overstated by a factor k let false ATs within √k of their standard
-  /// deviations through. Off: the file's covariances as they are.
+  /// deviations through. Off: the file's covariances as they are. Measured on intel, FR079 and
+  /// M3500: every local false closure named, but 7–20% of the real ones rejected too (their
+  /// residuals are heavier-tailed than the stated covariances' shape): not a default.
   bool scale_from_data = false;
 };
 
