@@ -414,15 +414,15 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
       }
       // A step whose normal equations are not positive definite (far from the optimum, in 3-D)
       // is damped, as Levenberg-Marquardt would, until they are.
-      Status f = Error{""};
+      Status factored = Error{""};
       for (double damping : {0.0, 1e-8, 1e-6, 1e-4, 1e-2, 1.0}) {
         ne->linearise(poses, RobustLoss::kNone, 1.0);
         if (damping > 0)
           for (int k = 0; k < B * ix.free; ++k)
             ne->chol.add_diagonal(k, damping * std::max(ne->chol.diagonal(k), 1e-12));
-        if ((f = ne->chol.factorize())) break;
+        if ((factored = ne->chol.factorize())) break;
       }
-      if (!f) return Error{f.message()};
+      if (!factored) return Error{factored.message()};
       const Eigen::VectorXd delta = ne->chol.solve(-ne->g);
       if (!delta.allFinite()) return Error{"the Gauss-Newton step is not finite"};
       for (FrameId f = 0; f < net.frame_count(); ++f) {
