@@ -101,13 +101,13 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
         // without the rejected ATs (its marginals, its written file).
         atnet::Expected<Estimate<Pose>> e = atnet::Error{""};
         if (so.outliers) {
-          auto r = solve_robust(l.network, so);
-          if (r) {
-            o.outliers = outlier_report(l.network, r.value());
-            l.network = std::move(r->inliers);
-            e = std::move(r->estimate);
+          auto robust = solve_robust(l.network, so);
+          if (robust) {
+            o.outliers = outlier_report(l.network, robust.value());
+            l.network = std::move(robust->inliers);
+            e = std::move(robust->estimate);
           } else {
-            e = r.error();
+            e = robust.error();
           }
         } else {
           e = solve(l.network, so);

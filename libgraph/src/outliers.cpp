@@ -165,8 +165,8 @@ void rebuild(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
   ++a.version;
 }
 
-// Rebuilds when a tenth of the active ATs have weight 0 or an AT left out has regained weight;
-// then scales the weights.
+// Rebuilds when 1% of the active ATs have a negligible weight or an AT left out has regained
+// weight; then scales the weights.
 template <class Pose>
 void update(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
             const std::vector<double>& weight, const Index& ix) {
@@ -487,14 +487,10 @@ Expected<RobustEstimate<Pose>> estimate_without_outliers(const Network<Pose>& ne
   // The noise's scale from the data: the median χ² of every loop closure at the first answer
   // (robust while fewer than half of them are false) over the χ² distribution's median; then
   // the whole search again at thresholds of that scale.
+  const auto r2 = at_chi2(net, detail::weights_of(net).value(), first->estimate.poses);
   std::vector<double> judged;
-  for (AtId k = 0; k < net.at_count(); ++k) {
-    if (o.trust_odometry && is_odometry(net, k)) continue;
-    const auto& e = net.at(k);
-    const auto err = measurement_error(e.at.mean, first->estimate.poses[e.from],
-                                       first->estimate.poses[e.to]);
-    judged.push_back(err.dot(detail::edge_weight(e).information * err));
-  }
+  for (AtId k = 0; k < net.at_count(); ++k)
+    if (!(o.trust_odometry && is_odometry(net, k))) judged.push_back(r2[k]);
   if (judged.size() < 10) {
     first->note = "the noise's scale needs at least 10 loop closures (there are " +
                   std::to_string(judged.size()) + "): the file's covariances were used";

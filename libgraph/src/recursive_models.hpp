@@ -6,10 +6,12 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <limits>
 #include <vector>
 
 #include "atnet/angle.hpp"
 #include "atnet/covariance.hpp"
+#include "atnet/gaussian.hpp"
 #include "atnet/polar.hpp"
 #include "atnet/graph/network.hpp"
 #include "atnet/graph/recursive.hpp"
@@ -87,6 +89,23 @@ void linearise(const Factor<Pose>& f, const std::vector<Pose>& xs, bool linear, 
   e = measurement_error(f.z, xi, xj, &A, &C);
   Ji = A;
   Jj = C;
+}
+
+// Section 6.2's χ² gate of an AT's innovation ν = z ⊖ ẑ with covariance S at `probability`. In a
+// map without angular error the rotations are exact: the gate is on the translation, and a
+// rotation that differs from the map's fails it (d² infinite). The sensing procedure and the
+// replay's loop-closure gate both judge through it.
+template <class Pose>
+GateResult gate_innovation(const Eigen::VectorXd& nu, const Eigen::MatrixXd& S, bool linear,
+                           double probability) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3, kR = Pose::kDof - kT;
+  if (!linear) return chi2_gate(nu, S, probability);
+  GateResult g = chi2_gate(nu.head(kT), S.topLeftCorner(kT, kT), probability);
+  if (nu.tail(kR).norm() > 1e-9) {
+    g.accepted = false;
+    g.distance_squared = std::numeric_limits<double>::infinity();
+  }
+  return g;
 }
 
 }  // namespace atnet::graph::detail

@@ -1,7 +1,6 @@
 // Replaying a logged network through the recursive estimator in its order (the ATs as motions
 // and measurements, the sensings through Section 6.2's procedure), as a robot would have met it.
 #include <algorithm>
-#include <limits>
 #include <string>
 #include <vector>
 
@@ -10,6 +9,7 @@
 #include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "problem.hpp"
+#include "recursive_models.hpp"
 
 namespace atnet::graph {
 
@@ -56,21 +56,8 @@ Expected<SensingOutcome> gate_closure(const RecursiveEstimator<Pose>& est,
   if (!pred) return Error{where + "loop closure '" + e.name + "': " + pred.error().message};
   if (Status c = check_covariance(e.at.cov); !c)
     return Error{where + "loop closure '" + e.name + "': " + c.message()};
-  const Eigen::VectorXd nu = minus(e.at.mean, pred->mean);
-  const Eigen::MatrixXd S = pred->cov + e.at.cov;
-  GateResult g;
-  if (est.linear()) {
-    // Rotations exactly known: the gate is on the translation, and a rotation that differs from
-    // the map's fails it (as the sensing procedure's).
-    constexpr int kT = Pose::kDof == 3 ? 2 : 3, kR = Pose::kDof - kT;
-    g = chi2_gate(nu.head(kT), S.topLeftCorner(kT, kT), gate);
-    if (nu.tail(kR).norm() > 1e-9) {
-      g.accepted = false;
-      g.distance_squared = std::numeric_limits<double>::infinity();
-    }
-  } else {
-    g = chi2_gate(nu, S, gate);
-  }
+  const GateResult g = detail::gate_innovation<Pose>(minus(e.at.mean, pred->mean),
+                                                      pred->cov + e.at.cov, est.linear(), gate);
   SensingOutcome out;
   out.name = e.name;
   out.line = e.line;

@@ -51,7 +51,6 @@ template <class Pose>
 Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense(
     FrameId from, FrameId to, std::span<const ApproxTransform<Pose>> sensings,
     double gate_probability) {
-  constexpr int kT = Pose::kDof == 3 ? 2 : 3, kR = Pose::kDof - kT;
   auto pred = relative(from, to);  // (checks both frames)
   if (!pred) return pred.error();
   if (sensings.empty()) return Error{"no sensings to merge"};
@@ -71,17 +70,8 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense(
   rep.observation_cov = z.cov;
   rep.predicted = pose_vector(pred->mean);
   rep.innovation_cov = pred->cov + z.cov;
-  const VectorXd nu = minus(z.mean, pred->mean);
-  if (linear()) {  // rotations are exact: the gate is on the translation
-    const double gap = nu.tail(kR).norm();
-    rep.gate = chi2_gate(nu.head(kT), rep.innovation_cov.topLeftCorner(kT, kT), gate_probability);
-    if (gap > 1e-9) {
-      rep.gate.accepted = false;
-      rep.gate.distance_squared = std::numeric_limits<double>::infinity();
-    }
-  } else {
-    rep.gate = chi2_gate(nu, rep.innovation_cov, gate_probability);
-  }
+  rep.gate = detail::gate_innovation<Pose>(minus(z.mean, pred->mean), rep.innovation_cov,
+                                           linear(), gate_probability);
   if (!rep.gate.accepted) {
     rep.step.kind = StepKind::kRejected;
     count_rejected();

@@ -71,7 +71,7 @@ Solution solve(const Network& net, const py::kwargs& kwargs) {
             std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         auto s = unwrap(graph::Solution<Pose>::of(n, std::move(e), so.estimate));
         return Solution{std::make_shared<const graph::Solution<Pose>>(std::move(s)), seconds,
-                        net.report.format};
+                        net.report.format, std::nullopt};
       },
       net.net);
 }

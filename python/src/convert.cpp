@@ -1,6 +1,7 @@
 #include "convert.hpp"
 
 #include <cctype>
+#include <set>
 
 #include "args.hpp"
 #include "report.hpp"
@@ -103,7 +104,10 @@ std::vector<std::string> as_arguments(const py::kwargs& kwargs,
     }
     if (value.is_none()) continue;
     // The command line's flags take True or False (numpy's bool too), every other option a value.
-    const bool flag = name == "outliers" || name == "suspect_odometry";
+    static const std::set<std::string> flags = cli::with_solve_flags({});
+    std::string dashed = name;
+    for (auto& c : dashed) c = c == '_' ? '-' : c;
+    const bool flag = flags.count(dashed) > 0;
     const bool boolean = py::isinstance<py::bool_>(value) ||
                          py::str(py::type::of(value)).cast<std::string>().find("numpy.bool") !=
                              std::string::npos;

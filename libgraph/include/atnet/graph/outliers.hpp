@@ -8,14 +8,15 @@
 /// RA-L 2020): a sequence of weighted least-squares solves whose weights move from all-ones
 /// (the convex surrogate) to 0/1 (the truncated cost) as the surrogate's μ grows.
 ///
-/// It runs on the estimator's own relaxation, in three stages: GNC on the chordal relaxation of
-/// the rotations (each step one linear solve), GNC on the translations given those rotations
-/// (again linear), then the full nonlinear problem, solved on the ATs kept and re-judged until
-/// the set of kept ATs no longer changes (an AT whose χ² at that optimum is within c² comes back;
-/// one past it goes). So the start of the nonlinear solve is never bent by the false ATs, and the
-/// answer is exactly the ordinary solve of the network without them. ATs between consecutive
-/// frames (odometry) are trusted by default: never rejected, and they hold the map together while
-/// the loop closures are judged.
+/// It runs on the estimator's own systems, in three stages: GNC on the chordal relaxation of the
+/// rotations, GNC on the translations given those rotations (both linear: one solve a step), then
+/// GNC on the full problem (one Gauss-Newton step per μ). Each stage's verdicts are settled: the
+/// ATs kept are solved the ordinary way and re-judged at that optimum until the set no longer
+/// changes (an AT whose χ² there is within c² comes back; one past it goes), and the lower
+/// truncated cost wins; a local search then tries bringing back the rejected ATs nearest the
+/// threshold together. So no start is bent by the false ATs, and the answer is the ordinary solve
+/// of the network without them. ATs between consecutive frames (odometry) are trusted by default:
+/// never rejected, and they hold the map together while the loop closures are judged.
 #pragma once
 
 #include <string>
