@@ -393,7 +393,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     est.message = "every frame is a reference frame";
     return est;
   }
-  double lambda = 1e-4, nu = 2.0;
+  double lambda = o.initial_damping, nu = 2.0;
   const bool lm = o.algorithm == Algorithm::kLevenbergMarquardt;
   est.reason = StopReason::kIterationLimit;
   for (int it = 1; it <= o.max_iterations; ++it) {
@@ -407,6 +407,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     Eigen::VectorXd delta;
     double new_cost = cost, new_plain = plain;
     std::vector<Pose> trial;
+    double accepted_rho = std::numeric_limits<double>::quiet_NaN();
     for (int attempt = 0; attempt < 20 && !accepted; ++attempt) {
       if (lm) {
         if (attempt > 0) {
@@ -445,6 +446,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
       const double rho = predicted > 0 ? (cost - new_cost) / predicted : -1.0;
       if (rho > 0 && std::isfinite(new_cost)) {
         accepted = true;
+        accepted_rho = rho;
         lambda *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
         nu = 2.0;
       } else {
@@ -452,8 +454,8 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
         nu *= 2.0;
       }
       if (o.on_iteration)
-        o.on_iteration(
-            {it, accepted ? new_plain : plain, lambda, delta.cwiseAbs().maxCoeff(), accepted});
+        o.on_iteration({it, accepted ? new_plain : plain, lambda, delta.cwiseAbs().maxCoeff(),
+                        accepted, predicted > 0 ? rho : std::numeric_limits<double>::quiet_NaN()});
     }
     est.iterations = it;
     const double step = delta.size() ? delta.cwiseAbs().maxCoeff() : 0.0;
@@ -467,7 +469,7 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     cost = new_cost;
     plain = new_plain;
     est.chi2_final = plain;
-    IterationReport rep{it, plain, lm ? lambda : 0.0, step, true};
+    IterationReport rep{it, plain, lm ? lambda : 0.0, step, true, accepted_rho};
     est.history.push_back(rep);
     if (!lm && o.on_iteration) o.on_iteration(rep);
     const double rel = std::abs(old_cost - cost) / std::max(old_cost, 1e-300);

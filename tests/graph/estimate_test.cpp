@@ -179,6 +179,179 @@ TEST(Estimate, Chi2WithoutAngularErrorIsOverTheTranslations) {
   EXPECT_NEAR(chi2(n, e->poses), e->chi2_final, 0);
 }
 
+// ---- the chordal start against a dense computation of the same relaxation ------------------
+// The rotations: minimise Σ w ‖R_j − R_i R_Z‖²_F over unconstrained d×d matrices (frame 0
+// fixed), each AT weighted by a third (2-D: all) of its rotation information's trace, C⁻¹'s
+// rotation block; then each matrix projected onto the nearest rotation (SVD, determinant +1).
+// The translations, with those rotations fixed: minimise Σ ‖R_iᵀ(t_j − t_i) − t_Z‖² weighted by
+// the information's translation block (C⁻¹'s, in the AT's own frame). Solved here densely,
+// without the estimator's sparse systems or its weights' code.
+template <class Pose>
+void chordal_start_is_the_dense_relaxation(const Network<Pose>& net) {
+  constexpr int D = Pose::kDof, d = D == 3 ? 2 : 3;
+  using R = Eigen::Matrix<double, d, d>;
+  const int n = net.frame_count() - 1;  // frame 0 is the reference
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(d * n, d * n), Brot = Eigen::MatrixXd::Zero(d * n, d);
+  const R R0 = net.frame(0).initial.value_or(Pose()).rotation();
+  for (const auto& e : net.ats()) {
+    const typename Pose::Covariance W = e.at.cov.inverse();
+    const double w = W.template bottomRightCorner<D - d, D - d>().trace() / (D - d);
+    const R Rz = e.at.mean.rotation();
+    const int i = e.from - 1, j = e.to - 1;  // residual Y_j − R_zᵀ Y_i with Y = Rᵀ
+    if (i >= 0) A.block<d, d>(d * i, d * i) += w * R::Identity();
+    if (j >= 0) A.block<d, d>(d * j, d * j) += w * R::Identity();
+    if (i >= 0 && j >= 0) {
+      A.block<d, d>(d * i, d * j) -= w * Rz;
+      A.block<d, d>(d * j, d * i) -= w * Rz.transpose();
+    }
+    if (i < 0) Brot.block<d, d>(d * j, 0) += w * Rz.transpose() * R0.transpose();
+    if (j < 0) Brot.block<d, d>(d * i, 0) += w * Rz * R0.transpose();
+  }
+  const Eigen::MatrixXd Y = A.ldlt().solve(Brot);
+  std::vector<R> rot(net.frame_count(), R0);
+  for (int f = 1; f < net.frame_count(); ++f) {
+    const R M = Y.block<d, d>(d * (f - 1), 0).transpose();
+    Eigen::JacobiSVD<R> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    R S = R::Identity();
+    S(d - 1, d - 1) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+    rot[f] = svd.matrixU() * S * svd.matrixV().transpose();
+  }
+  using T = Eigen::Matrix<double, d, 1>;
+  const T t0 = net.frame(0).initial.value_or(Pose()).translation();
+  Eigen::MatrixXd At = Eigen::MatrixXd::Zero(d * n, d * n);
+  Eigen::VectorXd bt = Eigen::VectorXd::Zero(d * n);
+  for (const auto& e : net.ats()) {
+    const typename Pose::Covariance W = e.at.cov.inverse();
+    const R Om = W.template topLeftCorner<d, d>();
+    const R Ri = rot[e.from];
+    const T tz = e.at.mean.translation();
+    const int i = e.from - 1, j = e.to - 1;  // r = R_iᵀ t_j − R_iᵀ t_i − t_Z
+    T c = tz;
+    if (i < 0) c += Ri.transpose() * t0;
+    if (j < 0) c -= Ri.transpose() * t0;
+    const R Ji = -Ri.transpose(), Jj = Ri.transpose();
+    if (i >= 0) {
+      At.block<d, d>(d * i, d * i) += Ji.transpose() * Om * Ji;
+      bt.segment<d>(d * i) += Ji.transpose() * Om * c;
+    }
+    if (j >= 0) {
+      At.block<d, d>(d * j, d * j) += Jj.transpose() * Om * Jj;
+      bt.segment<d>(d * j) += Jj.transpose() * Om * c;
+    }
+    if (i >= 0 && j >= 0) {
+      At.block<d, d>(d * i, d * j) += Ji.transpose() * Om * Jj;
+      At.block<d, d>(d * j, d * i) += Jj.transpose() * Om * Ji;
+    }
+  }
+  const Eigen::VectorXd t = At.ldlt().solve(bt);
+  auto start = initial_values(net, {0}, Initialisation::kChordal);
+  ASSERT_TRUE(start.ok()) << start.error().message;
+  double rot_gap = 0.0, t_gap = 0.0;
+  for (int f = 1; f < net.frame_count(); ++f) {
+    rot_gap = std::max(rot_gap, (start.value()[f].rotation() - rot[f]).norm());
+    t_gap = std::max(t_gap, (start.value()[f].translation() - t.segment<d>(d * (f - 1))).norm());
+  }
+  EXPECT_LT(rot_gap, 1e-9);
+  EXPECT_LT(t_gap, 1e-8 * (1.0 + t.norm()));
+  // And the start is not the answer: the test can tell a start from the optimum.
+  auto opt = estimate(net);
+  ASSERT_TRUE(opt.ok());
+  double moved = 0.0;
+  for (int f = 1; f < net.frame_count(); ++f)
+    moved = std::max(moved, (opt->poses[f].translation() - t.segment<d>(d * (f - 1))).norm());
+  EXPECT_GT(moved, 1e-4);
+}
+
+TEST(Estimate, ChordalStartIsTheDenseRelaxationWithTheInformationsWeights) {
+  test::SyntheticOptions so;
+  so.frames = 60;
+  so.loop_closures = 25;
+  so.sigma = 0.1;
+  // Correlated covariances (the synthetic ATs' own) and weights that differ from AT to AT.
+  chordal_start_is_the_dense_relaxation(test::synthetic_network<Pose2>(so).network);
+  chordal_start_is_the_dense_relaxation(test::synthetic_network<Pose3>(so).network);
+  // An offset, rotated reference frame: the start keeps it.
+  auto s = test::synthetic_network<Pose2>(so);
+  s.network.frames()[0].initial = Pose2(3.0, -1.0, 2.5);
+  chordal_start_is_the_dense_relaxation(s.network);
+  auto s3 = test::synthetic_network<Pose3>(so);
+  s3.network.frames()[0].initial =
+      Pose3(Eigen::Vector3d(1, 2, 3), Eigen::Quaterniond(Eigen::AngleAxisd(2.0, Eigen::Vector3d(1, -1, 2).normalized())));
+  chordal_start_is_the_dense_relaxation(s3.network);
+}
+
+// ---- Levenberg-Marquardt's gain ratio and damping rule ------------------------------------
+// ρ = actual / predicted decrease of χ². Two closed-form limits: (1) with a huge λ the step is a
+// tiny gradient step and both decreases are 2gᵀD⁻¹g/λ to first order, so ρ → 1 whatever the
+// problem; (2) on a network whose ATs agree exactly (zero residual at the truth), started near
+// the truth, the Gauss-Newton model is the true second-order expansion, so ρ = 1 + O(|δ|) for
+// every λ — the damping term λδᵀDδ included. And the rule: accepted iff ρ > 0, then
+// λ ← λ·max(1/3, 1 − (2ρ − 1)³); rejected: λ ← λ·ν, ν doubling.
+template <class Pose>
+void gain_ratio_limits() {
+  test::SyntheticOptions so;
+  so.frames = 40;
+  so.loop_closures = 15;
+  auto s = test::synthetic_network<Pose>(so);
+  auto run = [](const Network<Pose>& net, double lambda0, Initialisation init) {
+    EstimateOptions o;
+    o.algorithm = Algorithm::kLevenbergMarquardt;
+    o.initialisation = init;
+    o.initial_damping = lambda0;
+    o.max_iterations = 30;
+    std::vector<IterationReport> reports;
+    o.on_iteration = [&](const IterationReport& r) { reports.push_back(r); };
+    auto e = estimate(net, o);
+    EXPECT_TRUE(e.ok()) << e.error().message;
+    return std::make_pair(reports, e.ok() ? e->chi2_initial : 0.0);
+  };
+  // (1) A huge damping, from the spanning tree (far from the optimum).
+  {
+    const auto [r, chi2_0] = run(s.network, 1e8, Initialisation::kSpanningTree);
+    ASSERT_FALSE(r.empty());
+    EXPECT_NEAR(r[0].gain_ratio, 1.0, 1e-4);
+    EXPECT_TRUE(r[0].accepted);
+    EXPECT_LT(r[0].chi2, chi2_0);
+    // The rule, attempt by attempt.
+    double lambda = 1e8, nu = 2.0, last = chi2_0;
+    for (const auto& a : r) {
+      SCOPED_TRACE(a.iteration);
+      if (a.accepted) {
+        ASSERT_GT(a.gain_ratio, 0.0);
+        lambda *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * a.gain_ratio - 1.0, 3));
+        nu = 2.0;
+        EXPECT_LT(a.chi2, last);
+        last = a.chi2;
+      } else {
+        EXPECT_FALSE(a.gain_ratio > 0.0);
+        lambda *= nu;
+        nu *= 2.0;
+      }
+      EXPECT_NEAR(a.lambda, lambda, 1e-12 * lambda);
+    }
+  }
+  // (2) Zero residual at the truth, a start 0.01 off: ρ ≈ 1 at small, moderate and large λ.
+  Network<Pose> exact = s.network;
+  for (auto& e : exact.ats()) e.at.mean = between(s.truth[e.from], s.truth[e.to]);
+  Rng rng(4);
+  for (FrameId f = 0; f < exact.frame_count(); ++f) {
+    typename Pose::Tangent v;
+    for (int c = 0; c < Pose::kDof; ++c) v(c) = f == 0 ? 0.0 : 0.01 * rng.normal();
+    exact.frames()[f].initial = plus(s.truth[f], v);
+  }
+  for (double lambda0 : {1e-4, 1.0, 1e3}) {
+    SCOPED_TRACE(lambda0);
+    const auto [r, chi2_0] = run(exact, lambda0, Initialisation::kFile);
+    ASSERT_FALSE(r.empty());
+    EXPECT_TRUE(r[0].accepted);
+    EXPECT_NEAR(r[0].gain_ratio, 1.0, 0.05);
+    EXPECT_LT(r[0].chi2, chi2_0);
+  }
+}
+
+TEST(Estimate, LevenbergMarquardtGainRatioMeetsItsClosedFormLimits2D) { gain_ratio_limits<Pose2>(); }
+TEST(Estimate, LevenbergMarquardtGainRatioMeetsItsClosedFormLimits3D) { gain_ratio_limits<Pose3>(); }
+
 TEST(Estimate, IterationLimitIsReported) {
   const auto s = test::synthetic_network<Pose2>({});
   EstimateOptions o;

@@ -61,6 +61,36 @@ TEST(Trust, AngularLimitAgreesWithAMonteCarloOfChains) {
   EXPECT_TRUE(answer_warnings(a3, "x", o).empty());
 }
 
+// In 3-D the measure is the standard deviation of the most uncertain rotation component (φx, φy,
+// φz), in radians, whichever axis it is on; translations (in metres, however large) do not
+// count, and three rotation components each just below the limit are not added up.
+TEST(Trust, ThreeDimensionalAngularMeasureIsTheLargestRotationComponent) {
+  const TrustOptions o;
+  const double below = std::pow(0.98 * o.max_angle_sigma, 2), above = std::pow(1.02 * o.max_angle_sigma, 2);
+  for (int axis = 3; axis < 6; ++axis) {
+    SCOPED_TRACE(axis);
+    AT3 a;
+    a.cov = Eigen::Matrix<double, 6, 1>(100.0, 100.0, 100.0, 1e-6, 1e-6, 1e-6).asDiagonal();
+    EXPECT_TRUE(answer_warnings(a, "x", o).empty()) << "metres are not radians";
+    a.cov(axis, axis) = above;
+    const auto w = answer_warnings(a, "x", o);
+    ASSERT_EQ(w.size(), 1u);
+    // The message gives that component's σ in degrees.
+    EXPECT_NE(w[0].find(std::to_string(static_cast<int>(std::floor(1.02 * 8.0))) + "."), std::string::npos) << w[0];
+    a.cov(axis, axis) = below;
+    EXPECT_TRUE(answer_warnings(a, "x", o).empty());
+  }
+  AT3 all;
+  all.cov = Eigen::Matrix<double, 6, 1>(0.01, 0.01, 0.01, below, below, below).asDiagonal();
+  EXPECT_TRUE(answer_warnings(all, "x", o).empty()) << "each component is within the limit";
+  // 2-D: θ, and not x or y.
+  AT2 a2;
+  a2.cov = Eigen::Vector3d(100.0, 100.0, below).asDiagonal();
+  EXPECT_TRUE(answer_warnings(a2, "x", o).empty());
+  a2.cov(2, 2) = above;
+  EXPECT_EQ(answer_warnings(a2, "x", o).size(), 1u);
+}
+
 TEST(Trust, DegreesOfFreedomAreTheMeasurementsLessTheUnknowns) {
   test::SyntheticOptions so;
   so.frames = 100;

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,9 +42,14 @@ std::string stop_reason_name(StopReason r);
 struct IterationReport {
   int iteration = 0;
   double chi2 = 0.0;
-  double lambda = 0.0;  ///< LM damping (0 for Gauss-Newton)
+  double lambda = 0.0;  ///< LM damping after this attempt's update (0 for Gauss-Newton)
   double step_norm = 0.0;
   bool accepted = true;
+  /// LM: the attempt's gain ratio ρ, the decrease of χ² over the decrease the damped quadratic
+  /// model predicts (−gᵀδ + λ δᵀDδ, in χ² units). Accepted when ρ > 0; then λ is multiplied by
+  /// max(1/3, 1 − (2ρ − 1)³), else by ν (2, doubling at each rejection in a row). NaN for
+  /// Gauss-Newton and where the model predicts no decrease.
+  double gain_ratio = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct EstimateOptions {
@@ -57,6 +63,8 @@ struct EstimateOptions {
   double relative_chi2_tolerance = 1e-7;
   /// ... or the largest step component is below this.
   double step_tolerance = 1e-10;
+  /// LM: the damping λ of the first attempt (D = the diagonal of the normal equations).
+  double initial_damping = 1e-4;
   RobustLoss loss = RobustLoss::kNone;
   double loss_scale = 1.0;  ///< in units of the whitened error (Huber's δ, Cauchy's c)
   /// Threads for factoring the normal equations; 0: as many as the machine has. The answer is
