@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <string>
 
 #include "atnet/monte_carlo.hpp"
@@ -100,6 +101,34 @@ void threads_change_nothing(int blocks, int loops, std::uint64_t seed) {
     one.add_diagonal(B * bad, 1e6);
     two.add_diagonal(B * bad, 1e6);
   }
+  // Several failing blocks at once, often in different subtrees (so each thread meets its own):
+  // the report is the bad block eliminated first (its place read from the pattern's order), as
+  // one thread reports it. Afterwards both factor again, bitwise alike.
+  Rng pick(seed + 100);
+  for (int trial = 0; trial < 12; ++trial) {
+    std::vector<int> bad;
+    const int count = 2 + trial % 3;
+    while (static_cast<int>(bad.size()) < count) {
+      const int b = static_cast<int>(pick.uniform() * blocks) % blocks;
+      if (std::find(bad.begin(), bad.end(), b) == bad.end()) bad.push_back(b);
+    }
+    for (int b : bad) one.add_diagonal(B * b, -1e6), two.add_diagonal(B * b, -1e6);
+    EXPECT_FALSE(one.factorize().ok());
+    EXPECT_FALSE(two.factorize().ok());
+    EXPECT_EQ(one.failed_block(), two.failed_block()) << "trial " << trial;
+    const auto& order = two.pattern()->order;
+    int first = -1;
+    for (int b : order)
+      if (std::find(bad.begin(), bad.end(), b) != bad.end()) {
+        first = b;
+        break;
+      }
+    EXPECT_EQ(two.failed_block(), first) << "trial " << trial;
+    for (int b : bad) one.add_diagonal(B * b, 1e6), two.add_diagonal(B * b, 1e6);
+  }
+  ASSERT_TRUE(one.factorize().ok());
+  ASSERT_TRUE(two.factorize().ok());
+  EXPECT_EQ((one.solve(rhs) - two.solve(rhs)).cwiseAbs().maxCoeff(), 0.0);
 }
 
 TEST(FixedBlockCholesky, TwoThreadsGiveBitwiseTheFactorOfOne) {

@@ -51,7 +51,33 @@ void grows_as_the_dense_matrix(int r_loop) {
     return grown->update(t.i, t.i >= 0 ? Eigen::MatrixXd(t.Ji.transpose() * U) : Eigen::MatrixXd(),
                          t.j, t.Jj.transpose() * U, -U.transpose() * t.e);
   };
+  // The fill statistic against a symbolic elimination of the terms' block pattern in the grown
+  // factor's order (each new block last: 0, 1, 2, …): L's nonzero blocks below the diagonal are
+  // H's, plus, for each eliminated block, every pair of its later neighbours joined.
+  auto symbolic_nonzeros = [&](int blocks, const std::vector<int>& order) {
+    std::vector<int> place(blocks);
+    for (int k = 0; k < blocks; ++k) place[order[k]] = k;
+    std::vector<std::vector<char>> nz(blocks, std::vector<char>(blocks, 0));
+    for (const auto& t : terms)
+      if (t.i >= 0 && t.i < blocks && t.j < blocks && t.i != t.j)
+        nz[place[t.i]][place[t.j]] = nz[place[t.j]][place[t.i]] = 1;
+    double below = 0;
+    for (int k = 0; k < blocks; ++k)
+      for (int i = k + 1; i < blocks; ++i) {
+        if (!nz[i][k]) continue;
+        ++below;
+        for (int j = k + 1; j < blocks; ++j)
+          if (nz[j][k]) nz[i][j] = nz[j][i] = 1;
+      }
+    return blocks * K * (K + 1) / 2.0 + below * K * K;
+  };
+  auto natural = [](int blocks) {
+    std::vector<int> o(blocks);
+    std::iota(o.begin(), o.end(), 0);
+    return o;
+  };
   auto check = [&](int blocks, const char* what) {
+    EXPECT_EQ(grown->nonzeros(), symbolic_nonzeros(blocks, natural(blocks))) << what << " " << blocks;
     const int d = K * blocks;
     const Eigen::MatrixXd Hd = H.topLeftCorner(d, d);
     const Eigen::VectorXd bd = b.head(d);
@@ -120,6 +146,7 @@ void grows_as_the_dense_matrix(int r_loop) {
   EXPECT_LT((by_updates->dense_product() - H).norm(), 1e-10 * H.norm());
   EXPECT_LT((by_updates->solution() - x).norm(), 1e-9 * (1 + x.norm()));
   EXPECT_NEAR(by_updates->nonzeros(), fresh->nonzeros(), 0.0) << "the same fill in the same order";
+  EXPECT_EQ(fresh->nonzeros(), symbolic_nonzeros(n, order));
 }
 
 TEST(IncrementalCholesky, GrowsAsTheDenseMatrix2) { grows_as_the_dense_matrix<2>(2); }

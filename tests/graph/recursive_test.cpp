@@ -295,6 +295,45 @@ TEST(Recursive, ReplayGatesTheLogsSensings) {
   const auto p1 = rec->poses(), p2 = rec2->poses();
   ASSERT_EQ(p1.size(), p2.size());
   for (std::size_t f = 0; f < p1.size(); ++f) EXPECT_LT(minus(p1[f], p2[f]).norm(), 1e-12);
+  // The polar sensing P (r3 → lm, range and bearing) against its gate computed here: the map's
+  // prediction just before it (the log without P; WRONG was rejected, so without it too),
+  // mapped to range and bearing by their closed forms with a central-difference Jacobian.
+  auto polar_gate = [&](const std::string& log, double range, double bearing, const SensingOutcome& got) {
+    auto before_p = io::parse_network(log.substr(0, log.find("sense_polar")), "p.atn");
+    ASSERT_TRUE(before_p.ok());
+    auto map = replay(std::get<io::Loaded<Pose2>>(before_p.value()).network);
+    ASSERT_TRUE(map.ok());
+    const auto& mn = map->network();
+    const AT2 rel = map->relative(*mn.find_frame("r3"), *mn.find_frame("lm")).value();
+    auto polar = [](const Eigen::Vector2d& t) { return Eigen::Vector2d(t.norm(), std::atan2(t.y(), t.x())); };
+    const Eigen::Vector2d t(rel.mean.x, rel.mean.y), h = polar(t);
+    Eigen::Matrix2d H;
+    for (int c = 0; c < 2; ++c) {
+      Eigen::Vector2d e = Eigen::Vector2d::Zero();
+      e(c) = 1e-6;
+      H.col(c) = (polar(t + e) - polar(t - e)) / 2e-6;
+    }
+    const Eigen::Matrix2d S = H * rel.cov.topLeftCorner<2, 2>() * H.transpose() +
+                              Eigen::Vector2d(0.05 * 0.05, 0.05 * 0.05).asDiagonal().toDenseMatrix();
+    const Eigen::Vector2d v(range - h(0), wrap_angle(bearing - h(1)));
+    const double d2 = v.dot(S.ldlt().solve(v));
+    EXPECT_TRUE(got.polar);
+    EXPECT_NEAR(got.distance_squared, d2, 1e-6 * std::max(1.0, d2));
+    EXPECT_NEAR(got.threshold, chi2_quantile(0.99, 2), 1e-12);
+    EXPECT_EQ(got.applied, d2 <= got.threshold) << d2;
+  };
+  polar_gate(without, 0.49, 1.08, report.sensings[2]);
+  EXPECT_TRUE(report.sensings[2].applied) << "P agrees with the map";
+  // A range 0.4 m short: rejected by the same gate.
+  std::string short_range = without;
+  short_range.replace(short_range.find("lm 0.49 1.08"), 12, "lm 0.09 1.08");
+  auto rs = io::parse_network(short_range, "s.atn");
+  ASSERT_TRUE(rs.ok());
+  ReplayReport report_short;
+  ASSERT_TRUE(replay(std::get<io::Loaded<Pose2>>(rs.value()).network, {}, {}, &report_short).ok());
+  ASSERT_EQ(report_short.sensings.size(), 2u);
+  polar_gate(short_range, 0.09, 1.08, report_short.sensings[1]);
+  EXPECT_FALSE(report_short.sensings[1].applied);
   // A tighter gate rejects the merged pair too; a gate outside (0, 1) is an error.
   RecursiveOptions strict;
   strict.gate_probability = 1e-6;

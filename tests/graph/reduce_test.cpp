@@ -494,9 +494,16 @@ TEST(Reduce, ConsistentDeltaYSidesFitTogetherAndAreTheTrianglesOptimum) {
     const Eigen::Matrix<double, 6, 6> S = (J.transpose() * W * J).inverse();
     EXPECT_LT((dy.merged_a.cov - S.topLeftCorner<3, 3>()).norm(), 1e-6 * S.norm());
     EXPECT_LT((dy.merged_b.cov - S.bottomRightCorner<3, 3>()).norm(), 1e-6 * S.norm());
+    // The third side, q → r: the corners' relation, with the covariance the corners' joint one
+    // carries through the numerical Jacobian of q⁻¹ ⊕ r (the residual's last rows: minus is a
+    // plain difference in 2-D).
+    const Eigen::Matrix<double, 3, 6> Jc = J.bottomRows<3>();
+    EXPECT_LT(minus(dy.merged_c.mean, between(dy.merged_a.mean, dy.merged_b.mean)).norm(), 1e-12);
+    EXPECT_LT((dy.merged_c.cov - Jc * S * Jc.transpose()).norm(), 1e-6 * S.norm());
     // The star still reproduces the sides from p.
     EXPECT_LT(minus(compound(dy.p_to_x, dy.x_to_q).mean, dy.merged_a.mean).norm(), 1e-12);
     EXPECT_LT(minus(compound(dy.p_to_x, dy.x_to_r).mean, dy.merged_b.mean).norm(), 1e-12);
+    EXPECT_LT(minus(compound(reverse(dy.x_to_q), dy.x_to_r).mean, dy.merged_c.mean).norm(), 1e-12);
   }
   EXPECT_GE(gaps, 5);  // the one-pass sides disagree on these triangles: the test can fail
 }

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 namespace atnet::io {
@@ -278,6 +279,83 @@ TEST(Write, RoundTripsToFullPrecision) {
   auto r = parse_network(fig.value(), "fig3");
   EXPECT_FALSE(write_network(as<Pose2>(r).network, Format::kG2o).ok());
 }
+
+// Every pair of formats: a network written in one, read back, written in another and read back
+// again is the network we started from (means to 1e-12, covariances to 1e-9 relative), in 2-D and
+// 3-D, with full correlated covariances (in 3-D rotated, so the writers' noise-model conversions —
+// g2o's local (t, q_vec), TORO's roll-pitch-yaw — are all exercised) and frames' initial poses.
+template <class Pose>
+graph::Network<Pose> random_network(int frames, int ats, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> N;
+  auto pose = [&] {
+    if constexpr (Pose::kDof == 3) {
+      return Pose2(3 * N(rng), 3 * N(rng), 1.2 * N(rng));
+    } else {
+      const Eigen::Vector3d axis = Eigen::Vector3d(N(rng), N(rng), N(rng)).normalized();
+      return Pose3(Eigen::Vector3d(3 * N(rng), 3 * N(rng), 3 * N(rng)),
+                   Eigen::Quaterniond(Eigen::AngleAxisd(1.2 * N(rng), axis)));
+    }
+  };
+  graph::Network<Pose> n;
+  for (int f = 0; f < frames; ++f) EXPECT_TRUE(n.add_frame(std::to_string(f), pose()).ok());
+  n.frames()[0].fixed = true;
+  for (int k = 0; k < ats; ++k) {
+    const int i = k < frames - 1 ? k : static_cast<int>(rng() % frames);
+    int j = k < frames - 1 ? k + 1 : static_cast<int>(rng() % frames);
+    if (j == i) j = (i + 1) % frames;
+    typename Pose::Covariance L = Pose::Covariance::Zero();
+    for (int r = 0; r < Pose::kDof; ++r)
+      for (int c = 0; c <= r; ++c) L(r, c) = r == c ? 0.1 + 0.3 * std::abs(N(rng)) : 0.1 * N(rng);
+    EXPECT_TRUE(n.add_at("e" + std::to_string(k), i, j, ApproxTransform<Pose>{pose(), L * L.transpose()}).ok());
+  }
+  return n;
+}
+
+template <class Pose>
+void expect_near_network(const graph::Network<Pose>& a, const graph::Network<Pose>& b, const std::string& what) {
+  ASSERT_EQ(a.frame_count(), b.frame_count()) << what;
+  ASSERT_EQ(a.at_count(), b.at_count()) << what;
+  for (int f = 0; f < a.frame_count(); ++f) {
+    EXPECT_EQ(a.frame(f).name, b.frame(f).name) << what;
+    ASSERT_TRUE(b.frame(f).initial.has_value()) << what;
+    EXPECT_LT(minus(*a.frame(f).initial, *b.frame(f).initial).norm(), 1e-12) << what << " frame " << f;
+  }
+  double worst = 0.0;
+  for (int e = 0; e < a.at_count(); ++e) {
+    EXPECT_EQ(a.at(e).from, b.at(e).from) << what;
+    EXPECT_EQ(a.at(e).to, b.at(e).to) << what;
+    EXPECT_LT(minus(a.at(e).at.mean, b.at(e).at.mean).norm(), 1e-12) << what << " AT " << e;
+    worst = std::max(worst, (a.at(e).at.cov - b.at(e).at.cov).norm() / a.at(e).at.cov.norm());
+  }
+  EXPECT_LT(worst, 1e-9) << what << ": the worst covariance's relative change";
+}
+
+template <class Pose>
+void every_pair_of_formats() {
+  const auto original = random_network<Pose>(12, 30, Pose::kDof);
+  for (Format first : {Format::kNative, Format::kG2o, Format::kToro}) {
+    for (Format second : {Format::kNative, Format::kG2o, Format::kToro}) {
+      const std::string what = format_name(first) + " then " + format_name(second) + " (" +
+                               std::to_string(Pose::kDof) + " DoF)";
+      auto w1 = write_network(original, first);
+      ASSERT_TRUE(w1.ok()) << what << ": " << w1.error().message;
+      auto r1 = parse_network<Pose>(w1.value(), "one");
+      ASSERT_TRUE(r1.ok()) << what << ": " << r1.error().message;
+      EXPECT_EQ(r1->report.format, first) << what;
+      expect_near_network(original, r1->network, what + ", first read");
+      auto w2 = write_network(r1->network, second);
+      ASSERT_TRUE(w2.ok()) << what << ": " << w2.error().message;
+      auto r2 = parse_network<Pose>(w2.value(), "two");
+      ASSERT_TRUE(r2.ok()) << what << ": " << r2.error().message;
+      EXPECT_EQ(r2->report.format, second) << what;
+      expect_near_network(original, r2->network, what);
+    }
+  }
+}
+
+TEST(Write, EveryPairOfFormatsKeepsTheNetwork2D) { every_pair_of_formats<Pose2>(); }
+TEST(Write, EveryPairOfFormatsKeepsTheNetwork3D) { every_pair_of_formats<Pose3>(); }
 
 TEST(Write, AtomicAndNeverOverwritesUnasked) {
   const auto dir =
