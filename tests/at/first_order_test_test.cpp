@@ -102,6 +102,8 @@ void offsets_and_scales_against_closed_forms(const ApproxTransform<Pose>& claime
     EXPECT_NEAR(t.mean_offset_sigmas(i), 0.3, 0.05 + tol_sigma);
     for (int j = 0; j < d; ++j) {
       if (j != i) EXPECT_LT(std::abs(t.mean_offset_sigmas(j)), 0.3) << j;
+      // The spread is about the sample's own mean: an offset leaves the variances alone.
+      EXPECT_NEAR(t.variance_ratio(j), 1.0, 0.04) << j;
     }
     const double expected_chi2 = N * mu.dot(claimed.cov.ldlt().solve(mu)) + d;
     EXPECT_NEAR(t.mean_chi2, expected_chi2, 0.2 * expected_chi2);
