@@ -73,6 +73,45 @@ BENCHMARK(BM_ReduceSeriesParallel)
     ->Unit(benchmark::kMillisecond)
     ->Complexity();
 
+// k Wheatstone bridges in series, each joined to the next by one AT: no series or parallel step
+// applies, and the joining ATs are bridges of the core (blocks of their own), which deletion must
+// never take. With strategy delete and the exhaustive search (each bridge's 5 ATs are under its
+// limit), every loop-forming AT is tried; the joining ATs are not candidates — a trial without
+// one could not finish. (Treating them as candidates costs nothing measurable: such a trial fails
+// at its first prune. scripts/mutations.txt cites this benchmark for that.)
+graph::Network2 bridges_in_series(int k) {
+  graph::Network2 net;
+  Rng rng(3);
+  auto at = [&] {
+    return AT2{Pose2(1.0 + 0.1 * rng.normal(), 0.1 * rng.normal(), 0.05 * rng.normal()),
+               Eigen::Vector3d(0.02, 0.03, 0.001).asDiagonal()};
+  };
+  int last = net.frame_id("0");
+  for (int b = 0; b < k; ++b) {
+    const std::string p = std::to_string(b);
+    const int w = net.frame_id("w" + p), t = net.frame_id("t" + p), u = net.frame_id("u" + p),
+              v = net.frame_id("v" + p);
+    net.add_at("", last, w, at()).value();  // the joining AT
+    for (auto [i, j] : {std::pair{w, t}, {w, u}, {t, u}, {t, v}, {u, v}}) net.add_at("", i, j, at()).value();
+    last = v;
+  }
+  return net;
+}
+
+void BM_ReduceDeletionPastBridges(benchmark::State& state) {
+  const int k = static_cast<int>(state.range(0));
+  const graph::Network2 net = bridges_in_series(k);
+  graph::ReduceOptions o;
+  o.strategy = graph::ReduceStrategy::kDelete;
+  const auto to = net.find_frame("v" + std::to_string(k - 1)).value();
+  for (auto _ : state) {
+    auto r = graph::reduce(net, 0, to, o);
+    if (!r.ok()) state.SkipWithError(r.error().message.c_str());
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK(BM_ReduceDeletionPastBridges)->Arg(4)->Arg(8)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -1,4 +1,5 @@
 #include "atnet/graph/estimate.hpp"
+#include "atnet/graph/simulate.hpp"
 
 #include <gtest/gtest.h>
 
@@ -305,19 +306,14 @@ void gain_ratio_limits() {
     EXPECT_TRUE(e.ok()) << e.error().message;
     return std::make_pair(reports, e.ok() ? e->chi2_initial : 0.0);
   };
-  // (1) A huge damping, from the spanning tree (far from the optimum).
-  {
-    const auto [r, chi2_0] = run(s.network, 1e8, Initialisation::kSpanningTree);
-    ASSERT_FALSE(r.empty());
-    EXPECT_NEAR(r[0].gain_ratio, 1.0, 1e-4);
-    EXPECT_TRUE(r[0].accepted);
-    EXPECT_LT(r[0].chi2, chi2_0);
-    // The rule, attempt by attempt.
-    double lambda = 1e8, nu = 2.0, last = chi2_0;
+  // The rule, attempt by attempt; returns the smallest gain ratio of an accepted step.
+  auto follows_the_rule = [](const std::vector<IterationReport>& r, double lambda, double last) {
+    double nu = 2.0, smallest = 1e300;
     for (const auto& a : r) {
       SCOPED_TRACE(a.iteration);
       if (a.accepted) {
-        ASSERT_GT(a.gain_ratio, 0.0);
+        EXPECT_GT(a.gain_ratio, 0.0);
+        smallest = std::min(smallest, a.gain_ratio);
         lambda *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * a.gain_ratio - 1.0, 3));
         nu = 2.0;
         EXPECT_LT(a.chi2, last);
@@ -329,6 +325,29 @@ void gain_ratio_limits() {
       }
       EXPECT_NEAR(a.lambda, lambda, 1e-12 * lambda);
     }
+    return smallest;
+  };
+  // (1) A huge damping, from the spanning tree (far from the optimum).
+  {
+    const auto [r, chi2_0] = run(s.network, 1e8, Initialisation::kSpanningTree);
+    ASSERT_FALSE(r.empty());
+    EXPECT_NEAR(r[0].gain_ratio, 1.0, 1e-4);
+    EXPECT_TRUE(r[0].accepted);
+    EXPECT_LT(r[0].chi2, chi2_0);
+    follows_the_rule(r, 1e8, chi2_0);
+  }
+  // (1b) A strongly nonlinear start (14° of heading noise per step, the file's dead-reckoned
+  // poses): steps whose gain ratio is far from 1, where the rule's shape (the cube) matters.
+  if constexpr (Pose::kDof == 3) {
+    ManhattanOptions mo;
+    mo.poses = 300;
+    mo.seed = 2;
+    mo.sigma = {0.05, 0.05, 0.25};
+    const auto w = manhattan_world(mo);
+    ASSERT_TRUE(w.ok());
+    const auto [r, chi2_0] = run(w->network, 1e-4, Initialisation::kFile);
+    ASSERT_FALSE(r.empty());
+    EXPECT_LT(follows_the_rule(r, 1e-4, chi2_0), 0.7) << "no step exercised the update's shape";
   }
   // (2) Zero residual at the truth, a start 0.01 off: ρ ≈ 1 at small, moderate and large λ.
   Network<Pose> exact = s.network;
