@@ -36,6 +36,11 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 
 set(ATNET_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wno-restrict)
+# CI builds with the project's warnings as errors (a fresh build is warning-free: keep it so).
+option(ATNET_WERROR "Treat the project's own warnings as errors" OFF)
+if(ATNET_WERROR)
+  list(APPEND ATNET_WARNINGS -Werror)
+endif()
 
 add_subdirectory(libat)
 add_subdirectory(libgraph)

@@ -17,7 +17,11 @@ add_library(atnet_cli STATIC
   atnet/reduction_report.cpp
 )
 target_include_directories(atnet_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/atnet)
-target_link_libraries(atnet_cli PUBLIC atnet::graph_io atnet::graph_ceres Threads::Threads)
+target_link_libraries(atnet_cli PUBLIC atnet::graph_io Threads::Threads)
+if(ATNET_HAVE_CERES)  # --backend ceres
+  target_link_libraries(atnet_cli PUBLIC atnet::graph_ceres)
+  target_compile_definitions(atnet_cli PUBLIC ATNET_HAVE_CERES=1)
+endif()
 target_compile_options(atnet_cli PRIVATE ${ATNET_WARNINGS})
 
 # The program. Its numerical libraries (Ceres, glog, gflags, SuiteSparse, LAPACK/BLAS on ATLAS and
@@ -35,8 +39,12 @@ set(atnet_static_archives)
 # runtime's operator new, which a static C++ runtime would shadow.)
 if(ATNET_STATIC_NUMERICS AND NOT ATNET_SANITIZE AND NOT ATNET_FUZZ)
   # In link order: each archive before the ones it needs.
-  foreach(name ceres glog gflags cholmod amd camd ccolamd colamd suitesparseconfig cxsparse lapack
-               f77blas cblas atlas)
+  set(atnet_ceres_archives)
+  if(ATNET_HAVE_CERES)
+    set(atnet_ceres_archives ceres glog gflags)
+  endif()
+  foreach(name ${atnet_ceres_archives} cholmod amd camd ccolamd colamd suitesparseconfig cxsparse
+               lapack f77blas cblas atlas)
     find_library(ATNET_STATIC_${name} NAMES lib${name}.a)
     if(NOT ATNET_STATIC_${name})
       set(atnet_static_archives)
@@ -57,8 +65,12 @@ if(ATNET_STATIC_NUMERICS AND NOT ATNET_SANITIZE AND NOT ATNET_FUZZ)
   endforeach()
   # No static archive of METIS, and glog's unwinder is built without PIC: shared, both.
   find_library(ATNET_SHARED_metis NAMES metis libmetis.so.5)
-  find_library(ATNET_SHARED_unwind NAMES unwind libunwind.so.8)
-  if(atnet_static_archives AND (NOT ATNET_SHARED_metis OR NOT ATNET_SHARED_unwind))
+  set(atnet_unwind)  # (glog's, so only with Ceres)
+  if(ATNET_HAVE_CERES)
+    find_library(ATNET_SHARED_unwind NAMES unwind libunwind.so.8)
+    set(atnet_unwind ${ATNET_SHARED_unwind})
+  endif()
+  if(atnet_static_archives AND (NOT ATNET_SHARED_metis OR (ATNET_HAVE_CERES AND NOT atnet_unwind)))
     message(STATUS "atnet: METIS or libunwind not found: the atnet program links shared libraries")
     set(atnet_static_archives)
   endif()
@@ -68,10 +80,14 @@ if(atnet_static_archives)
   # The project's own libraries by file, in dependency order, then the archives: CMake's
   # transitive linking would put the shared CHOLMOD, LAPACK and glog first.
   target_link_libraries(atnet PRIVATE
-    $<TARGET_FILE:atnet_cli> $<TARGET_FILE:graph_io> $<TARGET_FILE:graph_ceres> $<TARGET_FILE:graph>
-    $<TARGET_FILE:at> ${atnet_static_archives} ${ATNET_SHARED_metis} ${ATNET_SHARED_unwind}
+    $<TARGET_FILE:atnet_cli> $<TARGET_FILE:graph_io>
+    $<$<BOOL:${ATNET_HAVE_CERES}>:$<TARGET_FILE:graph_ceres>> $<TARGET_FILE:graph>
+    $<TARGET_FILE:at> ${atnet_static_archives} ${ATNET_SHARED_metis} ${atnet_unwind}
     Threads::Threads ${CMAKE_DL_LIBS} rt m)
-  add_dependencies(atnet atnet_cli graph_io graph_ceres graph at)
+  add_dependencies(atnet atnet_cli graph_io graph at)
+  if(ATNET_HAVE_CERES)
+    add_dependencies(atnet graph_ceres)
+  endif()
   # The C++ runtime too: resolving the program's thousands of libstdc++ symbols was most of
   # the dynamic loader's share of a start.
   target_link_options(atnet PRIVATE -static-libstdc++ -static-libgcc)

@@ -153,9 +153,7 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
   for (graph::FrameId f = 0; f < clean.frame_count(); ++f) at_optimum.frames()[f].initial = opt.poses[f];
   for (const auto& kind_name : kinds) {
     graph::FalseClosureOptions fo;
-    fo.kind = kind_name == "local"     ? graph::FalseClosureKind::kLocal
-              : kind_name == "grouped" ? graph::FalseClosureKind::kGrouped
-                                       : graph::FalseClosureKind::kRandom;
+    fo.kind = graph::parse_option<graph::FalseClosureKind>("kind", kind_name).value();
     for (double fraction : fractions) {
       fo.fraction = fraction;
       fo.seed = seed;

@@ -20,6 +20,8 @@ add_library(graph
   src/solution.cpp
   src/calibrate.cpp
   src/outliers.cpp
+  src/options.cpp
+  src/query.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -30,6 +32,13 @@ if(NOT TARGET atnet::cholmod)
 endif()
 target_link_libraries(graph PUBLIC atnet::at PRIVATE atnet::cholmod Threads::Threads)
 target_compile_options(graph PRIVATE ${ATNET_WARNINGS})
+# The internal headers (src/: the factorisations, the ordering, the kernels, the problem's
+# plumbing) are not installed; the project's own tests and benchmarks reach them through this
+# target, never through atnet::graph.
+add_library(graph_internals INTERFACE)
+add_library(atnet::graph_internals ALIAS graph_internals)
+target_include_directories(graph_internals INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(graph_internals INTERFACE atnet::graph)
 
 # libgraph/io: the file formats (the only part of the libraries that touches files).
 add_library(graph_io io/src/network_io.cpp)
@@ -39,28 +48,47 @@ target_include_directories(graph_io PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOU
 target_link_libraries(graph_io PUBLIC atnet::graph)
 target_compile_options(graph_io PRIVATE ${ATNET_WARNINGS})
 
-# libgraph/ceres: the same problem through Ceres (the independent cross-check backend).
-find_package(Ceres REQUIRED)
-add_library(graph_ceres ceres/src/ceres_backend.cpp)
-add_library(atnet::graph_ceres ALIAS graph_ceres)
-target_include_directories(graph_ceres PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/ceres/include>
-                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(graph_ceres PUBLIC atnet::graph PRIVATE Ceres::ceres)
-target_compile_options(graph_ceres PRIVATE ${ATNET_WARNINGS})
+# libgraph/ceres: the same problem through Ceres (the independent cross-check backend), built
+# when Ceres is found; the core libraries and the command line do not need it.
+find_package(Ceres QUIET)
+if(Ceres_FOUND)
+  set(ATNET_HAVE_CERES ON PARENT_SCOPE)
+  set(ATNET_HAVE_CERES ON)
+  add_library(graph_ceres ceres/src/ceres_backend.cpp)
+  add_library(atnet::graph_ceres ALIAS graph_ceres)
+  target_include_directories(graph_ceres PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/ceres/include>
+                                                $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(graph_ceres PUBLIC atnet::graph PRIVATE Ceres::ceres)
+  target_compile_options(graph_ceres PRIVATE ${ATNET_WARNINGS})
+else()
+  set(ATNET_HAVE_CERES OFF PARENT_SCOPE)
+  set(ATNET_HAVE_CERES OFF)
+  message(STATUS "Ceres not found: the Ceres backend (atnet::graph_ceres, --backend ceres) is left out")
+endif()
 
-# atnet::atnet: everything (<atnet/atnet.hpp> and the Ceres backend) for programs built on atnet.
+# atnet::atnet: everything (<atnet/atnet.hpp>, and the Ceres backend when built) for programs
+# built on atnet.
 add_library(atnet_all INTERFACE)
 add_library(atnet::atnet ALIAS atnet_all)
-target_link_libraries(atnet_all INTERFACE atnet::graph_io atnet::graph_ceres)
+target_link_libraries(atnet_all INTERFACE atnet::graph_io)
+if(ATNET_HAVE_CERES)
+  target_link_libraries(atnet_all INTERFACE atnet::graph_ceres)
+endif()
 set_target_properties(atnet_all PROPERTIES EXPORT_NAME atnet)
 
 # The installed package: headers under include/atnet, the libraries, and a CMake config package
-# (lib/cmake/atnet) that finds Eigen, Ceres and CHOLMOD itself.
-install(TARGETS at graph graph_io graph_ceres atnet_all EXPORT atnetTargets
+# (lib/cmake/atnet) that finds Eigen, CHOLMOD and (when the backend was built) Ceres itself.
+set(atnet_installed at graph graph_io atnet_all)
+set(atnet_header_dirs ${PROJECT_SOURCE_DIR}/libat/include ${CMAKE_CURRENT_SOURCE_DIR}/include
+                      ${CMAKE_CURRENT_SOURCE_DIR}/io/include)
+if(ATNET_HAVE_CERES)
+  list(APPEND atnet_installed graph_ceres)
+  list(APPEND atnet_header_dirs ${CMAKE_CURRENT_SOURCE_DIR}/ceres/include)
+endif()
+install(TARGETS ${atnet_installed} EXPORT atnetTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-foreach(dir ${PROJECT_SOURCE_DIR}/libat/include ${CMAKE_CURRENT_SOURCE_DIR}/include
-            ${CMAKE_CURRENT_SOURCE_DIR}/io/include ${CMAKE_CURRENT_SOURCE_DIR}/ceres/include)
+foreach(dir ${atnet_header_dirs})
   install(DIRECTORY ${dir}/atnet DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 endforeach()
 set(ATNET_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/atnet)

@@ -13,9 +13,14 @@ endif()
 set(ATNET_PYTHON_BUILT ON PARENT_SCOPE)
 
 # The libraries go into the extension module, a shared object: position-independent code.
-set_target_properties(at graph graph_io graph_ceres atnet_cli PROPERTIES
-  POSITION_INDEPENDENT_CODE ON)
+set_target_properties(at graph graph_io atnet_cli PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(ATNET_HAVE_CERES)
+  set_target_properties(graph_ceres PROPERTIES POSITION_INDEPENDENT_CODE ON)
+endif()
 set(ATNET_PYTHON_DIR ${PROJECT_BINARY_DIR}/python/atnet)
+# No link-time optimisation of the bindings (pybind11 adds it unless this is defined): the work is in
+# the libraries, and its serial LTRANS step printed a linker warning in every build.
+set(CMAKE_INTERPROCEDURAL_OPTIMIZATION OFF)
 pybind11_add_module(_atnet MODULE
   src/module.cpp
   src/convert.cpp

@@ -49,27 +49,32 @@ add_executable(graph_tests
   graph/solution_test.cpp
   graph/calibrate_test.cpp
   graph/outliers_test.cpp
+  graph/options_test.cpp
+  graph/query_test.cpp
   graph/io/network_io_test.cpp
 )
-target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
+target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet::graph_internals atnet_test_support GTest::gtest_main)
 target_compile_definitions(graph_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 gtest_discover_tests(graph_tests DISCOVERY_TIMEOUT 60)
 
-add_executable(ceres_tests graph/ceres/ceres_backend_test.cpp)
-target_link_libraries(ceres_tests PRIVATE atnet::graph_ceres atnet::graph_io atnet_test_support GTest::gtest_main)
-target_compile_definitions(ceres_tests PRIVATE
-  ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
-  ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-gtest_discover_tests(ceres_tests DISCOVERY_TIMEOUT 60)
+if(ATNET_HAVE_CERES)
+  add_executable(ceres_tests graph/ceres/ceres_backend_test.cpp)
+  target_link_libraries(ceres_tests PRIVATE atnet::graph_ceres atnet::graph_io atnet_test_support GTest::gtest_main)
+  target_compile_definitions(ceres_tests PRIVATE
+    ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+  gtest_discover_tests(ceres_tests DISCOVERY_TIMEOUT 60)
+endif()
 
 add_executable(cli_tests apps/atnet_cli_test.cpp)
 target_link_libraries(cli_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
 target_compile_definitions(cli_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   ATNET_BINARY="$<TARGET_FILE:atnet>"
-  ATNET_CORPUS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/corpus/bad")
+  ATNET_CORPUS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/corpus/bad"
+  ATNET_HAVE_CERES=$<BOOL:${ATNET_HAVE_CERES}>)
 add_dependencies(cli_tests atnet)
 gtest_discover_tests(cli_tests DISCOVERY_TIMEOUT 60)
 
@@ -98,4 +103,12 @@ if(ATNET_PYTHON_BUILT)
               ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${t}.py)
     set_tests_properties(python.${t} PROPERTIES ENVIRONMENT "${ATNET_PYTEST_ENV}" TIMEOUT 600)
   endforeach()
+endif()
+
+# The command line's answers against the record made before the library redesign (scripts/golden:
+# behaviour unchanged while code moves; not a correctness test). Not under the sanitizers, whose
+# -O1 build may round differently.
+if(NOT ATNET_SANITIZE AND NOT ATNET_FUZZ)
+  add_test(NAME golden COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/golden check
+                               --cli $<TARGET_FILE:atnet>)
 endif()

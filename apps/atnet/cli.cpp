@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "atnet/version.hpp"
 #include "commands.hpp"
 
 namespace atnet::cli {
@@ -63,7 +64,7 @@ int run(const std::vector<std::string>& argv) {
     return 0;
   }
   if (cmd == "--version") {
-    std::printf("atnet 0.1.0\n");
+    std::printf("atnet %s\n", atnet::version());
     return 0;
   }
   for (const auto& c : kCommands) {

@@ -7,6 +7,7 @@
 #include <thread>
 #include <variant>
 
+#include "atnet/graph/options.hpp"
 #include "atnet/first_order_test.hpp"
 #include "atnet/gaussian.hpp"
 #include "atnet/monte_carlo.hpp"
@@ -25,7 +26,7 @@ using atnet::ApproxTransform;
 using atnet::graph::FrameId;
 using atnet::graph::Network;
 
-enum class Method { kGlobal, kReduce };
+using Method = atnet::graph::McAnswer;
 
 // How many Monte Carlo draws: a number, or as many as fit in a time budget.
 struct McBudget {
@@ -238,7 +239,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   if (c.json) {
     Json j;
     j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
-    j.key("method").value(method == Method::kGlobal ? "global" : "reduce");
+    j.key("method").value(atnet::graph::word(method));
     j.key("samples").value(static_cast<int>(s.size()));
     j.key("failed_draws").value(static_cast<int>(failures));
     j.key("seed").value(static_cast<double>(seed));
@@ -272,7 +273,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
                     " Monte Carlo draws (seed " + std::to_string(seed) + ")" +
                     (failures ? ", " + std::to_string(failures) + " draws failed to solve" : "") +
                     "\n";
-  out += "first order (" + std::string(method == Method::kGlobal ? "global" : "reduce") + "):\n" +
+  out += "first order (" + atnet::graph::word(method) + "):\n" +
          describe(fo.value(), c.print);
   out += "Monte Carlo:\n" + describe(check.sampled.at, c.print);
   out += "mean difference (first order − Monte Carlo) in sampled standard deviations:";
@@ -370,15 +371,15 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
     if (!r) return Entry{name, std::nullopt, r.error().message};
     return Entry{name, r->at,
                  shown_expression(r->expression, false) + " [" +
-                     atnet::graph::reduction_kind_name(r->kind) + "; " +
+                     atnet::graph::word(r->kind) + "; " +
                      reduction_summary(r.value(), false) + "]"};
   };
-  rows.push_back(row_of("reduce (" + atnet::graph::reduce_strategy_name(ra.strategy) + ")", reduced));
+  rows.push_back(row_of("reduce (" + atnet::graph::word(ra.strategy) + ")", reduced));
   // Delta-Y was used: the same strategy with the other kind of Delta-Y sides.
   if (reduced && reduced->delta_y_steps > 0) {
     atnet::graph::ReduceOptions o = ro.value();
     o.consistent_delta_y = !o.consistent_delta_y;
-    rows.push_back(row_of("reduce (" + atnet::graph::reduce_strategy_name(ra.strategy) + ", " +
+    rows.push_back(row_of("reduce (" + atnet::graph::word(ra.strategy) + ", " +
                               (o.consistent_delta_y ? "consistent" : "merged") + " Delta-Y)",
                           atnet::graph::reduce(net, *a, *b, o)));
   }
@@ -492,16 +493,16 @@ int run_mc(const std::vector<std::string>& argv) {
       !read_budget(a, budget, err)) {
     return usage_error(a.ok() ? err : a.error(), kMcHelp);
   }
-  const std::string m = a.option("method").value_or("global");
-  if (m != "global" && m != "reduce")
-    return usage_error("--method must be global or reduce", kMcHelp);
+  const auto m = atnet::graph::parse_option<atnet::graph::McAnswer>(
+      "--method", a.option("method").value_or("global"));
+  if (!m) return usage_error(m.error().message, kMcHelp);
   const auto& p = a.positional();
   if (p.size() != 3) return usage_error("mc needs FILE FROM TO", kMcHelp);
   auto net = load(p[0], a.flag("skip-bad"));
   if (!net) return kExitUsage;
   return std::visit(
       [&](const auto& l) {
-        return mc(l.network, p[0], p[1], p[2], m == "global" ? Method::kGlobal : Method::kReduce,
+        return mc(l.network, p[0], p[1], p[2], *m,
                   so, c, budget, a.option("svg"), a.flag("force"));
       },
       *net);

@@ -12,6 +12,7 @@
 #include <variant>
 
 #include "atnet/graph/marginals.hpp"
+#include "atnet/graph/query.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/unscented.hpp"
 #include "commands.hpp"
@@ -226,82 +227,37 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
     }
     ids.push_back({*a, *b});
   }
-  std::vector<atnet::ApproxTransform<Pose>> results;
-  std::vector<std::string> expressions(pairs.size());
-  std::vector<std::string> common_warnings;  // about the solution, shared by every answer
-  atnet::graph::ReplayReport replayed;      // the recursive method's sensings
-  if (method == "reduce") {
-    for (std::size_t k = 0; k < ids.size(); ++k) {
-      auto r = atnet::graph::reduce(net, ids[k].first, ids[k].second);
-      if (!r) return say(file + ": " + r.error().message), kExitFailed;
-      results.push_back(r->at);
-      expressions[k] = shown_expression(r->expression, false);
-    }
-  } else if (method == "unscented") {
-    for (std::size_t k = 0; k < ids.size(); ++k) {
-      auto ch = atnet::graph::chain_between(net, ids[k].first, ids[k].second);
-      if (!ch) {
-        return say(file + ": --method unscented answers chains: " + ch.error().message +
-                   "; use --method global (or atnet mc for the distribution)"),
-               kExitFailed;
-      }
-      std::vector<atnet::ApproxTransform<Pose>> links;
-      for (std::size_t i = 0; i < ch->ats.size(); ++i) {
-        const auto& e = net.at(ch->ats[i]);
-        links.push_back(e.at);
-        expressions[k] += (i ? " ⊕ " : "") + e.name + (ch->reversed[i] ? "^R" : "");
-      }
-      auto r = atnet::finite_or_error(
-          atnet::unscented_compound_chain<Pose>(links, {}, ch->reversed),
-          "compounding " + expressions[k]);
-      if (!r) return say(file + ": " + r.error().message), kExitFailed;
-      results.push_back(r.value());
-    }
-  } else if (method == "recursive") {
-    auto map = recursive_map(net, so, true, &replayed);  // one map for every pair
-    if (!map) return say(file + ": " + map.error().message), kExitFailed;
+  atnet::graph::QueryOptions<Pose> qo;
+  qo.method = *atnet::graph::parse_option<atnet::graph::QueryMethod>("--method", method);
+  qo.estimate = so.estimate;
+  qo.recursive = so.recursive;
+  qo.trust = c.trust;
+  qo.solve = [&](const Network<Pose>& n, const atnet::graph::EstimateOptions&) { return solve(n, so); };
+  auto progress = recursive_progress<Pose>(net);
+  qo.after_each = progress.step;
+  auto q = atnet::graph::query(net, ids, qo);
+  progress.done();
+  if (!q) return say(file + ": " + q.error().message), kExitFailed;
+  const atnet::graph::ReplayReport& replayed = q->replayed;  // the recursive method's sensings
+  if (method == "recursive") {
     for (const auto& r : rejected_sensings(replayed, so.recursive.gate_probability)) say(r);
-    for (const auto& p : pairs) {
-      auto a = map_frame(map.value(), p.from);
-      auto b = a ? map_frame(map.value(), p.to) : atnet::Expected<atnet::graph::FrameId>(a.error());
-      if (!b) return say(file + ": " + b.error().message), kExitFailed;
-      auto r = map->relative(*a, *b);
-      if (!r) return say(file + ": " + r.error().message), kExitFailed;
-      results.push_back(r.value());
-    }
-    common_warnings = atnet::graph::solution_warnings(map->network(), map->estimate(), c.trust);
-  } else {
-    auto e = solve(net, so);
-    if (!e) return say(file + ": " + e.error().message), kExitFailed;
-    common_warnings = atnet::graph::solution_warnings(net, e.value(), c.trust);
-    if (!net.polar_sensings().empty()) {
-      common_warnings.push_back(std::to_string(net.polar_sensings().size()) +
-                                " range-bearing sensings fix positions only and are not used by "
-                                "the global estimator (--method recursive uses them)");
-    }
-    auto m = atnet::graph::Marginals<Pose>::compute(net, e.value(), so.estimate);
-    if (!m) return say(file + ": " + m.error().message), kExitFailed;
-    auto rs = m->relative(ids);  // each frame's solves shared by all pairs
-    for (auto& r : rs) {
-      if (!r) return say(file + ": " + r.error().message), kExitFailed;
-      results.push_back(r.value());
-    }
   }
+  const std::vector<std::string>& common_warnings = q->solution_warnings;
   say_warnings(common_warnings);
   std::string text;
   Json j;
   if (as_list) j.begin_array();
   for (std::size_t k = 0; k < pairs.size(); ++k) {
-    std::vector<std::string> w = common_warnings;
-    const auto own = atnet::graph::answer_warnings(results[k], pairs[k].to + " relative to " +
-                                                                   pairs[k].from, c.trust);
-    say_warnings(own);
-    w.insert(w.end(), own.begin(), own.end());
+    const auto& ans = q->answers[k];
+    say_warnings(std::vector<std::string>(
+        ans.warnings.begin() + static_cast<long>(common_warnings.size()), ans.warnings.end()));
+    const std::string expression =
+        method == "reduce" ? shown_expression(ans.expression, false) : ans.expression;
     if (c.json)
-      json_answer(j, file, pairs[k], method, results[k], expressions[k], w, c,
+      json_answer(j, file, pairs[k], method, ans.at, expression, ans.warnings, c,
                   method == "recursive" ? &replayed : nullptr, rejected);
     else
-      text += (k ? "\n" : "") + text_answer(pairs[k], method, results[k], expressions[k], c);
+      text += (k ? "\n" : "") + text_answer(pairs[k], method, ans.at, expression, c);
   }
   if (as_list) j.end_array();
   std::fputs(c.json ? (j.str() + "\n").c_str() : text.c_str(), stdout);
@@ -417,9 +373,10 @@ int run_query(const std::vector<std::string>& argv) {
   if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err)) {
     return usage_error(a.ok() ? err : a.error(), kQueryHelp);
   }
-  const std::string method = a.option("method").value_or("global");
-  if (method != "global" && method != "reduce" && method != "recursive" && method != "unscented")
-    return usage_error("--method must be global, reduce, recursive or unscented", kQueryHelp);
+  const auto chosen = atnet::graph::parse_option<atnet::graph::QueryMethod>(
+      "--method", a.option("method").value_or("global"));
+  if (!chosen) return usage_error(chosen.error().message, kQueryHelp);
+  const std::string method = atnet::graph::word(*chosen);
   if (method == "recursive" && (a.option("outlier-quantile") || a.option("outlier-noise")))
     return usage_error("--method recursive gates each loop closure online at --gate P; "
                        "--outlier-quantile and --outlier-noise are the batch search's",

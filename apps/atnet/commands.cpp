@@ -54,7 +54,8 @@ int chain(const Network<Pose>& net, const std::string& file, const std::vector<s
   }
   Json j;
   j.begin_object().key("file").value(file);
-  j.key("method").value(unscented ? "unscented" : "first-order").key("steps").begin_array();
+  j.key("method").value(atnet::graph::word(unscented ? atnet::graph::ChainMethod::kUnscented
+                                                               : atnet::graph::ChainMethod::kFirstOrder)).key("steps").begin_array();
   std::string text;
   ApproxTransform<Pose> total;  // FRAME0 relative to itself: exact identity
   std::string expr;
@@ -212,8 +213,8 @@ int reduce(const Network<Pose>& net, const std::string& file, const std::string&
   }
   std::string s = to + " relative to " + from + " = " + shown_expression(red.expression, ra.verbose) +
                   "\n";
-  s += "kind: " + atnet::graph::reduction_kind_name(red.kind) + " (strategy " +
-       atnet::graph::reduce_strategy_name(ra.strategy) +
+  s += "kind: " + atnet::graph::word(red.kind) + " (strategy " +
+       atnet::graph::word(ra.strategy) +
        (ra.consistent_delta_y ? ", Delta-Y with consistent means" : "") + ")\n";
   s += "steps: " + reduction_summary(red, ra.verbose) + "\n";
   if (!red.pruned.empty())
@@ -257,13 +258,13 @@ int info(const atnet::io::Loaded<Pose>& l, const std::vector<std::string>& betwe
     if (!*sp) {
       auto red = atnet::graph::reduce(net, *a, *b);
       if (!red) return say(l.report.source + ": " + red.error().message), kExitFailed;
-      kind = atnet::graph::reduction_kind_name(red->kind);
+      kind = atnet::graph::word(red->kind);
     }
   }
   if (json) {
     Json j;
     j.begin_object().key("file").value(l.report.source);
-    j.key("format").value(atnet::io::format_name(l.report.format));
+    j.key("format").value(atnet::graph::word(l.report.format));
     j.key("dimension").value(l.report.dimension);
     j.key("frames").value(net.frame_count()).key("ats").value(net.at_count());
     j.key("initial_estimates").value(with_initial);
@@ -279,7 +280,7 @@ int info(const atnet::io::Loaded<Pose>& l, const std::vector<std::string>& betwe
     return kExitOk;
   }
   std::printf("%s: %s, %d-D\n", l.report.source.c_str(),
-              atnet::io::format_name(l.report.format).c_str(), l.report.dimension);
+              atnet::graph::word(l.report.format).c_str(), l.report.dimension);
   std::printf("frames: %d (%d with initial estimates)\nATs: %d\n", net.frame_count(), with_initial,
               net.at_count());
   std::printf("components: %d", comps.count);
@@ -319,14 +320,15 @@ int run_chain(const std::vector<std::string>& argv) {
     return usage_error("chain needs a FILE and at least two frames", kChainHelp);
   const std::string file = a.positional()[0];
   const std::vector<std::string> path(a.positional().begin() + 1, a.positional().end());
-  const std::string method = a.option("method").value_or("first-order");
-  if (method != "first-order" && method != "unscented")
-    return usage_error("--method must be first-order or unscented", kChainHelp);
+  const auto method = atnet::graph::parse_option<atnet::graph::ChainMethod>(
+      "--method", a.option("method").value_or("first-order"));
+  if (!method) return usage_error(method.error().message, kChainHelp);
   auto net = load(file, false);
   if (!net) return kExitUsage;
   return std::visit(
       [&](const auto& l) {
-        return chain(l.network, file, path, a.all("merge"), c, method == "unscented");
+        return chain(l.network, file, path, a.all("merge"), c,
+                     *method == atnet::graph::ChainMethod::kUnscented);
       },
       *net);
 }

@@ -8,9 +8,12 @@
 #endif
 
 #include <cstdio>
+#include <memory>
 #include <variant>
 
+#if ATNET_HAVE_CERES
 #include "atnet/ceres/ceres_backend.hpp"
+#endif
 
 namespace atnet::cli {
 
@@ -123,10 +126,16 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
   using namespace atnet::graph;
   auto& e = s.estimate;
   if (auto b = a.option("backend")) {
-    if (*b == "ceres")
-      s.ceres = true;
-    else if (*b != "native")
-      return error = "--backend must be native or ceres", false;
+    auto v = parse_option<Backend>("--backend", *b);
+    if (!v) return error = v.error().message, false;
+    s.ceres = *v == Backend::kCeres;
+#if !ATNET_HAVE_CERES
+    if (s.ceres) {
+      return error = "--backend ceres: this atnet was built without Ceres (install libceres-dev "
+                     "and rebuild)",
+             false;
+    }
+#endif
   }
   s.calibrate = a.flag("calibrate");
   if (auto g = a.option("groups")) {
@@ -134,34 +143,19 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
     s.groups = *g;
   }
   if (auto i = a.option("init")) {
-    if (*i == "auto")
-      e.initialisation = Initialisation::kAuto;
-    else if (*i == "file")
-      e.initialisation = Initialisation::kFile;
-    else if (*i == "tree")
-      e.initialisation = Initialisation::kSpanningTree;
-    else if (*i == "chordal")
-      e.initialisation = Initialisation::kChordal;
-    else
-      return error = "--init must be auto, file, tree or chordal", false;
+    auto v = parse_option<Initialisation>("--init", *i);
+    if (!v) return error = v.error().message, false;
+    e.initialisation = *v;
   }
   if (auto g = a.option("algorithm")) {
-    if (*g == "gn")
-      e.algorithm = Algorithm::kGaussNewton;
-    else if (*g == "lm")
-      e.algorithm = Algorithm::kLevenbergMarquardt;
-    else
-      return error = "--algorithm must be gn or lm", false;
+    auto v = parse_option<Algorithm>("--algorithm", *g);
+    if (!v) return error = v.error().message, false;
+    e.algorithm = *v;
   }
   if (auto r = a.option("robust")) {
-    if (*r == "huber")
-      e.loss = RobustLoss::kHuber;
-    else if (*r == "cauchy")
-      e.loss = RobustLoss::kCauchy;
-    else if (*r == "none")
-      e.loss = RobustLoss::kNone;
-    else
-      return error = "--robust must be huber, cauchy or none", false;
+    auto v = parse_option<RobustLoss>("--robust", *r);
+    if (!v) return error = v.error().message, false;
+    e.loss = *v;
   }
   if (auto v = a.number("robust-scale")) {
     if (!(*v > 0)) return error = "--robust-scale must be positive", false;
@@ -197,10 +191,9 @@ bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
   }
   if (auto v = a.option("outlier-noise")) {
     if (!s.outliers) return error = "--outlier-noise goes with --outliers", false;
-    if (*v == "data")
-      s.outlier.scale_from_data = true;
-    else if (*v != "file")
-      return error = "--outlier-noise must be file or data", false;
+    auto n = parse_option<OutlierNoise>("--outlier-noise", *v);
+    if (!n) return error = n.error().message, false;
+    s.outlier.scale_from_data = *n == OutlierNoise::kData;
   }
   if (s.outliers && s.ceres)
     return error = "--outliers solves with the native estimator (not --backend ceres)", false;
@@ -340,7 +333,35 @@ atnet::Expected<atnet::graph::Estimate<Pose>> solve(const atnet::graph::Network<
     if (!f) return atnet::Error{"no frame named '" + s.reference_name + "' (--reference)"};
     o.reference = {*f};
   }
-  return s.ceres ? atnet::ceres_backend::estimate(net, o) : atnet::graph::estimate(net, o);
+#if ATNET_HAVE_CERES
+  if (s.ceres) return atnet::ceres_backend::estimate(net, o);
+#endif
+  return atnet::graph::estimate(net, o);
+}
+
+template <class Pose>
+RecursiveProgress<Pose> recursive_progress(
+    const atnet::graph::Network<Pose>& net,
+    const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>& each) {
+  const bool bar = stderr_is_terminal() && net.at_count() >= 2000;
+  auto shown = std::make_shared<int>(-1);
+  const int total = net.at_count();
+  RecursiveProgress<Pose> p;
+  p.step = [bar, shown, total, each](atnet::graph::AtId k, const atnet::graph::StepReport& step,
+                                     const atnet::graph::RecursiveEstimator<Pose>& r) {
+    if (each) each(k, step);
+    if (!bar) return;
+    const int done = r.network().at_count();
+    const int pct = static_cast<int>(100.0 * done / total);
+    if (pct != *shown) {
+      *shown = pct;
+      std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)\033[K", pct, done, total);
+    }
+  };
+  p.done = [shown] {
+    if (*shown >= 0) std::fprintf(stderr, "\r\033[K");  // (cleared, as the other progress lines are)
+  };
+  return p;
 }
 
 template <class Pose>
@@ -348,23 +369,9 @@ atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(
     const atnet::graph::Network<Pose>& net, const SolveOptions& s, bool finish,
     atnet::graph::ReplayReport* report,
     const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>& each) {
-  const bool bar = stderr_is_terminal() && net.at_count() >= 2000;
-  int shown = -1;
-  auto rec = atnet::graph::replay<Pose>(
-      net, s.recursive,
-      [&](atnet::graph::AtId k, const atnet::graph::StepReport& step,
-          const atnet::graph::RecursiveEstimator<Pose>& r) {
-        if (each) each(k, step);
-        if (!bar) return;
-        const int done = r.network().at_count();
-        const int pct = static_cast<int>(100.0 * done / net.at_count());
-        if (pct != shown) {
-          shown = pct;
-          std::fprintf(stderr, "\rrecursive: %d%% (%d of %d ATs)\033[K", pct, done, net.at_count());
-        }
-      },
-      report);
-  if (bar) std::fprintf(stderr, "\r\033[K");  // (cleared, as the other progress lines are)
+  auto progress = recursive_progress(net, each);
+  auto rec = atnet::graph::replay<Pose>(net, s.recursive, progress.step, report);
+  progress.done();
   if (!rec) return rec.error();
   if (!finish) return rec;
   if (auto r = rec->relinearise(s.estimate.max_iterations); !r) return r.error();
@@ -422,6 +429,9 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
   template atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(                       \
       const atnet::graph::Network<Pose>&, const SolveOptions&, bool, atnet::graph::ReplayReport*,   \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);           \
+  template RecursiveProgress<Pose> recursive_progress(                                          \
+      const atnet::graph::Network<Pose>&,                                                     \
+      const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);       \
   template atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEstimator<Pose>&, \
                                                       const std::string&);                     \
   template OutlierReport outlier_report(const atnet::graph::Network<Pose>&,                       \

@@ -11,6 +11,7 @@
 #include "atnet/expected.hpp"
 #include "atnet/graph/calibrate.hpp"
 #include "atnet/graph/estimate.hpp"
+#include "atnet/graph/options.hpp"
 #include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "atnet/graph/trust.hpp"
@@ -137,6 +138,21 @@ std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& 
 template <class Pose>
 atnet::Expected<atnet::graph::Estimate<Pose>> solve(const atnet::graph::Network<Pose>& net,
                                               const SolveOptions& s);
+
+/// The recursive replay's progress line on stderr (when stderr is a terminal and the log has 2,000
+/// ATs or more): `step` for replay's after_each (it calls `each` first, if given), `done()`
+/// clears the line once something was shown.
+template <class Pose>
+struct RecursiveProgress {
+  std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&,
+                     const atnet::graph::RecursiveEstimator<Pose>&)>
+      step;
+  std::function<void()> done;
+};
+template <class Pose>
+RecursiveProgress<Pose> recursive_progress(
+    const atnet::graph::Network<Pose>& net,
+    const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>& each = {});
 
 /// The recursive estimator over the network's ATs in log order, then (with `finish`) its final
 /// re-linearisation (progress on stderr when it is a terminal).

@@ -1,5 +1,7 @@
 #include "reduction_report.hpp"
 
+#include "atnet/graph/options.hpp"
+
 namespace atnet::cli {
 
 std::set<std::string> with_reduce_options(std::set<std::string> s) {
@@ -13,22 +15,14 @@ bool read_reduce_args(Args& a, ReduceArgs& r, std::string& error) {
   using atnet::graph::ReduceStrategy;
   r.verbose = a.flag("verbose");
   if (auto s = a.option("strategy")) {
-    if (*s == "auto")
-      r.strategy = ReduceStrategy::kAuto;
-    else if (*s == "delta-y")
-      r.strategy = ReduceStrategy::kDeltaY;
-    else if (*s == "delete")
-      r.strategy = ReduceStrategy::kDelete;
-    else
-      return error = "--strategy must be auto, delta-y or delete", false;
+    auto v = atnet::graph::parse_option<ReduceStrategy>("--strategy", *s);
+    if (!v) return error = v.error().message, false;
+    r.strategy = *v;
   }
   if (auto m = a.option("delta-y-means")) {
-    if (*m == "merged")
-      r.consistent_delta_y = false;
-    else if (*m == "consistent")
-      r.consistent_delta_y = true;
-    else
-      return error = "--delta-y-means must be merged or consistent", false;
+    auto v = atnet::graph::parse_option<atnet::graph::DeltaYMeans>("--delta-y-means", *m);
+    if (!v) return error = v.error().message, false;
+    r.consistent_delta_y = *v == atnet::graph::DeltaYMeans::kConsistent;
   }
   if (auto m = a.option("minimise")) {
     r.minimise.clear();
@@ -104,8 +98,8 @@ std::string reduction_summary(const atnet::graph::Reduction<Pose>& red, bool all
 template <class Pose>
 void json_reduction(Json& j, const atnet::graph::Reduction<Pose>& red,
                     atnet::graph::ReduceStrategy strategy, bool consistent_delta_y) {
-  j.key("kind").value(atnet::graph::reduction_kind_name(red.kind));
-  j.key("strategy").value(atnet::graph::reduce_strategy_name(strategy));
+  j.key("kind").value(atnet::graph::word(red.kind));
+  j.key("strategy").value(atnet::graph::word(strategy));
   j.key("delta_y_means").value(consistent_delta_y ? "consistent" : "merged");
   j.key("steps").begin_object();
   j.key("series").value(red.series_steps).key("parallel").value(red.parallel_steps);

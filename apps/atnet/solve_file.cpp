@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <variant>
 
+#include "atnet/graph/options.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/trust.hpp"
 #include "report.hpp"
@@ -134,7 +135,7 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
           o.frames_json = std::move(fj).value();
         }
         o.reason =
-            atnet::graph::stop_reason_name(e->reason) + (e->message.empty() ? "" : ": " + e->message);
+            atnet::graph::word(e->reason) + (e->message.empty() ? "" : ": " + e->message);
         if (!out_dir) return;
         const std::filesystem::path in(file);
         const std::filesystem::path target = std::filesystem::path(*out_dir) / in.filename();

@@ -4,8 +4,8 @@
 
 namespace atnet {
 
-Pose2::Pose2(double x_, double y_, double theta_)
-    : x(x_), y(y_), theta_(wrap_angle(theta_)), c_(std::cos(theta_)), s_(std::sin(theta_)) {}
+Pose2::Pose2(double x_, double y_, double theta)
+    : x(x_), y(y_), theta_(wrap_angle(theta)), c_(std::cos(theta)), s_(std::sin(theta)) {}
 
 Eigen::Matrix2d Pose2::rotation() const {
   Eigen::Matrix2d R;

@@ -8,7 +8,7 @@
 #include <queue>
 
 #include "atnet/so3.hpp"
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
 #include "problem.hpp"
@@ -184,32 +184,6 @@ template Status chordal_rotations(const Network<Pose3>&, const Index&, const Wei
 }  // namespace detail
 
 using detail::chordal_rotations;
-
-std::string stop_reason_name(StopReason r) {
-  switch (r) {
-    case StopReason::kConverged:
-      return "converged";
-    case StopReason::kIterationLimit:
-      return "iteration limit";
-    case StopReason::kLinear:
-      return "linear (solved exactly)";
-  }
-  return "?";
-}
-
-std::string initialisation_name(Initialisation how) {
-  switch (how) {
-    case Initialisation::kAuto:
-      return "auto";
-    case Initialisation::kFile:
-      return "file";
-    case Initialisation::kSpanningTree:
-      return "tree";
-    case Initialisation::kChordal:
-      return "chordal";
-  }
-  return "?";
-}
 
 template <class Pose>
 std::vector<FrameId> default_reference(const Network<Pose>& net) {

@@ -14,7 +14,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 
 namespace atnet::graph::detail {
 

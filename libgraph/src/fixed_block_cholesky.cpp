@@ -1,12 +1,12 @@
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 
 #include <algorithm>
 #include <stdexcept>
 #include <string>
 #include <thread>
 
-#include "atnet/detail/small_cholesky.hpp"
-#include "atnet/graph/ordering.hpp"
+#include "small_cholesky.hpp"
+#include "ordering.hpp"
 #include "block_kernels.hpp"
 
 namespace atnet::graph {

@@ -1,4 +1,4 @@
-#include "atnet/graph/incremental_cholesky.hpp"
+#include "incremental_cholesky.hpp"
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 #include "block_kernels.hpp"
 #include "path_solve.hpp"
 #include "problem.hpp"

@@ -170,19 +170,19 @@ std::vector<Expected<ApproxTransform<Pose>>> Marginals<Pose>::relative(
   out.reserve(pairs.size());
   for (auto [a, b] : pairs) {
     if (a < 0 || a >= nf || b < 0 || b >= nf) {
-      out.push_back(Error{"relative: frame id out of range"});
+      out.emplace_back(Error{"relative: frame id out of range"});
       continue;
     }
     if (m.component[a] != m.component[b]) {
-      out.push_back(Error{"frames '" + m.names[a] + "' and '" + m.names[b] +
-                          "' are in different components: no chain of ATs relates them"});
+      out.emplace_back(Error{"frames '" + m.names[a] + "' and '" + m.names[b] +
+                             "' are in different components: no chain of ATs relates them"});
       continue;
     }
     ApproxTransform<Pose> r = detail::relative_from_joint(
         m.poses[a], m.poses[b], m.block_cov(a, a, cache), m.block_cov(a, b, cache),
         m.block_cov(b, b, cache));
-    out.push_back(finite_or_error(std::move(r), "forming the AT of '" + m.names[b] +
-                                                    "' relative to '" + m.names[a] + "'"));
+    out.emplace_back(finite_or_error(std::move(r), "forming the AT of '" + m.names[b] +
+                                                       "' relative to '" + m.names[a] + "'"));
   }
   return out;
 }

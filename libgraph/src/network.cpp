@@ -9,7 +9,7 @@ Expected<FrameId> Network<Pose>::add_frame(const std::string& name, std::optiona
   if (name.empty()) return Error{"frame name is empty"};
   if (frame_index_.count(name)) return Error{"duplicate frame '" + name + "'"};
   const FrameId id = frame_count();
-  frames_.push_back({name, std::move(initial), false});
+  frames_.push_back({name, std::move(initial), false, std::nullopt});
   frame_index_.emplace(name, id);
   return id;
 }
@@ -71,13 +71,13 @@ Expected<AtId> Network<Pose>::add_at(const std::string& name_in, FrameId from, F
   if (name_in.empty()) {
     std::string name = auto_name(id);
     if (at_index_.count(name)) return Error{"duplicate AT name '" + name + "'"};
-    ats_.push_back({std::move(name), from, to, at, std::move(file_noise), line});
+    ats_.push_back({std::move(name), from, to, at, std::move(file_noise), line, AtKind::kAt, {}});
     return id;
   }
   if (at_index_.count(name_in) || find_at(name_in)) {
     return Error{"duplicate AT name '" + name_in + "'"};
   }
-  ats_.push_back({name_in, from, to, at, std::move(file_noise), line});
+  ats_.push_back({name_in, from, to, at, std::move(file_noise), line, AtKind::kAt, {}});
   at_index_.emplace(name_in, id);
   return id;
 }

@@ -1,4 +1,4 @@
-#include "atnet/graph/ordering.hpp"
+#include "ordering.hpp"
 
 #include <cholmod.h>
 

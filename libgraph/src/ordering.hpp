@@ -1,6 +1,6 @@
 /// @file
-/// @brief Fill-reducing elimination orders of a block pattern (SuiteSparse's AMD and CAMD,
-/// through CHOLMOD), for the factors of the normal equations (FixedBlockCholesky, and the
+/// @brief (Internal, not installed.) Fill-reducing elimination orders of a block pattern
+/// (SuiteSparse's AMD and CAMD), for the factors of the normal equations (FixedBlockCholesky, and the
 /// recursive estimator's rebuilds).
 #pragma once
 

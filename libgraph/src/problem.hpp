@@ -16,7 +16,7 @@
 #include "atnet/covariance.hpp"
 #include "atnet/expected.hpp"
 #include "atnet/graph/estimate.hpp"
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 #include "atnet/graph/network.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"

@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "atnet/covariance.hpp"
-#include "atnet/graph/ordering.hpp"
-#include "atnet/graph/incremental_cholesky.hpp"
+#include "ordering.hpp"
+#include "incremental_cholesky.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "problem.hpp"
 #include "recursive_models.hpp"

@@ -736,30 +736,6 @@ Expected<DeltaY<Pose>> delta_y_transform(const ApproxTransform<Pose>& A,
   return d;
 }
 
-std::string reduction_kind_name(ReductionKind k) {
-  switch (k) {
-    case ReductionKind::kSeriesParallel:
-      return "series-parallel";
-    case ReductionKind::kDeltaY:
-      return "delta-y";
-    case ReductionKind::kDeletion:
-      return "deletion";
-  }
-  return "?";
-}
-
-std::string reduce_strategy_name(ReduceStrategy s) {
-  switch (s) {
-    case ReduceStrategy::kAuto:
-      return "auto";
-    case ReduceStrategy::kDeltaY:
-      return "delta-y";
-    case ReduceStrategy::kDelete:
-      return "delete";
-  }
-  return "?";
-}
-
 template <class Pose>
 Expected<std::vector<int>> components_named(const std::vector<std::string>& names) {
   const std::vector<std::string> valid =

@@ -78,18 +78,6 @@ Expected<ManhattanWorld> manhattan_world(const ManhattanOptions& o) {
   return w;
 }
 
-std::string false_closure_kind_name(FalseClosureKind kind) {
-  switch (kind) {
-    case FalseClosureKind::kRandom:
-      return "random";
-    case FalseClosureKind::kLocal:
-      return "local";
-    case FalseClosureKind::kGrouped:
-      return "grouped";
-  }
-  return "?";
-}
-
 namespace {
 
 // A relation drawn at random: translation uniform in [−a, a]^d, rotation uniform.

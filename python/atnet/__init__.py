@@ -34,6 +34,7 @@ from ._atnet import (  # noqa: F401
     reverse,
     tail_to_tail,
 )
+from ._atnet import __version__  # noqa: F401  (the library's: atnet --version)
 
 
 def _network_reduce(self, frm, to, **options):

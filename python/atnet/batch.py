@@ -44,7 +44,8 @@ def solve_many(paths, out=None, client=None, *, force=False, covariances=False,
     """Solves every file of `paths` and returns one dict per file, in input order.
 
     client: a distributed.Client of a running cluster, or None for a local cluster on this
-    machine (one single-threaded worker process per core, closed afterwards).
+    machine (one worker in this process with a thread per core, closed afterwards; safe to call
+    from a plain script, with or without an `if __name__ == "__main__":` guard).
     out: a folder for the optimised networks and reports (created if missing; existing files
     are kept unless force). solve_options: atnet solve's options (init="chordal", robust="huber",
     ...); a bad option raises ValueError before anything runs.
@@ -68,8 +69,11 @@ def solve_many(paths, out=None, client=None, *, force=False, covariances=False,
     own = client is None
     cluster = None
     if own:
-        cluster = LocalCluster(n_workers=max(1, min(len(paths), os.cpu_count() or 1)),
-                               threads_per_worker=1, processes=True, dashboard_address=":0")
+        # Threads in this process, not worker processes: the solves release the GIL, so threads
+        # use every core as well, and nothing re-imports the caller's script (spawned workers
+        # did, restarting for minutes, when a plain script without a __main__ guard called this).
+        cluster = LocalCluster(n_workers=1, processes=False, dashboard_address=":0",
+                               threads_per_worker=max(1, min(len(paths), os.cpu_count() or 1)))
         client = Client(cluster)
     run = uuid.uuid4().hex[:8]  # one key per task and call (a key seen before is not run again)
     try:

@@ -80,19 +80,10 @@ Reduced reduce(const Network& net, const py::handle& from, const py::handle& to,
                const std::string& strategy, const std::vector<std::string>& minimise,
                bool record_steps, const std::string& delta_y_means) {
   graph::ReduceOptions o;
-  if (strategy == "auto")
-    o.strategy = graph::ReduceStrategy::kAuto;
-  else if (strategy == "delta-y")
-    o.strategy = graph::ReduceStrategy::kDeltaY;
-  else if (strategy == "delete")
-    o.strategy = graph::ReduceStrategy::kDelete;
-  else
-    throw py::value_error("strategy must be auto, delta-y or delete");
+  o.strategy = option_value<graph::ReduceStrategy>("strategy", strategy);
   o.record_steps = record_steps;
-  if (delta_y_means == "consistent")
-    o.consistent_delta_y = true;
-  else if (delta_y_means != "merged")
-    throw py::value_error("delta_y_means must be merged or consistent");
+  o.consistent_delta_y = option_value<graph::DeltaYMeans>("delta_y_means", delta_y_means) ==
+                         graph::DeltaYMeans::kConsistent;
   return std::visit(
       [&](const auto& n) {
         using Pose = typename std::decay_t<decltype(*n)>::PoseType;
@@ -104,7 +95,7 @@ Reduced reduce(const Network& net, const py::handle& from, const py::handle& to,
           r = unwrap(graph::reduce(*n, a, b, o));
         }
         return Reduced{AT{r.at},          r.expression,      r.expression_ascii,
-                       graph::reduction_kind_name(r.kind), r.used, r.deleted, r.pruned, r.steps,
+                       graph::word(r.kind), r.used, r.deleted, r.pruned, r.steps,
                        r.series_steps,    r.parallel_steps,  r.delta_y_steps, r.deletion_rounds};
       },
       net.net);
@@ -167,7 +158,7 @@ void bind_network(py::module_& m) {
                              [](const Network& n) {
                                return std::visit([](const auto& x) { return x->at_count(); }, n.net);
                              })
-      .def_property_readonly("format", [](const Network& n) { return io::format_name(n.report.format); })
+      .def_property_readonly("format", [](const Network& n) { return graph::word(n.report.format); })
       .def_property_readonly("source", [](const Network& n) { return n.report.source; })
       .def_property_readonly("warnings", [](const Network& n) { return n.report.warnings; })
       .def_property_readonly("skipped_ats", [](const Network& n) { return n.report.skipped_ats; })
@@ -182,7 +173,7 @@ void bind_network(py::module_& m) {
             [&](const auto& x) {
               return "atnet.Network(" + std::to_string(n.dimension()) + "-D, " +
                      std::to_string(x->frame_count()) + " frames, " +
-                     std::to_string(x->at_count()) + " ATs, " + io::format_name(n.report.format) +
+                     std::to_string(x->at_count()) + " ATs, " + graph::word(n.report.format) +
                      ")";
             },
             n.net);
@@ -222,11 +213,11 @@ void bind_network(py::module_& m) {
       })
       .def_property_readonly("stop_reason", [](const Solution& s) {
         return std::visit(
-            [](const auto& x) { return graph::stop_reason_name(x->estimate().reason); }, s.s);
+            [](const auto& x) { return graph::word(x->estimate().reason); }, s.s);
       })
       .def_property_readonly("initialisation", [](const Solution& s) {
         return std::visit(
-            [](const auto& x) { return graph::initialisation_name(x->estimate().initialisation); },
+            [](const auto& x) { return graph::word(x->estimate().initialisation); },
             s.s);
       })
       .def_property_readonly("seconds", [](const Solution& s) { return s.seconds; })
@@ -306,16 +297,7 @@ void bind_network(py::module_& m) {
           [](const Solution& s, const std::string& path, std::optional<std::string> format,
              bool overwrite) {
             io::Format f = s.format;
-            if (format) {
-              if (*format == "g2o")
-                f = io::Format::kG2o;
-              else if (*format == "toro")
-                f = io::Format::kToro;
-              else if (*format == "native")
-                f = io::Format::kNative;
-              else
-                throw py::value_error("format must be g2o, toro or native");
-            }
+            if (format) f = option_value<io::Format>("format", *format);
             std::visit(
                 [&](const auto& x) {
                   auto n = x->network();

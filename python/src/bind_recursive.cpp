@@ -2,6 +2,7 @@
 // AT at a time as a robot adds them, or Network.recursive(...) to replay a log in its order.
 #include <memory>
 
+#include "atnet/graph/options.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "atnet/sensing.hpp"
 #include "convert.hpp"
@@ -29,18 +30,6 @@ FrameId frame_in(const graph::RecursiveEstimator<Pose>& r, const py::handle& nam
   auto f = r.network().find_frame(s);
   if (!f) throw LibraryError("frame '" + s + "' is not in the map");
   return *f;
-}
-
-const char* kind_name(graph::StepKind k) {
-  switch (k) {
-    case graph::StepKind::kMotion:
-      return "motion";
-    case graph::StepKind::kMeasurement:
-      return "measurement";
-    case graph::StepKind::kRejected:
-      return "rejected";
-  }
-  return "?";
 }
 
 // The log replayed in its order (graph::replay), then re-linearised to the optimum unless
@@ -96,7 +85,7 @@ void bind_recursive(py::module_& m) {
                   // The GIL stays held: the estimator is not safe for concurrent use.
                   const graph::StepReport s = unwrap(r->add(name, a, b, *x));
                   py::dict d;
-                  d["kind"] = kind_name(s.kind);
+                  d["kind"] = graph::word(s.kind);
                   d["relinearisations"] = s.relinearisations;
                   d["reordered"] = s.reordered;
                   return d;
@@ -231,7 +220,7 @@ void bind_recursive(py::module_& m) {
           "stop_reason",
           [](const Recursive& self) {
             return std::visit(
-                [](const auto& r) { return graph::stop_reason_name(r->estimate().reason); },
+                [](const auto& r) { return graph::word(r->estimate().reason); },
                 self.r);
           },
           "'iteration limit' after a relinearise() that did not converge (the estimate is not "

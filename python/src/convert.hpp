@@ -16,6 +16,7 @@
 
 #include "atnet/approx_transform.hpp"
 #include "atnet/expected.hpp"
+#include "atnet/graph/options.hpp"
 #include "common.hpp"
 
 namespace atnet::python {
@@ -53,6 +54,15 @@ Eigen::MatrixXd at_covariance(const AT& a);
 std::variant<Pose2, Pose3> pose_from(const py::array_t<double>& mean);
 Pose2 pose2_from(const py::array_t<double>& mean);
 Pose3 pose3_from(const py::array_t<double>& mean);
+
+/// An enumerated option's value from its word (graph/options.hpp), or a ValueError "NAME must be
+/// a, b or c" with the option named as Python spells it.
+template <class E>
+E option_value(const char* name, const std::string& text) {
+  auto v = graph::parse_option<E>(name, text);
+  if (!v) throw py::value_error(v.error().message);
+  return *v;
+}
 
 /// A frame name from a str, or from an int (g2o and TORO vertex ids).
 std::string name_of(const py::handle& frame);

@@ -597,6 +597,11 @@ TEST(Cli, SolveOptionsReachTheLibrary) {
   for (const auto& c : cases) {
     SCOPED_TRACE(c.args);
     const Outcome r = atnet("solve " + file + " --json " + c.args);
+    if (c.ceres && !ATNET_HAVE_CERES) {  // built without Ceres: refused, saying so
+      EXPECT_EQ(r.code, 2);
+      EXPECT_NE(r.err.find("built without Ceres"), std::string::npos) << r.err;
+      continue;
+    }
     ASSERT_EQ(r.code, 0) << r.err;
     const JsonValue j = json(r);
     auto e = atnet::graph::estimate(net, c.o);

@@ -1,6 +1,6 @@
 // The block kernels (libgraph/src/block_kernels.hpp), each version — the AVX2 one where the
 // processor has it and the portable one — against Eigen's dense products of the same blocks.
-#include "../../libgraph/src/block_kernels.hpp"
+#include "block_kernels.hpp"
 
 #include <gtest/gtest.h>
 

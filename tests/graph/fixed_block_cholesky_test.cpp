@@ -1,4 +1,4 @@
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 
 #include <gtest/gtest.h>
 

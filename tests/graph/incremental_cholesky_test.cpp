@@ -1,4 +1,4 @@
-#include "atnet/graph/incremental_cholesky.hpp"
+#include "incremental_cholesky.hpp"
 
 #include <gtest/gtest.h>
 

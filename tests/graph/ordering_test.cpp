@@ -1,11 +1,11 @@
-#include "atnet/graph/ordering.hpp"
+#include "ordering.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <numeric>
 
-#include "atnet/graph/fixed_block_cholesky.hpp"
+#include "fixed_block_cholesky.hpp"
 
 namespace atnet::graph {
 namespace {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <set>
 
+#include "atnet/graph/options.hpp"
 #include "atnet/graph/estimate.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/outliers.hpp"
@@ -152,7 +153,7 @@ TEST(Outliers, RandomLocalAndGroupedFalseClosuresAreNamed) {
   for (auto kind : {graph::FalseClosureKind::kRandom, graph::FalseClosureKind::kLocal,
                     graph::FalseClosureKind::kGrouped}) {
     for (double fraction : {0.1, 0.4}) {
-      SCOPED_TRACE(graph::false_closure_kind_name(kind) + " " + std::to_string(fraction));
+      SCOPED_TRACE(graph::word(kind) + " " + std::to_string(fraction));
       graph::FalseClosureOptions fo;
       fo.kind = kind;
       fo.fraction = fraction;

@@ -11,7 +11,7 @@
 #include "atnet/graph/simulate.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "atnet/polar.hpp"
-#include "atnet/graph/incremental_cholesky.hpp"
+#include "incremental_cholesky.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/noise.hpp"
 #include "atnet/graph/residual.hpp"
@@ -794,6 +794,53 @@ TEST(Sensing, SeveralSensingsAreMergedBeforeTheUpdate) {
   EXPECT_EQ(many.network().at_count(), one.network().at_count());
   for (FrameId f = 0; f < one.network().frame_count(); ++f)
     EXPECT_LT(pose_gap(many.pose(f), one.pose(f)), 1e-12);
+}
+
+// Several range-bearing sensings of one relation are merged before the gate (Eqs. 8–10 on the
+// polar vectors): against the information form written here, C = (Σ Cₖ⁻¹)⁻¹ and
+// z = C Σ Cₖ⁻¹ zₖ, the bearings taken about the first (they straddle ±π, so a merge that does not
+// wrap them lands on the wrong side of the circle). Full, different covariances: a gain built
+// from the wrong sensing's covariance moves both z and C.
+TEST(Sensing, SeveralPolarSensingsMergeInTheInformationForm) {
+  const auto s = synthetic<Pose2>(8, 0, /*angular_error=*/true, 9);
+  auto map = std::move(replay(s.network)).value();
+  const FrameId i = 1, j = 6;
+  const AT2 pred = map.relative(i, j).value();
+  const double r = std::hypot(pred.mean.x, pred.mean.y), phi = std::atan2(pred.mean.y, pred.mean.x);
+  // Rotate the three sensings' bearings so that they straddle ±π: the same sensing geometry
+  // seen with the map's bearing moved by π − φ (the gate is not the point here).
+  std::vector<PolarSensing> z(3);
+  const double shift = M_PI - phi;
+  const double bearings[3] = {phi + shift - 0.004, phi + shift + 0.006, phi + shift - 0.001};
+  const double ranges[3] = {r + 0.02, r - 0.01, r + 0.005};
+  const double sr[3] = {0.02, 0.03, 0.015}, sb[3] = {0.004, 0.002, 0.005}, rho[3] = {0.3, -0.5, 0.1};
+  for (int k = 0; k < 3; ++k) {
+    z[k].z = Eigen::Vector2d(ranges[k], wrap_angle(bearings[k]));
+    Eigen::Matrix2d C;
+    C << sr[k] * sr[k], rho[k] * sr[k] * sb[k], rho[k] * sr[k] * sb[k], sb[k] * sb[k];
+    z[k].cov = C;
+  }
+  ASSERT_GT(z[0].z(1), 3.0);   // just below +π
+  ASSERT_LT(z[1].z(1), -3.0);  // and just above −π: they straddle the cut
+  Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  for (int k = 0; k < 3; ++k) {
+    Eigen::Vector2d v = z[k].z;
+    v(1) = z[0].z(1) + wrap_angle(v(1) - z[0].z(1));  // about the first bearing
+    const Eigen::Matrix2d W = z[k].cov.inverse();
+    info += W;
+    sum += W * v;
+  }
+  const Eigen::Matrix2d C = info.inverse();
+  Eigen::Vector2d expected = C * sum;
+  expected(1) = wrap_angle(expected(1));
+  auto rep = map.sense_polar(i, j, z, 1.0 - 1e-12);
+  ASSERT_TRUE(rep.ok()) << rep.error().message;
+  EXPECT_EQ(rep->merged, 3);
+  ASSERT_EQ(rep->observation.size(), 2);
+  EXPECT_NEAR(rep->observation(0), expected(0), 1e-12);
+  EXPECT_NEAR(wrap_angle(rep->observation(1) - expected(1)), 0.0, 1e-12);
+  EXPECT_LT((rep->observation_cov - C).norm(), 1e-12 * C.norm());
 }
 
 // A range-bearing sensing through the nonlinear model, checked against an independent dense

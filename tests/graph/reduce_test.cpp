@@ -679,7 +679,7 @@ TEST(Reduce, DeletionNeverBeatsTheGlobalEstimateWithoutAngularError) {
       const Eigen::Matrix2d diff = r->at.cov.topLeftCorner<2, 2>() - g.cov.topLeftCorner<2, 2>();
       const double lo = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(diff).eigenvalues().minCoeff();
       EXPECT_GE(lo, -1e-10 * g.cov.norm()) << "trial " << trial << " strategy "
-                                           << reduce_strategy_name(st);
+                                           << word(st);
       if (r->deleted.empty()) {  // nothing deleted: the reduction is exact
         EXPECT_LT((r->at.cov - g.cov).norm(), 1e-9 * g.cov.norm());
       } else {

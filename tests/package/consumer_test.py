@@ -28,9 +28,21 @@ for root, _, files in os.walk(os.path.join(prefix, "lib", "cmake", "atnet")):
         text = open(os.path.join(root, f)).read()
         for tree in (os.path.realpath(source), os.path.realpath(build)):
             assert tree not in text, f"{f} refers to {tree}"
-for header in ("atnet.hpp", "pose2.hpp", "graph/solution.hpp", "io/network_io.hpp",
-               "ceres/ceres_backend.hpp"):
+for header in ("atnet.hpp", "pose2.hpp", "version.hpp", "graph/solution.hpp",
+               "io/network_io.hpp"):
     assert os.path.isfile(os.path.join(prefix, "include", "atnet", header)), header
+# The internal headers (factorisations, ordering, kernels) are not part of the package.
+installed = [os.path.relpath(os.path.join(r, f), os.path.join(prefix, "include"))
+             for r, _, fs in os.walk(os.path.join(prefix, "include")) for f in fs]
+for internal in ("fixed_block_cholesky.hpp", "incremental_cholesky.hpp", "ordering.hpp",
+                 "small_cholesky.hpp", "problem.hpp", "block_kernels.hpp"):
+    assert not any(h.endswith(internal) for h in installed), internal
+# Every installed header is in the umbrella header (and so compiles in the consumer).
+umbrella = open(os.path.join(prefix, "include", "atnet", "atnet.hpp")).read()
+for h in installed:
+    if h.startswith("atnet/ceres/") or h == "atnet/atnet.hpp":
+        continue  # (the Ceres backend is separate)
+    assert "<%s>" % h in umbrella, h + " is not in <atnet/atnet.hpp>"
 
 consumer = os.path.join(work, "consumer")
 run(["cmake", "-S", os.path.join(source, "tests", "package", "consumer"), "-B", consumer,

@@ -135,3 +135,26 @@ def test_the_shell_entry_point(logs, tmp_path):
                            env=env)
     assert usage.returncode == 2 and "init must be" in usage.stderr
     assert shutil.which(CLI) or os.path.isfile(CLI)
+
+
+def test_a_plain_script_without_a_main_guard_gets_its_answers(logs, tmp_path):
+    """The local cluster of a script that calls solve_many at its top level (no
+    `if __name__ == "__main__":`): nothing re-imports the script, the answers come back (as
+    `atnet solve` gives them), and the script runs once."""
+    script = tmp_path / "plain.py"
+    marker = tmp_path / "runs.txt"
+    script.write_text(
+        "import json, sys\n"
+        "from atnet import batch\n"
+        "open(%r, 'a').write('run\\n')\n"
+        "rows = batch.solve_many(%r, init='chordal')\n"
+        "print(json.dumps(rows))\n" % (str(marker), logs[:2]))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    import json
+    rows = json.loads(r.stdout.strip().splitlines()[-1])
+    assert [row["file"] for row in rows] == logs[:2]
+    for f, row in zip(logs[:2], rows):
+        ref = cli_json("solve", f, "--init", "chordal")
+        assert abs(row["chi2_final"] - ref["chi2_final"]) <= 1e-9 * ref["chi2_final"]
+    assert marker.read_text() == "run\n", "the script was imported again"

@@ -25,7 +25,7 @@ struct Pose2 {
 
   Pose2() = default;
   /// θ is wrapped into (-π, π].
-  Pose2(double x_, double y_, double theta_);
+  Pose2(double x_, double y_, double theta);
   explicit Pose2(const Tangent& v) : Pose2(v(0), v(1), v(2)) {}
 
   static Pose2 identity() { return {}; }

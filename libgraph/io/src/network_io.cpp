@@ -845,16 +845,10 @@ void append_upper(std::string& o, const M& m) {
 
 }  // namespace
 
-std::string format_name(Format f) {
-  switch (f) {
-    case Format::kNative:
-      return "native";
-    case Format::kG2o:
-      return "g2o";
-    case Format::kToro:
-      return "toro";
-  }
-  return "?";
+std::span<const graph::Word<Format>> words(Format) {
+  static const graph::Word<Format> w[] = {
+      {Format::kNative, "native"}, {Format::kG2o, "g2o"}, {Format::kToro, "toro"}};
+  return {w, 3};
 }
 
 Expected<AnyNetwork> parse_network(std::string_view text, const std::string& source,
@@ -982,7 +976,7 @@ Expected<std::string> write_network(const graph::Network<Pose>& net, Format form
   }
   for (const auto& f : net.frames()) {
     if (!is_integer_name(f.name)) {
-      return Error{"frame '" + f.name + "' has no integer id; " + format_name(format) +
+      return Error{"frame '" + f.name + "' has no integer id; " + graph::word(format) +
                    " files need integer ids"};
     }
   }

@@ -336,7 +336,7 @@ void every_pair_of_formats() {
   const auto original = random_network<Pose>(12, 30, Pose::kDof);
   for (Format first : {Format::kNative, Format::kG2o, Format::kToro}) {
     for (Format second : {Format::kNative, Format::kG2o, Format::kToro}) {
-      const std::string what = format_name(first) + " then " + format_name(second) + " (" +
+      const std::string what = graph::word(first) + " then " + graph::word(second) + " (" +
                                std::to_string(Pose::kDof) + " DoF)";
       auto w1 = write_network(original, first);
       ASSERT_TRUE(w1.ok()) << what << ": " << w1.error().message;

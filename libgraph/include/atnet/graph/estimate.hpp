@@ -4,8 +4,9 @@
 /// Every frame's pose relative to the reference (gauge) frames is one block of the stacked state;
 /// every AT is a measurement of the relation between two blocks. The batch form here is sparse
 /// nonlinear least squares — Gauss-Newton or Levenberg-Marquardt with analytic Jacobians, the
-/// normal equations assembled block-sparse and factored by CHOLMOD with one fill-reducing ordering
-/// for all iterations. The error of an AT is g2o's (residual.hpp) weighted by the file's own
+/// normal equations assembled block-sparse and factored by the project's block Cholesky (one
+/// dense block per frame) in one fill-reducing ordering (AMD on the frames' blocks) for all
+/// iterations. The error of an AT is g2o's (residual.hpp) weighted by the file's own
 /// information matrix, so the reported χ² equals g2o's on g2o files; ATs given with covariances
 /// (native files) are weighted by the equivalent information (noise.hpp).
 ///
@@ -36,8 +37,6 @@ enum class RobustLoss { kNone, kHuber, kCauchy };
 /// How a solve ended. A numerical failure (singular normal equations, a step or χ² that is not
 /// finite) is not a stop reason: estimate() returns an Error naming the frame or AT.
 enum class StopReason { kConverged, kIterationLimit, kLinear };
-
-std::string stop_reason_name(StopReason r);
 
 struct IterationReport {
   int iteration = 0;
@@ -96,9 +95,6 @@ struct Estimate {
 template <class Pose>
 Expected<Estimate<Pose>> estimate(const Network<Pose>& network,
                                   const EstimateOptions& options = {});
-
-/// "file", "tree", "chordal" or "auto".
-std::string initialisation_name(Initialisation how);
 
 /// The initial values alone (for tests and for tools that want to show them). kAuto takes the
 /// chordal relaxation's start, unless the file gives frames poses and those have the lower χ²

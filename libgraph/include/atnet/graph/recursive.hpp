@@ -5,8 +5,9 @@
 /// ATs are processed one at a time, in log order. An AT that reaches a new frame (a motion)
 /// extends the state; an AT between known frames (a sensing, a loop closure) is a measurement
 /// update. The estimator keeps the information form: the sparse information matrix of the
-/// stacked state, linearised at a point x₀, is held as a CHOLMOD factor that each AT modifies in
-/// place — a new frame is a row addition, a measurement a rank-d update — and the estimate is
+/// stacked state, linearised at a point x₀, is held as a block Cholesky factor (one dense block
+/// per frame) that each AT modifies in place — a new frame is a new last block, a measurement a
+/// rank-d update along its path in the elimination tree — and the estimate is
 /// x₀ ⊞ δ with H δ = −g. When some frame's δ exceeds a threshold the estimator re-linearises at
 /// the estimate and refactors with a fresh fill-reducing order (and reorders when fill has grown).
 /// No dense covariance of the map is ever formed; `relative(a, b)` recovers the joint marginal of

@@ -42,7 +42,6 @@ enum class ReductionKind {
   kDeltaY,          ///< Delta-Y transforms were needed
   kDeletion,        ///< ATs had to be deleted
 };
-std::string reduction_kind_name(ReductionKind k);  ///< "series-parallel", "delta-y", "deletion"
 
 /// What the reducer may do when series and parallel steps cannot finish.
 enum class ReduceStrategy {
@@ -50,7 +49,6 @@ enum class ReduceStrategy {
   kDeltaY,  ///< Delta-Y only: an Error if it cannot finish
   kDelete,  ///< deletion only (the paper's cruder fallback; on Fig. 3, "delete C")
 };
-std::string reduce_strategy_name(ReduceStrategy s);  ///< "auto", "delta-y", "delete"
 
 struct ReduceOptions {
   ReduceStrategy strategy = ReduceStrategy::kAuto;

@@ -69,7 +69,4 @@ template <class Pose>
 Expected<CorruptedNetwork<Pose>> add_false_closures(const Network<Pose>& network,
                                                     const FalseClosureOptions& options);
 
-/// "random", "local", "grouped".
-std::string false_closure_kind_name(FalseClosureKind kind);
-
 }  // namespace atnet::graph

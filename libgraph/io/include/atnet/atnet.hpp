@@ -1,5 +1,6 @@
 /// @file
-/// @brief The umbrella header: the AT algebra, networks of ATs, the estimators and the readers.
+/// @brief The umbrella header: every public header — the AT algebra, networks of ATs, the
+/// estimators, uncertainty (marginals, calibration, trust, Monte Carlo) and the readers.
 ///
 /// `#include <atnet/atnet.hpp>` and link `atnet::atnet`. Everything is in namespace `atnet`
 /// (`atnet::Pose2`, `atnet::compound`, `atnet::graph::estimate`, `atnet::io::read_network`).
@@ -10,6 +11,7 @@
 #include <atnet/approx_transform.hpp>
 #include <atnet/covariance.hpp>
 #include <atnet/expected.hpp>
+#include <atnet/first_order_test.hpp>
 #include <atnet/gaussian.hpp>
 #include <atnet/monte_carlo.hpp>
 #include <atnet/polar.hpp>
@@ -18,16 +20,22 @@
 #include <atnet/rpy.hpp>
 #include <atnet/sensing.hpp>
 #include <atnet/so3.hpp>
+#include <atnet/unscented.hpp>
+#include <atnet/version.hpp>
 
-#include <atnet/graph/ordering.hpp>
 #include <atnet/graph/calibrate.hpp>
 #include <atnet/graph/estimate.hpp>
 #include <atnet/graph/marginals.hpp>
 #include <atnet/graph/network.hpp>
+#include <atnet/graph/network_monte_carlo.hpp>
 #include <atnet/graph/noise.hpp>
+#include <atnet/graph/options.hpp>
+#include <atnet/graph/outliers.hpp>
+#include <atnet/graph/query.hpp>
 #include <atnet/graph/recursive.hpp>
 #include <atnet/graph/reduce.hpp>
 #include <atnet/graph/residual.hpp>
+#include <atnet/graph/simulate.hpp>
 #include <atnet/graph/solution.hpp>
 #include <atnet/graph/trust.hpp>
 

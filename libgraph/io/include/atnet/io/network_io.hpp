@@ -20,6 +20,7 @@
 #pragma once
 
 #include <map>
+#include <span>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -27,6 +28,7 @@
 
 #include "atnet/expected.hpp"
 #include "atnet/graph/network.hpp"
+#include "atnet/graph/options.hpp"
 
 namespace atnet::io {
 
@@ -40,7 +42,8 @@ inline constexpr double kMaxVariance = 1e18;    ///< covariance entries (σ up t
 inline constexpr double kMaxInformation = 1e18;  ///< information entries
 
 enum class Format { kNative, kG2o, kToro };
-std::string format_name(Format f);
+/// native g2o toro (graph::word(format), graph::parse_option<Format>).
+std::span<const graph::Word<Format>> words(Format);
 
 struct ReadOptions {
   /// Skip ATs that are bad (unparsable numbers, non-positive-definite information, unknown
