@@ -42,6 +42,7 @@ add_executable(graph_tests
   graph/estimate_test.cpp
   graph/marginals_test.cpp
   graph/recursive_test.cpp
+  graph/sensing_test.cpp
   graph/finite_test.cpp
   graph/network_monte_carlo_test.cpp
   graph/simulate_test.cpp

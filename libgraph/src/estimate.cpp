@@ -382,13 +382,13 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     double new_cost = cost, new_plain = plain;
     std::vector<Pose> trial;
     double accepted_rho = std::numeric_limits<double>::quiet_NaN();
+    double applied = 0.0;  // the damping the normal equations hold now (factorisation keeps them)
     for (int attempt = 0; attempt < 20 && !accepted; ++attempt) {
       if (lm) {
-        if (attempt > 0) {
-          // Re-apply the new damping on top of the undamped H (diag holds undamped values).
-          linearise();
-        }
-        for (int k = 0; k < B * ix.free; ++k) chol.add_diagonal(k, lambda * diag[k]);
+        // A rejected step changes only the damping: H + λ D from H + λ_applied D, without
+        // assembling the normal equations again.
+        for (int k = 0; k < B * ix.free; ++k) chol.add_diagonal(k, (lambda - applied) * diag[k]);
+        applied = lambda;
       }
       if (Status s = chol.factorize(); !s) {
         if (lm) {
