@@ -86,7 +86,7 @@ Status translation_weighable(const Edge<Pose>& e, const std::string& from, const
     return {};
   return Error{"AT '" + e.name + "' (" + from + " -> " + to + ") has an exactly known (or singular) translation covariance: the estimators "
                "weight every AT by its information, which would be infinite. The reducer "
-               "handles exact ATs (atnet reduce, --method reduce)."};
+               "handles exact ATs (atnet reduce, or the reduce query method)."};
 }
 
 template <class Pose>

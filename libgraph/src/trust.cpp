@@ -43,8 +43,9 @@ std::vector<std::string> answer_warnings(const ApproxTransform<Pose>& a, const s
     w.push_back("the angular standard deviation of " + what + " is " +
                 num(sigma * 180 / std::numbers::pi, 3) + "° (more than " +
                 num(o.max_angle_sigma * 180 / std::numbers::pi, 3) +
-                "°, --max-angle-sigma): past the small-error range the first-order covariance "
-                "misstates the distribution (Section 6.3); check it with atnet mc");
+                "°, the max-angle-sigma option): past the small-error range the first-order "
+                "covariance misstates the distribution (Section 6.3); check it by Monte Carlo "
+                "(atnet mc; network_monte_carlo.hpp)");
   }
   return w;
 }
@@ -53,8 +54,9 @@ template <class Pose>
 std::optional<std::string> stop_warning(const Estimate<Pose>& est) {
   if (est.reason != StopReason::kIterationLimit) return std::nullopt;
   return "the estimator stopped at its iteration limit after " + std::to_string(est.iterations) +
-         " iterations without converging: the answer is not an optimum (raise "
-         "--max-iterations; the global estimator can also start from --init chordal)";
+         " iterations without converging: the answer is not an optimum (raise the "
+         "max-iterations option; the global estimator can also start from the chordal "
+         "relaxation, init chordal)";
 }
 
 template <class Pose>
@@ -69,9 +71,10 @@ std::vector<std::string> solution_warnings(const Network<Pose>& net, const Estim
       w.push_back("the final χ² " + num(est.chi2_final, 7) + " is implausible for " +
                   std::to_string(dof) + " degrees of freedom (above the " +
                   num(100 * o.chi2_probability, 4) + "% quantile, " + num(limit, 7) +
-                  "): false ATs (wrong loop closures) are a likely cause — solve with --outliers "
-                  "to find and leave them out (estimate_without_outliers) — or a local minimum "
-                  "(try --init chordal) or a wrong noise model (check the ATs' covariances)");
+                  "): false ATs (wrong loop closures) are a likely cause — solve with the "
+                  "outliers option to find and leave them out (estimate_without_outliers) — or "
+                  "a local minimum (try init chordal) or a wrong noise model (check the ATs' "
+                  "covariances)");
     }
   }
   return w;

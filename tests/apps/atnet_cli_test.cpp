@@ -1100,7 +1100,7 @@ TEST(Cli, OutliersAreNamedByLineAndLeftOut) {
   for (auto k : c.false_ats) false_lines.insert(read.network.at(k).line);
 
   const Outcome plain = atnet("solve " + log + " --json");
-  EXPECT_NE(plain.err.find("--outliers"), std::string::npos) << plain.err;
+  EXPECT_NE(plain.err.find("the outliers option"), std::string::npos) << plain.err;
   const Outcome r = atnet("solve " + log + " --outliers --json");
   ASSERT_EQ(r.code, 0) << r.err;
   const JsonValue j = json(r);

@@ -51,7 +51,8 @@ TEST(Trust, AngularLimitAgreesWithAMonteCarloOfChains) {
     if (n > 2) EXPECT_LT(cover, 0.89);
     const auto w = answer_warnings(fo, "end", o);
     ASSERT_EQ(w.size(), 1u);
-    EXPECT_NE(w[0].find("check it with atnet mc"), std::string::npos) << w[0];
+    EXPECT_NE(w[0].find("check it by Monte Carlo"), std::string::npos) << w[0];
+    EXPECT_EQ(w[0].find("--"), std::string::npos) << "a library message names options, not flags: " << w[0];
   }
   // 3-D: the largest rotation component counts.
   AT3 a3;
@@ -130,6 +131,8 @@ TEST(Trust, Chi2WarningAtTheQuantileOfItsDegreesOfFreedom) {
       << w[0];
   at.reason = StopReason::kIterationLimit;
   EXPECT_EQ(solution_warnings(s.network, at).size(), 2u);
+  for (const auto& m : solution_warnings(s.network, at))
+    EXPECT_EQ(m.find("--"), std::string::npos) << "a library message names options, not flags: " << m;
 }
 
 // A log with 14° of heading noise per step: from its dead-reckoned start the estimator converges

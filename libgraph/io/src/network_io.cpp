@@ -787,7 +787,7 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
       for (std::size_t k = 0; k < bad_ats_.size() && k < 10; ++k)
         msg += " " + std::to_string(bad_ats_[k].line);
       msg += bad_ats_.size() > 10 ? " ...)" : ")";
-      msg += "; skip them with --skip-bad";
+      msg += "; skip them with the skip-bad option (ReadOptions::skip_bad_ats)";
       throw LineError{first.line, msg};
     }
     for (const auto& [name, l] : fixes_) {
