@@ -6,6 +6,7 @@
 
 #include "args.hpp"
 #include "atnet/angle.hpp"
+#include "atnet/graph/chain.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "atnet/unscented.hpp"
 #include "atnet/io/network_io.hpp"
@@ -42,107 +43,48 @@ const char* kChainHelp =
 template <class Pose>
 int chain(const Network<Pose>& net, const std::string& file, const std::vector<std::string>& path,
           const std::vector<std::string>& merges, const Common& c, bool unscented) {
-  // For --method unscented: the links as the transform takes them (an AT of the file, reversed
-  // inside the transform, or a merge of parallel ones) and the reversal flags.
-  std::vector<ApproxTransform<Pose>> links;
-  std::vector<bool> reversed;
   std::vector<atnet::graph::FrameId> ids;
   for (const auto& name : path) {
     auto f = frame_named(net, name, file);
     if (!f) return kExitUsage;
     ids.push_back(*f);
   }
+  std::vector<atnet::graph::AtId> sensed;
+  for (const auto& m : merges) {
+    auto id = net.find_at(m);
+    if (!id) return say(file + ": no AT named '" + m + "'"), kExitUsage;
+    sensed.push_back(*id);
+  }
+  if (Status s = atnet::graph::check_path(net, ids, sensed); !s)
+    return say(file + ": " + s.message()), kExitUsage;
+  const auto method =
+      unscented ? atnet::graph::ChainMethod::kUnscented : atnet::graph::ChainMethod::kFirstOrder;
+  auto r = atnet::graph::compound_path(net, ids, sensed, method, c.trust);
+  if (!r) return say(file + ": " + r.error().message), kExitFailed;
+  std::string text;
   Json j;
   j.begin_object().key("file").value(file);
-  j.key("method").value(atnet::graph::word(unscented ? atnet::graph::ChainMethod::kUnscented
-                                                               : atnet::graph::ChainMethod::kFirstOrder)).key("steps").begin_array();
-  std::string text;
-  ApproxTransform<Pose> total;  // FRAME0 relative to itself: exact identity
-  std::string expr;
-  for (std::size_t i = 0; i + 1 < ids.size(); ++i) {
-    // The ATs between the two frames, oriented ids[i] → ids[i+1].
-    std::vector<ApproxTransform<Pose>> parallel;
-    std::string step;
-    for (const auto& e : net.ats()) {
-      if (e.from == ids[i] && e.to == ids[i + 1]) {
-        parallel.push_back(e.at);
-        step += (step.empty() ? "" : " ⊗ ") + e.name;
-      } else if (e.from == ids[i + 1] && e.to == ids[i]) {
-        parallel.push_back(atnet::reverse(e.at));
-        step += (step.empty() ? "" : " ⊗ ") + e.name + "^R";
-      }
-    }
-    if (parallel.empty()) {
-      say(file + ": no AT between '" + path[i] + "' and '" + path[i + 1] + "'");
-      return kExitUsage;
-    }
-    auto link = atnet::merge_all<Pose>(parallel);
-    if (!link) {
-      say(link.error().message);
-      return kExitFailed;
-    }
-    if (parallel.size() > 1) step = "(" + step + ")";
-    expr += (expr.empty() ? "" : " ⊕ ") + step;
-    const bool single_reversed = parallel.size() == 1 && step.size() > 2 &&
-                                 step.compare(step.size() - 2, 2, "^R") == 0;
-    if (single_reversed) {
-      links.push_back(atnet::reverse(link.value()));  // the file's AT; reversed in the transform
-      reversed.push_back(true);
-    } else {
-      links.push_back(link.value());
-      reversed.push_back(false);
-    }
-    auto compounded = atnet::finite_or_error(
-        unscented ? atnet::unscented_compound_chain<Pose>(links, {}, reversed)
-                  : atnet::compound(total, link.value()),
-        "compounding " + expr);
-    if (!compounded) return say(file + ": " + compounded.error().message), kExitFailed;
-    total = compounded.value();
-    text += path[0] + " → " + path[i + 1] + " = " + expr + "\n" + describe(total, c.print) + "\n";
+  j.key("method").value(atnet::graph::word(method)).key("steps").begin_array();
+  for (std::size_t i = 0; i < r->steps.size(); ++i) {
+    const auto& st = r->steps[i];
+    text += path[0] + " → " + path[i + 1] + " = " + st.expression + "\n" + describe(st.at, c.print) + "\n";
     j.begin_object().key("from").value(path[0]).key("to").value(path[i + 1]);
-    j.key("expression").value(expr);
-    json_at(j, total, c.print);
+    j.key("expression").value(st.expression);
+    json_at(j, st.at, c.print);
     j.end_object();
   }
   j.end_array();
-  for (const auto& m : merges) {
-    auto id = net.find_at(m);
-    if (!id) {
-      say(file + ": no AT named '" + m + "'");
-      return kExitUsage;
-    }
-    const auto& e = net.at(*id);
-    ApproxTransform<Pose> s;
-    std::string sname = m;
-    if (e.from == ids.front() && e.to == ids.back()) {
-      s = e.at;
-    } else if (e.from == ids.back() && e.to == ids.front()) {
-      s = atnet::reverse(e.at);
-      sname += "^R";
-    } else {
-      say("AT '" + m + "' is not between '" + path.front() + "' and '" + path.back() + "'");
-      return kExitUsage;
-    }
-    auto merged = atnet::merge(total, s);
-    if (!merged) {
-      say(merged.error().message);
-      return kExitFailed;
-    }
-    const std::string before = expr.find(' ') == std::string::npos ? expr : "(" + expr + ")";
-    expr = before + " ⊗ " + sname;
-    text += sname + " (" + path[0] + " → " + path.back() + ")\n" + describe(s, c.print) + "\n";
-    text += "merged: " + path[0] + " → " + path.back() + " = " + expr + "\n" +
-            describe(merged.value(), c.print) + "\n";
-    total = merged.value();
+  for (const auto& m : r->merges) {
+    text += m.sensed_name + " (" + path[0] + " → " + path.back() + ")\n" + describe(m.sensed, c.print) + "\n";
+    text += "merged: " + path[0] + " → " + path.back() + " = " + m.expression + "\n" +
+            describe(m.merged, c.print) + "\n";
   }
-  const auto warnings =
-      atnet::graph::answer_warnings(total, path.back() + " relative to " + path.front(), c.trust);
-  say_warnings(warnings);
+  say_warnings(r->warnings);
   j.key("result").begin_object().key("from").value(path.front()).key("to").value(path.back());
-  j.key("expression").value(expr);
-  json_at(j, total, c.print);
+  j.key("expression").value(r->expression);
+  json_at(j, r->at, c.print);
   j.end_object();
-  json_warnings(j, warnings);
+  json_warnings(j, r->warnings);
   j.end_object();
   std::fputs(c.json ? (j.str() + "\n").c_str() : text.c_str(), stdout);
   return kExitOk;

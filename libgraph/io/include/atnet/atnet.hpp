@@ -24,6 +24,7 @@
 #include <atnet/version.hpp>
 
 #include <atnet/graph/calibrate.hpp>
+#include <atnet/graph/chain.hpp>
 #include <atnet/graph/estimate.hpp>
 #include <atnet/graph/marginals.hpp>
 #include <atnet/graph/network.hpp>
