@@ -70,7 +70,16 @@ if(ATNET_HAVE_CERES)
   gtest_discover_tests(ceres_tests DISCOVERY_TIMEOUT 60)
 endif()
 
-add_executable(cli_tests apps/atnet_cli_test.cpp)
+# The command line's tests, one file per command (or group of related ones), over cli_support.hpp.
+add_executable(cli_tests
+  apps/cli_test.cpp
+  apps/cli_query_test.cpp
+  apps/cli_solve_test.cpp
+  apps/cli_reduce_chain_test.cpp
+  apps/cli_compare_mc_test.cpp
+  apps/cli_recursive_test.cpp
+  apps/cli_calibrate_test.cpp
+)
 target_link_libraries(cli_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
 target_compile_definitions(cli_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
