@@ -367,60 +367,72 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
     est.message = "every frame is a reference frame";
     return est;
   }
-  double lambda = o.initial_damping, nu = 2.0;
-  const bool lm = o.algorithm == Algorithm::kLevenbergMarquardt;
-  est.reason = StopReason::kIterationLimit;
-  for (int it = 1; it <= o.max_iterations; ++it) {
-    linearise();
-    std::vector<double> diag;
-    if (lm) {
-      diag.resize(B * ix.free);
-      for (int k = 0; k < B * ix.free; ++k) diag[k] = std::max(chol.diagonal(k), 1e-12);
-    }
-    bool accepted = false;
+  // One iteration's step from the normal equations linearised at est.poses.
+  struct Step {
+    bool accepted = false;  // false: no damped step decreases the cost (LM)
     Eigen::VectorXd delta;
-    double new_cost = cost, new_plain = plain;
-    std::vector<Pose> trial;
-    double accepted_rho = std::numeric_limits<double>::quiet_NaN();
-    double applied = 0.0;  // the damping the normal equations hold now (factorisation keeps them)
-    for (int attempt = 0; attempt < 20 && !accepted; ++attempt) {
-      if (lm) {
-        // A rejected step changes only the damping: H + λ D from H + λ_applied D, without
-        // assembling the normal equations again.
-        for (int k = 0; k < B * ix.free; ++k) chol.add_diagonal(k, (lambda - applied) * diag[k]);
-        applied = lambda;
+    std::vector<Pose> poses;
+    double cost = 0.0, plain = 0.0;
+    double gain_ratio = std::numeric_limits<double>::quiet_NaN();
+  };
+  // The factored system's solution −H⁻¹g; an Error where it is not finite.
+  auto solved = [&](int it) -> Expected<Eigen::VectorXd> {
+    Eigen::VectorXd delta = chol.solve(-g);
+    if (!delta.allFinite()) {
+      return Error{"iteration " + std::to_string(it) +
+                   ": the Gauss-Newton step is not finite (the normal equations overflow; "
+                   "are the ATs' covariances or the initial poses extreme?)"};
+    }
+    return delta;
+  };
+  // Gauss-Newton: the undamped step, taken whatever it does to the cost.
+  auto gauss_newton = [&](int it) -> Expected<Step> {
+    if (Status f = chol.factorize(); !f) {
+      return Error{"iteration " + std::to_string(it) +
+                   ": the normal equations are singular at frame '" +
+                   detail::frame_of_block(net, ix, chol.failed_block()) +
+                   "' (its pose is not determined by the ATs)"};
+    }
+    auto delta = solved(it);
+    if (!delta) return delta.error();
+    Step st;
+    st.accepted = true;
+    st.delta = std::move(delta).value();
+    st.poses = apply(est.poses, st.delta);
+    st.cost = cost_at(st.poses, &st.plain);
+    return st;
+  };
+  // Levenberg-Marquardt (Nielsen's damping): H + λD, D the diagonal of H, until a step's gain
+  // ratio is positive. A rejected step changes only the damping: H + λD from H + λ_applied D
+  // (the factorisation keeps H), without assembling the normal equations again. λ and ν carry
+  // over from iteration to iteration.
+  double lambda = o.initial_damping, nu = 2.0;
+  auto levenberg_marquardt = [&](int it) -> Expected<Step> {
+    std::vector<double> diag(B * ix.free);
+    for (int k = 0; k < B * ix.free; ++k) diag[k] = std::max(chol.diagonal(k), 1e-12);
+    double applied = 0.0;  // the damping the normal equations hold now
+    Step st;
+    for (int attempt = 0; attempt < 20 && !st.accepted; ++attempt) {
+      for (int k = 0; k < B * ix.free; ++k) chol.add_diagonal(k, (lambda - applied) * diag[k]);
+      applied = lambda;
+      if (Status f = chol.factorize(); !f) {
+        lambda *= nu;
+        nu *= 2.0;
+        continue;
       }
-      if (Status s = chol.factorize(); !s) {
-        if (lm) {
-          lambda *= nu;
-          nu *= 2.0;
-          continue;
-        }
-        return Error{"iteration " + std::to_string(it) +
-                     ": the normal equations are singular at frame '" +
-                     detail::frame_of_block(net, ix, chol.failed_block()) +
-                     "' (its pose is not determined by the ATs)"};
-      }
-      delta = chol.solve(-g);
-      if (!delta.allFinite()) {
-        return Error{"iteration " + std::to_string(it) +
-                     ": the Gauss-Newton step is not finite (the normal equations overflow; "
-                     "are the ATs' covariances or the initial poses extreme?)"};
-      }
-      trial = apply(est.poses, delta);
-      new_cost = cost_at(trial, &new_plain);
-      if (!lm) {
-        accepted = true;
-        break;
-      }
+      auto delta = solved(it);
+      if (!delta) return delta.error();
+      st.delta = std::move(delta).value();
+      st.poses = apply(est.poses, st.delta);
+      st.cost = cost_at(st.poses, &st.plain);
       // Gain ratio against the model's predicted decrease −gᵀδ + λ δᵀDδ (×2 for χ² units).
       double dDd = 0.0;
-      for (int k = 0; k < B * ix.free; ++k) dDd += diag[k] * delta(k) * delta(k);
-      const double predicted = -2.0 * g.dot(delta) - (-g.dot(delta) - lambda * dDd);
-      const double rho = predicted > 0 ? (cost - new_cost) / predicted : -1.0;
-      if (rho > 0 && std::isfinite(new_cost)) {
-        accepted = true;
-        accepted_rho = rho;
+      for (int k = 0; k < B * ix.free; ++k) dDd += diag[k] * st.delta(k) * st.delta(k);
+      const double predicted = -2.0 * g.dot(st.delta) - (-g.dot(st.delta) - lambda * dDd);
+      const double rho = predicted > 0 ? (cost - st.cost) / predicted : -1.0;
+      if (rho > 0 && std::isfinite(st.cost)) {
+        st.accepted = true;
+        st.gain_ratio = rho;
         lambda *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
         nu = 2.0;
       } else {
@@ -428,22 +440,31 @@ Expected<Estimate<Pose>> estimate(const Network<Pose>& net, const EstimateOption
         nu *= 2.0;
       }
       if (o.on_iteration)
-        o.on_iteration({it, accepted ? new_plain : plain, lambda, delta.cwiseAbs().maxCoeff(),
-                        accepted, predicted > 0 ? rho : std::numeric_limits<double>::quiet_NaN()});
+        o.on_iteration({it, st.accepted ? st.plain : plain, lambda, st.delta.cwiseAbs().maxCoeff(),
+                        st.accepted, predicted > 0 ? rho : std::numeric_limits<double>::quiet_NaN()});
     }
+    return st;
+  };
+  const bool lm = o.algorithm == Algorithm::kLevenbergMarquardt;
+  est.reason = StopReason::kIterationLimit;
+  for (int it = 1; it <= o.max_iterations; ++it) {
+    linearise();
+    auto found = lm ? levenberg_marquardt(it) : gauss_newton(it);
+    if (!found) return found.error();
+    Step& st = found.value();
     est.iterations = it;
-    const double step = delta.size() ? delta.cwiseAbs().maxCoeff() : 0.0;
-    if (!accepted) {
+    const double step = st.delta.size() ? st.delta.cwiseAbs().maxCoeff() : 0.0;
+    if (!st.accepted) {
       est.reason = StopReason::kConverged;
       est.message = "no step decreases χ² any further (damping " + std::to_string(lambda) + ")";
       break;
     }
     const double old_cost = cost;
-    est.poses = std::move(trial);
-    cost = new_cost;
-    plain = new_plain;
+    est.poses = std::move(st.poses);
+    cost = st.cost;
+    plain = st.plain;
     est.chi2_final = plain;
-    IterationReport rep{it, plain, lm ? lambda : 0.0, step, true, accepted_rho};
+    IterationReport rep{it, plain, lm ? lambda : 0.0, step, true, st.gain_ratio};
     est.history.push_back(rep);
     if (!lm && o.on_iteration) o.on_iteration(rep);
     const double rel = std::abs(old_cost - cost) / std::max(old_cost, 1e-300);
