@@ -47,7 +47,7 @@ int plan(const Network<Pose>& net, const std::string& file, const std::vector<st
                        kPlanHelp);
   }
   for (const auto& n : names)
-    if (!net.find_frame(n)) return say(file + ": no frame named '" + n + "'"), kExitUsage;
+    if (auto f = net.frame_named(n); !f) return say(file + ": " + f.error().message), kExitUsage;
   auto map = recursive_map(net, so);
   if (!map) return say(file + ": " + map.error().message), kExitFailed;
   std::vector<std::string> warnings;  // (the final re-linearisation at its iteration limit)

@@ -262,8 +262,8 @@ atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(
     const atnet::graph::Network<Pose>& net, const SolveOptions& s) {
   atnet::graph::EstimateOptions o = s.estimate;
   if (!s.reference_name.empty()) {
-    auto f = net.find_frame(s.reference_name);
-    if (!f) return atnet::Error{"no frame named '" + s.reference_name + "' (--reference)"};
+    auto f = net.frame_named(s.reference_name);
+    if (!f) return atnet::Error{f.error().message + " (--reference)"};
     o.reference = {*f};
   }
   return atnet::graph::estimate_without_outliers(net, o, s.outlier);
@@ -296,8 +296,8 @@ atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(
   co.groups = s.groups;
   co.estimate = s.estimate;  // calibrate() itself drops a robust loss
   if (!s.reference_name.empty()) {
-    auto f = net.find_frame(s.reference_name);
-    if (!f) return usage(file + ": no frame named '" + s.reference_name + "' (--reference)");
+    auto f = net.frame_named(s.reference_name);
+    if (!f) return usage(file + ": " + f.error().message + " (--reference)");
     co.estimate.reference = {*f};
   }
   return co;
@@ -329,8 +329,8 @@ atnet::Expected<atnet::graph::Estimate<Pose>> solve(const atnet::graph::Network<
                                               const SolveOptions& s) {
   atnet::graph::EstimateOptions o = s.estimate;
   if (!s.reference_name.empty()) {
-    auto f = net.find_frame(s.reference_name);
-    if (!f) return atnet::Error{"no frame named '" + s.reference_name + "' (--reference)"};
+    auto f = net.frame_named(s.reference_name);
+    if (!f) return atnet::Error{f.error().message + " (--reference)"};
     o.reference = {*f};
   }
 #if ATNET_HAVE_CERES

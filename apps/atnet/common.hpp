@@ -35,9 +35,9 @@ std::optional<atnet::io::AnyNetwork> load(const std::string& path, bool skip_bad
 template <class Pose>
 std::optional<atnet::graph::FrameId> frame_named(const atnet::graph::Network<Pose>& net,
                                               const std::string& name, const std::string& file) {
-  auto f = net.find_frame(name);
-  if (!f) say(file + ": no frame named '" + name + "'");
-  return f;
+  auto f = net.frame_named(name);
+  if (!f) return say(file + ": " + f.error().message), std::nullopt;
+  return *f;
 }
 
 /// --degrees, --json, --confidence, --max-angle-sigma (radians, or degrees under --degrees).

@@ -93,8 +93,10 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
         }
         o.frames = l.network.frame_count();
         o.ats = l.network.at_count();
-        if (!so.reference_name.empty() && !l.network.find_frame(so.reference_name)) {
-          o.error = file + ": no frame named '" + so.reference_name + "' (--reference)";
+        auto ref = so.reference_name.empty() ? atnet::Expected<atnet::graph::FrameId>(0)
+                                              : l.network.frame_named(so.reference_name);
+        if (!ref) {
+          o.error = file + ": " + ref.error().message + " (--reference)";
           o.input_error = true;  // bad usage for this file, not a failed computation
           return;
         }

@@ -40,6 +40,12 @@ std::optional<FrameId> Network<Pose>::find_frame(const std::string& name) const 
   return it->second;
 }
 
+template <class Pose>
+Expected<FrameId> Network<Pose>::frame_named(const std::string& name) const {
+  if (auto f = find_frame(name)) return *f;
+  return Error{"no frame named '" + name + "'"};
+}
+
 namespace {
 
 // The automatic name of AT `id` is "e<id>"; automatic names are not hashed (a log of 10⁵ edges

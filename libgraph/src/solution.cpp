@@ -64,8 +64,7 @@ Status Solution<Pose>::check(FrameId f) const {
 
 template <class Pose>
 Expected<FrameId> Solution<Pose>::frame(const std::string& name) const {
-  if (auto f = network_->find_frame(name)) return *f;
-  return Error{"no frame named '" + name + "'"};
+  return network_->frame_named(name);
 }
 
 template <class Pose>

@@ -43,9 +43,7 @@ Network of_any(io::AnyNetwork any) {
 template <class Pose>
 FrameId frame_in(const graph::Network<Pose>& n, const py::handle& name) {
   const std::string s = name_of(name);
-  auto f = n.find_frame(s);
-  if (!f) throw LibraryError("no frame named '" + s + "'");
-  return *f;
+  return unwrap(n.frame_named(s));
 }
 
 Solution solve(const Network& net, const py::kwargs& kwargs) {

@@ -87,6 +87,9 @@ class Network {
   /// The frame of this name, adding it if new.
   FrameId frame_id(const std::string& name);
   std::optional<FrameId> find_frame(const std::string& name) const;
+  /// The frame of this name, or the Error "no frame named 'NAME'" (every face adds its context:
+  /// the file, the option).
+  Expected<FrameId> frame_named(const std::string& name) const;
 
   /// Adds the AT from → to; an Error for a self-loop, an unknown frame id, or a duplicate name.
   /// An empty name becomes "e<index>".
