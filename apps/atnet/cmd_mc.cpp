@@ -380,7 +380,9 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
     atnet::graph::ReduceOptions o = ro.value();
     o.consistent_delta_y = !o.consistent_delta_y;
     rows.push_back(row_of("reduce (" + atnet::graph::word(ra.strategy) + ", " +
-                              (o.consistent_delta_y ? "consistent" : "merged") + " Delta-Y)",
+                              atnet::graph::word(o.consistent_delta_y ? atnet::graph::DeltaYMeans::kConsistent
+                                                                  : atnet::graph::DeltaYMeans::kMerged) +
+                              " Delta-Y)",
                           atnet::graph::reduce(net, *a, *b, o)));
   }
   if (ra.strategy == ReduceStrategy::kAuto && reduced &&

@@ -11,10 +11,7 @@
 #include <thread>
 #include <variant>
 
-#include "atnet/graph/marginals.hpp"
 #include "atnet/graph/query.hpp"
-#include "atnet/graph/reduce.hpp"
-#include "atnet/unscented.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "reduction_report.hpp"
@@ -215,8 +212,9 @@ std::string text_answer(const Pair& p, const std::string& method,
 
 template <class Pose>
 int query(const Network<Pose>& net, const std::string& file, const std::vector<Pair>& pairs,
-          bool as_list, const std::string& method, const SolveOptions& so, const Common& c,
+          bool as_list, atnet::graph::QueryMethod method, const SolveOptions& so, const Common& c,
           const OutlierReport* rejected) {
+  using atnet::graph::QueryMethod;
   // Every pair is checked before anything is solved.
   std::vector<std::pair<atnet::graph::FrameId, atnet::graph::FrameId>> ids;
   for (const auto& p : pairs) {
@@ -228,7 +226,7 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
     ids.push_back({*a, *b});
   }
   atnet::graph::QueryOptions<Pose> qo;
-  qo.method = *atnet::graph::parse_option<atnet::graph::QueryMethod>("--method", method);
+  qo.method = method;
   qo.estimate = so.estimate;
   qo.recursive = so.recursive;
   qo.trust = c.trust;
@@ -239,11 +237,12 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
   progress.done();
   if (!q) return say(file + ": " + q.error().message), kExitFailed;
   const atnet::graph::ReplayReport& replayed = q->replayed;  // the recursive method's sensings
-  if (method == "recursive") {
+  if (method == QueryMethod::kRecursive) {
     for (const auto& r : rejected_sensings(replayed, so.recursive.gate_probability)) say(r);
   }
   const std::vector<std::string>& common_warnings = q->solution_warnings;
   say_warnings(common_warnings);
+  const std::string name = atnet::graph::word(method);
   std::string text;
   Json j;
   if (as_list) j.begin_array();
@@ -252,12 +251,12 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
     say_warnings(std::vector<std::string>(
         ans.warnings.begin() + static_cast<long>(common_warnings.size()), ans.warnings.end()));
     const std::string expression =
-        method == "reduce" ? shown_expression(ans.expression, false) : ans.expression;
+        method == QueryMethod::kReduce ? shown_expression(ans.expression, false) : ans.expression;
     if (c.json)
-      json_answer(j, file, pairs[k], method, ans.at, expression, ans.warnings, c,
-                  method == "recursive" ? &replayed : nullptr, rejected);
+      json_answer(j, file, pairs[k], name, ans.at, expression, ans.warnings, c,
+                  method == QueryMethod::kRecursive ? &replayed : nullptr, rejected);
     else
-      text += (k ? "\n" : "") + text_answer(pairs[k], method, ans.at, expression, c);
+      text += (k ? "\n" : "") + text_answer(pairs[k], name, ans.at, expression, c);
   }
   if (as_list) j.end_array();
   std::fputs(c.json ? (j.str() + "\n").c_str() : text.c_str(), stdout);
@@ -376,8 +375,8 @@ int run_query(const std::vector<std::string>& argv) {
   const auto chosen = atnet::graph::parse_option<atnet::graph::QueryMethod>(
       "--method", a.option("method").value_or("global"));
   if (!chosen) return usage_error(chosen.error().message, kQueryHelp);
-  const std::string method = atnet::graph::word(*chosen);
-  if (method == "recursive" && (a.option("outlier-quantile") || a.option("outlier-noise")))
+  const atnet::graph::QueryMethod method = *chosen;
+  if (method == atnet::graph::QueryMethod::kRecursive && (a.option("outlier-quantile") || a.option("outlier-noise")))
     return usage_error("--method recursive gates each loop closure online at --gate P; "
                        "--outlier-quantile and --outlier-noise are the batch search's",
                        kQueryHelp);
@@ -404,7 +403,7 @@ int run_query(const std::vector<std::string>& argv) {
           return f->usage ? kExitUsage : kExitFailed;
         }
         std::optional<OutlierReport> rejected;
-        if (so.outliers && method != "recursive") {
+        if (so.outliers && method != atnet::graph::QueryMethod::kRecursive) {
           auto r = remove_outliers_in_place(l.network, so, p[0]);
           if (!r) return say(r.error().message), kExitFailed;
           rejected = std::move(r).value();

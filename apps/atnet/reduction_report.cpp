@@ -100,7 +100,8 @@ void json_reduction(Json& j, const atnet::graph::Reduction<Pose>& red,
                     atnet::graph::ReduceStrategy strategy, bool consistent_delta_y) {
   j.key("kind").value(atnet::graph::word(red.kind));
   j.key("strategy").value(atnet::graph::word(strategy));
-  j.key("delta_y_means").value(consistent_delta_y ? "consistent" : "merged");
+  j.key("delta_y_means").value(atnet::graph::word(consistent_delta_y ? atnet::graph::DeltaYMeans::kConsistent
+                                                                   : atnet::graph::DeltaYMeans::kMerged));
   j.key("steps").begin_object();
   j.key("series").value(red.series_steps).key("parallel").value(red.parallel_steps);
   j.key("delta_y").value(red.delta_y_steps);
