@@ -6,7 +6,6 @@ add_library(atnet_cli STATIC
   atnet/common.cpp
   atnet/commands.cpp
   atnet/cmd_solve.cpp
-  atnet/solve_file.cpp
   atnet/cmd_mc.cpp
   atnet/cmd_draw.cpp
   atnet/cmd_plan.cpp
@@ -17,11 +16,7 @@ add_library(atnet_cli STATIC
   atnet/reduction_report.cpp
 )
 target_include_directories(atnet_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/atnet)
-target_link_libraries(atnet_cli PUBLIC atnet::graph_io Threads::Threads)
-if(ATNET_HAVE_CERES)  # --backend ceres
-  target_link_libraries(atnet_cli PUBLIC atnet::graph_ceres)
-  target_compile_definitions(atnet_cli PUBLIC ATNET_HAVE_CERES=1)
-endif()
+target_link_libraries(atnet_cli PUBLIC atnet::graph_tasks Threads::Threads)
 target_compile_options(atnet_cli PRIVATE ${ATNET_WARNINGS})
 
 # The program. Its numerical libraries (Ceres, glog, gflags, SuiteSparse, LAPACK/BLAS on ATLAS and
@@ -80,11 +75,11 @@ if(atnet_static_archives)
   # The project's own libraries by file, in dependency order, then the archives: CMake's
   # transitive linking would put the shared CHOLMOD, LAPACK and glog first.
   target_link_libraries(atnet PRIVATE
-    $<TARGET_FILE:atnet_cli> $<TARGET_FILE:graph_io>
+    $<TARGET_FILE:atnet_cli> $<TARGET_FILE:graph_tasks> $<TARGET_FILE:graph_io>
     $<$<BOOL:${ATNET_HAVE_CERES}>:$<TARGET_FILE:graph_ceres>> $<TARGET_FILE:graph>
     $<TARGET_FILE:at> ${atnet_static_archives} ${ATNET_SHARED_metis} ${atnet_unwind}
     Threads::Threads ${CMAKE_DL_LIBS} rt m)
-  add_dependencies(atnet atnet_cli graph_io graph at)
+  add_dependencies(atnet atnet_cli graph_tasks graph_io graph at)
   if(ATNET_HAVE_CERES)
     add_dependencies(atnet graph_ceres)
   endif()

@@ -42,7 +42,7 @@ target_include_directories(graph_internals INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(graph_internals INTERFACE atnet::graph)
 
 # libgraph/io: the file formats (the only part of the libraries that touches files).
-add_library(graph_io io/src/network_io.cpp)
+add_library(graph_io io/src/network_io.cpp io/src/json.cpp)
 add_library(atnet::graph_io ALIAS graph_io)
 target_include_directories(graph_io PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/io/include>
                                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
@@ -67,11 +67,25 @@ else()
   message(STATUS "Ceres not found: the Ceres backend (atnet::graph_ceres, --backend ceres) is left out")
 endif()
 
+# libgraph/tasks: what the tools do, as library calls: the solve request (the options of solve,
+# query, compare, ... read once, with the backend chosen: Ceres when built) and one file solved
+# and reported as `atnet solve` does it. Prints nothing; touches files through graph_io.
+add_library(graph_tasks tasks/src/solve_request.cpp tasks/src/solve_file.cpp)
+add_library(atnet::graph_tasks ALIAS graph_tasks)
+target_include_directories(graph_tasks PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/tasks/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(graph_tasks PUBLIC atnet::graph_io)
+if(ATNET_HAVE_CERES)
+  target_link_libraries(graph_tasks PRIVATE atnet::graph_ceres)
+  target_compile_definitions(graph_tasks PRIVATE ATNET_HAVE_CERES=1)
+endif()
+target_compile_options(graph_tasks PRIVATE ${ATNET_WARNINGS})
+
 # atnet::atnet: everything (<atnet/atnet.hpp>, and the Ceres backend when built) for programs
 # built on atnet.
 add_library(atnet_all INTERFACE)
 add_library(atnet::atnet ALIAS atnet_all)
-target_link_libraries(atnet_all INTERFACE atnet::graph_io)
+target_link_libraries(atnet_all INTERFACE atnet::graph_tasks)
 if(ATNET_HAVE_CERES)
   target_link_libraries(atnet_all INTERFACE atnet::graph_ceres)
 endif()
@@ -79,9 +93,9 @@ set_target_properties(atnet_all PROPERTIES EXPORT_NAME atnet)
 
 # The installed package: headers under include/atnet, the libraries, and a CMake config package
 # (lib/cmake/atnet) that finds Eigen, CHOLMOD and (when the backend was built) Ceres itself.
-set(atnet_installed at graph graph_io atnet_all)
+set(atnet_installed at graph graph_io graph_tasks atnet_all)
 set(atnet_header_dirs ${PROJECT_SOURCE_DIR}/libat/include ${CMAKE_CURRENT_SOURCE_DIR}/include
-                      ${CMAKE_CURRENT_SOURCE_DIR}/io/include)
+                      ${CMAKE_CURRENT_SOURCE_DIR}/io/include ${CMAKE_CURRENT_SOURCE_DIR}/tasks/include)
 if(ATNET_HAVE_CERES)
   list(APPEND atnet_installed graph_ceres)
   list(APPEND atnet_header_dirs ${CMAKE_CURRENT_SOURCE_DIR}/ceres/include)

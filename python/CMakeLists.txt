@@ -13,7 +13,7 @@ endif()
 set(ATNET_PYTHON_BUILT ON PARENT_SCOPE)
 
 # The libraries go into the extension module, a shared object: position-independent code.
-set_target_properties(at graph graph_io atnet_cli PROPERTIES POSITION_INDEPENDENT_CODE ON)
+set_target_properties(at graph graph_io graph_tasks PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(ATNET_HAVE_CERES)
   set_target_properties(graph_ceres PROPERTIES POSITION_INDEPENDENT_CODE ON)
 endif()
@@ -28,7 +28,7 @@ pybind11_add_module(_atnet MODULE
   src/bind_network.cpp
   src/bind_recursive.cpp
 )
-target_link_libraries(_atnet PRIVATE atnet_cli)
+target_link_libraries(_atnet PRIVATE atnet::atnet)  # the library only: nothing of apps/
 target_compile_options(_atnet PRIVATE ${ATNET_WARNINGS})
 set_target_properties(_atnet PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${ATNET_PYTHON_DIR})
 foreach(f __init__.py batch.py)

@@ -61,6 +61,12 @@ target_compile_definitions(graph_tests PRIVATE
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 gtest_discover_tests(graph_tests DISCOVERY_TIMEOUT 60)
 
+# The tools' tasks as library calls (libgraph/tasks).
+add_executable(tasks_tests tasks/solve_request_test.cpp tasks/solve_file_test.cpp)
+target_link_libraries(tasks_tests PRIVATE atnet::graph_tasks atnet_test_support GTest::gtest_main)
+target_compile_definitions(tasks_tests PRIVATE ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+gtest_discover_tests(tasks_tests DISCOVERY_TIMEOUT 60)
+
 if(ATNET_HAVE_CERES)
   add_executable(ceres_tests graph/ceres/ceres_backend_test.cpp)
   target_link_libraries(ceres_tests PRIVATE atnet::graph_ceres atnet::graph_io atnet_test_support GTest::gtest_main)

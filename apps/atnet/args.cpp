@@ -1,7 +1,6 @@
 #include "args.hpp"
 
-#include <cmath>
-#include <cstdlib>
+#include "atnet/graph/options.hpp"
 
 namespace atnet::cli {
 
@@ -63,19 +62,18 @@ std::vector<std::string> Args::all(const std::string& name) const {
 
 namespace {
 std::optional<double> parse_number(const std::string& s) {
-  char* end = nullptr;
-  const double d = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || !std::isfinite(d)) return std::nullopt;
-  return d;
+  auto d = atnet::graph::parse_number_option("", s);
+  if (!d) return std::nullopt;
+  return *d;
 }
 }  // namespace
 
 std::optional<double> Args::number(const std::string& name) {
   auto v = option(name);
   if (!v) return std::nullopt;
-  const auto d = parse_number(*v);
-  if (!d) error_ = "option --" + name + ": '" + *v + "' is not a number";
-  return d;
+  auto d = atnet::graph::parse_number_option("--" + name, *v);
+  if (!d) return error_ = d.error().message, std::nullopt;
+  return *d;
 }
 
 std::optional<std::vector<double>> Args::numbers(const std::string& name) {

@@ -39,11 +39,10 @@ const char* kCalibrateHelp =
 
 template <class Pose>
 int calibrate_file(const atnet::io::Loaded<Pose>& l, const std::string& file, const Args& a,
-                   const SolveOptions& so, double outlier_probability) {
+                   const SolveRequest& so, double outlier_probability) {
   const auto& net = l.network;
-  CalibrateFailure failure;
-  auto options = calibrate_options(net, so, file, &failure);
-  if (!options) return say(failure.message), kExitUsage;
+  auto options = atnet::tasks::calibrate_options(net, so);
+  if (!options) return say(file + ": " + options.error().message), kExitUsage;
   atnet::graph::CalibrateOptions co = std::move(options).value();
   co.exclude_outliers = !a.flag("keep-outliers");
   co.outlier_probability = outlier_probability;
@@ -145,7 +144,7 @@ int run_calibrate(const std::vector<std::string>& argv) {
   Args a(args, {"help", "json", "skip-bad", "force", "keep-outliers", "calibrate"},
          with_solve_options({"out", "outlier-probability"}));
   if (a.flag("help")) return std::fputs(kCalibrateHelp, stdout), kExitOk;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   if (!a.ok() || !read_solve_options(a, so, err))
     return usage_error(a.ok() ? err : a.error(), kCalibrateHelp);

@@ -40,7 +40,7 @@ const char* kPlotHelp =
     "  --skip-bad, and the estimator's options of 'atnet solve'\n";
 
 template <class Pose>
-int plot(const Network<Pose>& net, const std::string& file, const SolveOptions& so, double P,
+int plot(const Network<Pose>& net, const std::string& file, const SolveRequest& so, double P,
          bool ellipses, const std::optional<std::string>& svg, bool force,
          const OutlierReport* rejected) {
   auto e = solve(net, so);
@@ -137,7 +137,7 @@ int run_plot(const std::vector<std::string>& argv) {
          with_outlier_options(with_solve_options({"svg", "confidence"})));
   if (a.flag("help")) return std::fputs(kPlotHelp, stdout), kExitOk;
   Common c;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err)) {
     return usage_error(a.ok() ? err : a.error(), kPlotHelp);

@@ -39,7 +39,7 @@ struct McBudget {
 // With `warnings`, what solution_warnings says of the global solve is added to it.
 template <class Pose>
 atnet::Expected<ApproxTransform<Pose>> first_order(const Network<Pose>& net, FrameId a, FrameId b,
-                                                   Method m, const SolveOptions& so,
+                                                   Method m, const SolveRequest& so,
                                                    std::vector<Pose>* poses = nullptr,
                                                    std::vector<std::string>* warnings = nullptr,
                                                    const atnet::graph::TrustOptions& trust = {}) {
@@ -82,7 +82,7 @@ struct Progress {
 // Section 6.3 through the library: redraw every AT, solve again, collect the AT of b in a.
 template <class Pose>
 atnet::Expected<atnet::graph::NetworkMonteCarlo<Pose>> resample(
-    const Network<Pose>& net, FrameId a, FrameId b, Method m, const SolveOptions& so,
+    const Network<Pose>& net, FrameId a, FrameId b, Method m, const SolveRequest& so,
     const std::vector<Pose>& warm, const McBudget& budget) {
   atnet::graph::NetworkMonteCarloOptions o;
   o.answer = m == Method::kReduce ? atnet::graph::McAnswer::kReduce : atnet::graph::McAnswer::kGlobal;
@@ -180,7 +180,7 @@ bool read_budget(Args& a, McBudget& b, std::string& err) {
 
 template <class Pose>
 int mc(const Network<Pose>& net, const std::string& file, const std::string& from,
-       const std::string& to, Method method, const SolveOptions& so, const Common& c,
+       const std::string& to, Method method, const SolveRequest& so, const Common& c,
        const McBudget& budget, const std::optional<std::string>& svg, bool force) {
   auto a = frame_named(net, from, file), b = frame_named(net, to, file);
   if (!a || !b) return kExitUsage;
@@ -248,13 +248,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
     j.end_object().key("monte_carlo").begin_object();
     json_at(j, check.sampled.at, c.print);
     j.end_object();
-    j.key("covariance_error").begin_array();
-    for (int i = 0; i < Pose::kDof; ++i) {
-      std::vector<double> row;
-      for (int k = 0; k < Pose::kDof; ++k) row.push_back(check.cov_error(i, k));
-      j.numbers(row);
-    }
-    j.end_array();
+    j.key("covariance_error").rows(check.cov_error);
     std::vector<double> me(check.mean_error_sigmas.data(),
                            check.mean_error_sigmas.data() + Pose::kDof);
     j.key("mean_error_sigmas").numbers(me);
@@ -309,7 +303,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
 
 template <class Pose>
 int compare(const Network<Pose>& net, const std::string& file, const std::string& from,
-            const std::string& to, const SolveOptions& so, const Common& c, const McBudget& budget,
+            const std::string& to, const SolveRequest& so, const Common& c, const McBudget& budget,
             const ReduceArgs& ra, const OutlierReport* rejected) {
   auto a = frame_named(net, from, file), b = frame_named(net, to, file);
   if (!a || !b) return kExitUsage;
@@ -488,7 +482,7 @@ int run_mc(const std::vector<std::string>& argv) {
          with_solve_options({"samples", "mc-seconds", "seed", "method", "svg", "confidence"}));
   if (a.flag("help")) return std::fputs(kMcHelp, stdout), kExitOk;
   Common c;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   McBudget budget;
   if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err) ||
@@ -516,7 +510,7 @@ int run_compare(const std::vector<std::string>& argv) {
              with_solve_options({"samples", "mc-seconds", "seed", "confidence", "max-angle-sigma"}))));
   if (a.flag("help")) return std::fputs(kCompareHelp, stdout), kExitOk;
   Common c;
-  SolveOptions so;
+  SolveRequest so;
   ReduceArgs ra;
   std::string err;
   McBudget budget;

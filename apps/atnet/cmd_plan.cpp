@@ -38,7 +38,7 @@ const char* kPlanHelp =
 template <class Pose>
 int plan(const Network<Pose>& net, const std::string& file, const std::vector<std::string>& names,
          const std::vector<double>& sigma, const std::optional<atnet::Polygon>& region,
-         const std::optional<std::string>& svg, bool force, const SolveOptions& so,
+         const std::optional<std::string>& svg, bool force, const SolveRequest& so,
          const Common& c) {
   constexpr int B = Pose::kDof;
   if (static_cast<int>(sigma.size()) != B) {
@@ -135,7 +135,7 @@ int run_plan(const std::vector<std::string>& argv) {
          with_solve_options({"sigma", "from", "to", "region", "confidence", "svg"}));
   if (a.flag("help")) return std::fputs(kPlanHelp, stdout), kExitOk;
   Common c;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err)) {
     return usage_error(a.ok() ? err : a.error(), kPlanHelp);

@@ -45,7 +45,7 @@ struct Step {
 };
 
 template <class Pose>
-int replay_log(const Network<Pose>& net, const std::string& file, const SolveOptions& so,
+int replay_log(const Network<Pose>& net, const std::string& file, const SolveRequest& so,
                bool json) {
   std::vector<Step> steps;
   atnet::graph::ReplayReport report;
@@ -164,7 +164,7 @@ int replay_log(const Network<Pose>& net, const std::string& file, const SolveOpt
 int run_replay(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "json", "skip-bad"}), with_solve_options({}));
   if (a.flag("help")) return std::fputs(kReplayHelp, stdout), kExitOk;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   if (!a.ok() || !read_solve_options(a, so, err))
     return usage_error(a.ok() ? err : a.error(), kReplayHelp);

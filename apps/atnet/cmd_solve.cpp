@@ -15,7 +15,7 @@
 #include "commands.hpp"
 #include "common.hpp"
 #include "reduction_report.hpp"
-#include "solve_file.hpp"
+#include "atnet/tasks/solve_file.hpp"
 
 namespace atnet::cli {
 namespace {
@@ -212,7 +212,7 @@ std::string text_answer(const Pair& p, const std::string& method,
 
 template <class Pose>
 int query(const Network<Pose>& net, const std::string& file, const std::vector<Pair>& pairs,
-          bool as_list, atnet::graph::QueryMethod method, const SolveOptions& so, const Common& c,
+          bool as_list, atnet::graph::QueryMethod method, const SolveRequest& so, const Common& c,
           const OutlierReport* rejected) {
   using atnet::graph::QueryMethod;
   // Every pair is checked before anything is solved.
@@ -269,7 +269,7 @@ int run_solve(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate"}),
          with_outlier_options(with_solve_options({"out", "jobs"})));
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   if (!a.ok() || !read_solve_options(a, so, err))
     return usage_error(a.ok() ? err : a.error(), kSolveHelp);
@@ -287,11 +287,11 @@ int run_solve(const std::vector<std::string>& argv) {
   if (covariances && !out_dir && !a.flag("json"))
     return usage_error("--covariances goes into the --out report or the --json output", kSolveHelp);
   if (out_dir) {
-    if (Status s = prepare_out_dir(*out_dir); !s) return say(s.message()), kExitUsage;
+    if (Status s = atnet::tasks::prepare_out_dir(*out_dir); !s) return say(s.message()), kExitUsage;
   }
-  SolveFileOptions fo{so, a.flag("skip-bad"), out_dir, a.flag("force"), covariances};
+  atnet::tasks::SolveFileOptions fo{so, a.flag("skip-bad"), out_dir, a.flag("force"), covariances};
   const InterruptGuard interrupts;
-  std::vector<Outcome> outcomes(files.size());
+  std::vector<atnet::tasks::Outcome> outcomes(files.size());
   std::vector<char> done(files.size(), 0);
   std::atomic<std::size_t> next{0};
   std::atomic<std::size_t> finished{0};
@@ -301,7 +301,7 @@ int run_solve(const std::vector<std::string>& argv) {
     while (!g_interrupted) {
       const std::size_t k = next++;
       if (k >= files.size()) return;
-      outcomes[k] = solve_file(files[k], fo);
+      outcomes[k] = atnet::tasks::solve_file(files[k], fo);
       done[k] = 1;
       const std::size_t n = ++finished;
       std::lock_guard<std::mutex> lock(print_mutex);
@@ -321,7 +321,8 @@ int run_solve(const std::vector<std::string>& argv) {
   std::vector<std::string> json;
   for (std::size_t k = 0; k < files.size(); ++k) {
     if (!done[k]) continue;
-    const Outcome& o = outcomes[k];
+    const atnet::tasks::Outcome& o = outcomes[k];
+    for (const auto& line : o.notes) say(line);
     if (o.outliers)
       for (const auto& line : outlier_lines(o.file, *o.outliers)) say(line);
     for (const auto& w : o.warnings) say("warning: " + o.file + ": " + w);
@@ -332,7 +333,7 @@ int run_solve(const std::vector<std::string>& argv) {
       code = std::max(code, kExitFailed);
     }
     if (a.flag("json")) {
-      json.push_back(json_of(o));
+      json.push_back(atnet::tasks::json_of(o));
     } else if (o.ok) {
       const std::string rejected =
           o.outliers ? ", " + std::to_string(o.outliers->rejected.size()) + " outliers rejected"
@@ -367,7 +368,7 @@ int run_query(const std::vector<std::string>& argv) {
          with_outlier_options(with_solve_options({"method", "confidence", "pairs", "max-angle-sigma"})));
   if (a.flag("help")) return std::fputs(kQueryHelp, stdout), kExitOk;
   Common c;
-  SolveOptions so;
+  SolveRequest so;
   std::string err;
   if (!a.ok() || !read_common(a, c, err) || !read_solve_options(a, so, err)) {
     return usage_error(a.ok() ? err : a.error(), kQueryHelp);

@@ -11,9 +11,6 @@
 #include <memory>
 #include <variant>
 
-#if ATNET_HAVE_CERES
-#include "atnet/ceres/ceres_backend.hpp"
-#endif
 
 namespace atnet::cli {
 
@@ -36,19 +33,7 @@ int usage_error(const std::string& msg, const char* help) {
 }
 
 void report_read(const atnet::io::ReadReport& rep) {
-  for (const auto& w : rep.warnings) say("warning: " + w);
-  for (std::size_t k = 0; k < rep.skipped_ats.size() && k < 10; ++k) {
-    say("skipped: " + rep.skipped_ats[k]);
-  }
-  if (rep.skipped_ats.size() > 10) {
-    say("skipped " + std::to_string(rep.skipped_ats.size()) + " bad ATs in all (" +
-        std::to_string(rep.skipped_ats.size() - 10) + " more not listed)");
-  }
-  int unknown = 0;
-  for (const auto& [tag, n] : rep.skipped_tags) unknown += n;
-  if (unknown > 0) {
-    say(rep.source + ": skipped " + std::to_string(unknown) + " records with unknown tags");
-  }
+  for (const auto& line : atnet::io::read_notes(rep)) say(line);
 }
 
 std::optional<atnet::io::AnyNetwork> load(const std::string& path, bool skip_bad) {
@@ -84,259 +69,51 @@ bool read_common(Args& a, Common& c, std::string& error) {
 }
 
 std::set<std::string> with_solve_options(std::set<std::string> s) {
-  for (const char* n : {"backend", "init", "algorithm", "robust", "robust-scale", "max-iterations",
-                        "threads", "reference", "relinearise-threshold", "relinearise-interval",
-                        "gate", "groups"}) {
-    s.insert(n);
-  }
+  for (const auto& n : atnet::tasks::request_options()) s.insert(n);
   return s;
 }
 
 std::set<std::string> with_solve_flags(std::set<std::string> s) {
-  s.insert("outliers");
-  s.insert("suspect-odometry");
+  for (const auto& n : atnet::tasks::request_flags())
+    if (n != "calibrate") s.insert(n);
   return s;
 }
 
 std::set<std::string> with_outlier_options(std::set<std::string> s) {
-  s.insert("outlier-quantile");
-  s.insert("outlier-noise");
+  for (const auto& n : atnet::tasks::outlier_search_options()) s.insert(n);
   return s;
 }
 
-namespace {
-
-// The option --name, if given, into `out`: a whole number in [lo, hi], else false with the error
-// "--name must be <what>".
-bool read_whole(Args& a, const std::string& name, double lo, double hi, const char* what, int& out,
-                std::string& error) {
-  auto v = a.number(name);
-  if (!v) return true;
-  if (!(*v >= lo && *v <= hi) || *v != static_cast<int>(*v)) {
-    error = "--" + name + " must be " + what;
-    return false;
-  }
-  out = static_cast<int>(*v);
-  return true;
-}
-
-}  // namespace
-
-bool read_solve_options(Args& a, SolveOptions& s, std::string& error) {
-  using namespace atnet::graph;
-  auto& e = s.estimate;
-  if (auto b = a.option("backend")) {
-    auto v = parse_option<Backend>("--backend", *b);
-    if (!v) return error = v.error().message, false;
-    s.ceres = *v == Backend::kCeres;
-#if !ATNET_HAVE_CERES
-    if (s.ceres) {
-      return error = "--backend ceres: this atnet was built without Ceres (install libceres-dev "
-                     "and rebuild)",
-             false;
-    }
-#endif
-  }
-  s.calibrate = a.flag("calibrate");
-  if (auto g = a.option("groups")) {
-    if (!s.calibrate) return error = "--groups goes with --calibrate", false;
-    s.groups = *g;
-  }
-  if (auto i = a.option("init")) {
-    auto v = parse_option<Initialisation>("--init", *i);
-    if (!v) return error = v.error().message, false;
-    e.initialisation = *v;
-  }
-  if (auto g = a.option("algorithm")) {
-    auto v = parse_option<Algorithm>("--algorithm", *g);
-    if (!v) return error = v.error().message, false;
-    e.algorithm = *v;
-  }
-  if (auto r = a.option("robust")) {
-    auto v = parse_option<RobustLoss>("--robust", *r);
-    if (!v) return error = v.error().message, false;
-    e.loss = *v;
-  }
-  if (auto v = a.number("robust-scale")) {
-    if (!(*v > 0)) return error = "--robust-scale must be positive", false;
-    e.loss_scale = *v;
-  }
-  if (!read_whole(a, "max-iterations", 1, 1e6, "a whole number from 1 to 1000000", e.max_iterations,
-                  error) ||
-      !read_whole(a, "threads", 1, 256, "a whole number from 1 to 256", e.threads, error)) {
-    return false;
-  }
-  if (auto r = a.option("reference")) s.reference_name = *r;
-  if (auto v = a.number("relinearise-threshold")) {
-    if (!(*v >= 0)) return error = "--relinearise-threshold must be >= 0", false;
-    s.recursive.relinearise_threshold = *v;
-  }
-  if (!read_whole(a, "relinearise-interval", 1, 1e9, "a whole number >= 1",
-                  s.recursive.relinearise_interval, error)) {
-    return false;
-  }
-  if (auto g = a.number("gate")) {
-    if (!(*g > 0 && *g < 1)) return error = "--gate must be a probability in (0, 1)", false;
-    s.recursive.gate_probability = *g;
-  }
-  s.outliers = a.flag("outliers");
-  if (a.flag("suspect-odometry")) {
-    if (!s.outliers) return error = "--suspect-odometry goes with --outliers", false;
-    s.outlier.trust_odometry = false;
-  }
-  if (auto q = a.number("outlier-quantile")) {
-    if (!s.outliers) return error = "--outlier-quantile goes with --outliers", false;
-    if (!(*q > 0 && *q < 1)) return error = "--outlier-quantile must be a probability in (0, 1)", false;
-    s.outlier.probability = *q;
-  }
-  if (auto v = a.option("outlier-noise")) {
-    if (!s.outliers) return error = "--outlier-noise goes with --outliers", false;
-    auto n = parse_option<OutlierNoise>("--outlier-noise", *v);
-    if (!n) return error = n.error().message, false;
-    s.outlier.scale_from_data = *n == OutlierNoise::kData;
-  }
-  if (s.outliers && s.ceres)
-    return error = "--outliers solves with the native estimator (not --backend ceres)", false;
-  if (s.outliers && s.estimate.loss != RobustLoss::kNone)
-    return error = "--outliers replaces a robust loss (the truncation is its loss): drop --robust",
-           false;
-  s.recursive.gate_loop_closures = s.outliers;
-  s.recursive.trust_odometry = s.outlier.trust_odometry;
+bool read_solve_options(Args& a, SolveRequest& s, std::string& error) {
+  atnet::tasks::GivenOptions given;
+  given.text = [&a](const std::string& name) { return a.option(name); };
+  given.flag = [&a](const std::string& name) { return a.flag(name); };
+  given.spelled = [](const std::string& name) { return "--" + name; };
+  auto r = atnet::tasks::read_solve_request(given);
+  if (!r) return error = r.error().message, false;
+  s = std::move(r).value();
   if (!a.ok()) return error = a.error(), false;
   return true;
 }
 
 template <class Pose>
-OutlierReport outlier_report(const atnet::graph::Network<Pose>& net,
-                             const atnet::graph::RobustEstimate<Pose>& r) {
-  OutlierReport rep;
-  rep.trusted = r.trusted;
-  rep.judged = net.at_count() - r.trusted;
-  rep.settled = r.settled;
-  rep.noise_scale = r.noise_scale;
-  rep.note = r.note;
-  for (const auto& o : r.outliers) {
-    const auto& e = net.at(o.at);
-    rep.rejected.push_back(
-        {e.name, net.frame(e.from).name, net.frame(e.to).name, e.line, o.chi2, o.threshold});
-  }
-  return rep;
-}
-
-void json_outliers(Json& j, const OutlierReport& report) {
-  j.key("outliers").begin_array();
-  for (const auto& o : report.rejected) {
-    j.begin_object().key("name").value(o.name).key("line").value(o.line);
-    j.key("from").value(o.from).key("to").value(o.to);
-    j.key("chi2").value(o.chi2).key("threshold").value(o.threshold).end_object();
-  }
-  j.end_array();
-}
-
-std::vector<std::string> outlier_lines(const std::string& file, const OutlierReport& r) {
-  std::vector<std::string> out;
-  std::string s = file + ": " + std::to_string(r.rejected.size()) + " false AT" +
-                  (r.rejected.size() == 1 ? "" : "s") + " rejected of " + std::to_string(r.judged) +
-                  " judged" + (r.trusted > 0 ? " (" + std::to_string(r.trusted) + " odometry ATs trusted)" : "");
-  if (r.noise_scale != 1.0)
-    s += ", thresholds at the loop closures' noise (x" + fmt(r.noise_scale, 4) + " the file's)";
-  for (std::size_t k = 0; k < r.rejected.size() && k < 10; ++k) {
-    const auto& o = r.rejected[k];
-    s += std::string(k ? ", " : ": ") + "'" + o.name + "' (" +
-         (o.line > 0 ? "line " + std::to_string(o.line) + ", " : "") + o.from + " -> " + o.to +
-         ", χ² " + fmt(o.chi2, 4) + (o.chi2 > o.threshold ? " > " : " <= ") +
-         fmt(o.threshold, 4) + ")";
-  }
-  if (r.rejected.size() > 10) s += ", ... (" + std::to_string(r.rejected.size() - 10) + " more)";
-  out.push_back(s);
-  if (!r.settled) {
-    out.push_back(file + ": the set of rejected ATs still changed at the last re-judgement; the "
-                         "answer is the solve of the ATs kept then");
-  }
-  if (!r.note.empty()) out.push_back(file + ": " + r.note);
-  return out;
-}
-
-template <class Pose>
-atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(
-    const atnet::graph::Network<Pose>& net, const SolveOptions& s) {
-  atnet::graph::EstimateOptions o = s.estimate;
-  if (!s.reference_name.empty()) {
-    auto f = net.frame_named(s.reference_name);
-    if (!f) return atnet::Error{f.error().message + " (--reference)"};
-    o.reference = {*f};
-  }
-  return atnet::graph::estimate_without_outliers(net, o, s.outlier);
-}
-
-template <class Pose>
 atnet::Expected<OutlierReport> remove_outliers_in_place(atnet::graph::Network<Pose>& net,
-                                                        const SolveOptions& s,
+                                                        const SolveRequest& s,
                                                         const std::string& file) {
-  auto r = solve_robust(net, s);
+  auto r = atnet::tasks::remove_outliers(net, s);
   if (!r) return atnet::Error{file + ": --outliers: " + r.error().message};
-  OutlierReport rep = outlier_report(net, r.value());
-  for (const auto& line : outlier_lines(file, rep)) say(line);
-  net = std::move(r->inliers);
-  return rep;
-}
-
-template <class Pose>
-atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(
-    const atnet::graph::Network<Pose>& net, const SolveOptions& s, const std::string& file,
-    CalibrateFailure* failure) {
-  auto usage = [&](const std::string& m) {
-    *failure = {m, true};
-    return atnet::Error{m};
-  };
-  if (auto g = atnet::graph::at_groups(net, s.groups); !g) {
-    return usage(file + ": --groups: " + g.error().message);
-  }
-  atnet::graph::CalibrateOptions co;
-  co.groups = s.groups;
-  co.estimate = s.estimate;  // calibrate() itself drops a robust loss
-  if (!s.reference_name.empty()) {
-    auto f = net.frame_named(s.reference_name);
-    if (!f) return usage(file + ": " + f.error().message + " (--reference)");
-    co.estimate.reference = {*f};
-  }
-  return co;
+  for (const auto& line : outlier_lines(file, r.value())) say(line);
+  return r;
 }
 
 template <class Pose>
 std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
-                                                   const SolveOptions& s, const std::string& file) {
-  if (!s.calibrate) return std::nullopt;
-  CalibrateFailure failure;
-  auto co = calibrate_options(net, s, file, &failure);
-  if (!co) return failure;
-  auto c = atnet::graph::calibrate(net, co.value());
-  if (!c) return CalibrateFailure{file + ": " + c.error().message, false};
-  std::string note = file + ": calibrated:";
-  for (const auto& g : c->groups) {
-    note += " " + g.name + (g.estimable ? " x" + fmt(g.scale, 4) : " not estimable (" + g.note + ")");
-  }
-  if (!c->excluded.empty()) {
-    note += "; " + std::to_string(c->excluded.size()) + " AT(s) left out as gross errors";
-  }
-  say(note);
-  net = std::move(c->network);
+                                                   const SolveRequest& s, const std::string& file) {
+  bool usage = false;
+  auto c = atnet::tasks::calibrate_in_place(net, s, &usage);
+  if (!c) return CalibrateFailure{file + ": " + c.error().message, usage};
+  if (s.calibrate) say(file + ": " + c->summary);
   return std::nullopt;
-}
-
-template <class Pose>
-atnet::Expected<atnet::graph::Estimate<Pose>> solve(const atnet::graph::Network<Pose>& net,
-                                              const SolveOptions& s) {
-  atnet::graph::EstimateOptions o = s.estimate;
-  if (!s.reference_name.empty()) {
-    auto f = net.frame_named(s.reference_name);
-    if (!f) return atnet::Error{f.error().message + " (--reference)"};
-    o.reference = {*f};
-  }
-#if ATNET_HAVE_CERES
-  if (s.ceres) return atnet::ceres_backend::estimate(net, o);
-#endif
-  return atnet::graph::estimate(net, o);
 }
 
 template <class Pose>
@@ -366,7 +143,7 @@ RecursiveProgress<Pose> recursive_progress(
 
 template <class Pose>
 atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(
-    const atnet::graph::Network<Pose>& net, const SolveOptions& s, bool finish,
+    const atnet::graph::Network<Pose>& net, const SolveRequest& s, bool finish,
     atnet::graph::ReplayReport* report,
     const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>& each) {
   auto progress = recursive_progress(net, each);
@@ -422,33 +199,21 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
 
 #define ATNET_INSTANTIATE(Pose)                                                                   \
   template std::optional<CalibrateFailure> calibrate_in_place(                                  \
-      atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&);                   \
-  template atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(                   \
-      const atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&,             \
-      CalibrateFailure*);                                                                       \
-  template atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(                       \
-      const atnet::graph::Network<Pose>&, const SolveOptions&, bool, atnet::graph::ReplayReport*,   \
+      atnet::graph::Network<Pose>&, const SolveRequest&, const std::string&);                   \
+  template atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(               \
+      const atnet::graph::Network<Pose>&, const SolveRequest&, bool, atnet::graph::ReplayReport*, \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);           \
   template RecursiveProgress<Pose> recursive_progress(                                          \
       const atnet::graph::Network<Pose>&,                                                     \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);       \
-  template atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEstimator<Pose>&, \
-                                                      const std::string&);                     \
-  template OutlierReport outlier_report(const atnet::graph::Network<Pose>&,                       \
-                                        const atnet::graph::RobustEstimate<Pose>&);              \
-  template atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(                      \
-      const atnet::graph::Network<Pose>&, const SolveOptions&);                                   \
+  template atnet::Expected<atnet::graph::FrameId> map_frame(                                    \
+      const atnet::graph::RecursiveEstimator<Pose>&, const std::string&);                      \
   template atnet::Expected<OutlierReport> remove_outliers_in_place(                              \
-      atnet::graph::Network<Pose>&, const SolveOptions&, const std::string&);
+      atnet::graph::Network<Pose>&, const SolveRequest&, const std::string&);
 
 ATNET_INSTANTIATE(atnet::Pose2)
 ATNET_INSTANTIATE(atnet::Pose3)
 #undef ATNET_INSTANTIATE
-
-template atnet::Expected<atnet::graph::Estimate<atnet::Pose2>> solve(const atnet::graph::Network<atnet::Pose2>&,
-                                                            const SolveOptions&);
-template atnet::Expected<atnet::graph::Estimate<atnet::Pose3>> solve(const atnet::graph::Network<atnet::Pose3>&,
-                                                            const SolveOptions&);
 
 bool stderr_is_terminal() { return isatty(2) == 1; }
 

@@ -9,13 +9,11 @@
 
 #include "args.hpp"
 #include "atnet/expected.hpp"
-#include "atnet/graph/calibrate.hpp"
-#include "atnet/graph/estimate.hpp"
 #include "atnet/graph/options.hpp"
-#include "atnet/graph/outliers.hpp"
 #include "atnet/graph/recursive.hpp"
 #include "atnet/graph/trust.hpp"
 #include "atnet/io/network_io.hpp"
+#include "atnet/tasks/solve_file.hpp"
 #include "report.hpp"
 
 namespace atnet::cli {
@@ -54,59 +52,25 @@ void json_warnings(Json& j, const std::vector<std::string>& warnings);
 /// Reads the common options; false (with a.error() or a message said) on bad values.
 bool read_common(Args& a, Common& c, std::string& error);
 
-/// --backend, --init, --algorithm, --robust, --robust-scale, --max-iterations, --reference.
-struct SolveOptions {
-  atnet::graph::EstimateOptions estimate;
-  atnet::graph::RecursiveOptions recursive;  ///< --relinearise-threshold, --relinearise-interval
-  bool ceres = false;
-  std::string reference_name;
-  /// --calibrate (a flag of solve, query and compare) and --groups: the network's noise models
-  /// calibrated before anything else (atnet calibrate).
-  bool calibrate = false;
-  std::string groups = atnet::graph::kDefaultGroups;
-  /// --outliers (--suspect-odometry, --outlier-quantile P): false ATs found and left out by the
-  /// robust solve (atnet/graph/outliers.hpp) before anything else; with the recursive method,
-  /// every loop closure gated online instead (recursive.gate_loop_closures).
-  bool outliers = false;
-  atnet::graph::OutlierOptions outlier;
-};
-bool read_solve_options(Args& a, SolveOptions& s, std::string& error);
-/// `s` plus the option names read_solve_options understands (for Args).
+/// The solve's options (--backend, --init, ..., --calibrate, --outliers) are the library's
+/// request (atnet/tasks/solve_request.hpp), read by it from the arguments; the "outliers" key is
+/// atnet/tasks/solve_file.hpp's.
+using atnet::tasks::OutlierReport;
+using atnet::tasks::outlier_lines;
+using atnet::tasks::SolveRequest;
+using atnet::tasks::json_outliers;
+using atnet::tasks::outlier_report;
+using atnet::tasks::solve;
+using atnet::tasks::solve_robust;
+bool read_solve_options(Args& a, SolveRequest& s, std::string& error);
+/// `s` plus the names of the request's options with values (for Args).
 std::set<std::string> with_solve_options(std::set<std::string> s);
-/// `s` plus the flags read_solve_options understands (--outliers, --suspect-odometry).
+/// `s` plus the request's flags --outliers and --suspect-odometry (--calibrate is added by the
+/// commands that calibrate).
 std::set<std::string> with_solve_flags(std::set<std::string> s);
 /// `s` plus the batch outlier search's options (--outlier-quantile, --outlier-noise), for the
 /// commands that run it (not replay, whose online gate is --gate).
 std::set<std::string> with_outlier_options(std::set<std::string> s);
-
-/// The ATs a robust solve left out, as the reports name them.
-struct RejectedAt {
-  std::string name, from, to;
-  int line = 0;
-  double chi2 = 0, threshold = 0;
-};
-struct OutlierReport {
-  std::vector<RejectedAt> rejected;
-  int judged = 0;   ///< ATs that could be rejected (not trusted odometry)
-  int trusted = 0;  ///< odometry taken as known inliers
-  bool settled = true;
-  double noise_scale = 1.0;  ///< --outlier-noise data: the scale of the thresholds
-  std::string note;          ///< the search's note (an option it could not follow)
-};
-/// The report of a robust solve of `net`.
-template <class Pose>
-OutlierReport outlier_report(const atnet::graph::Network<Pose>& net,
-                             const atnet::graph::RobustEstimate<Pose>& r);
-/// An "outliers" key: [{name line from to chi2 threshold}, ...].
-void json_outliers(Json& j, const OutlierReport& report);
-/// "FILE: N false ATs rejected of M loop closures judged (odometry trusted): 'a' (line 12, 3 ->
-/// 90, χ² 4410 > 11.34), ..." (the first 10 named), and a note when the kept set did not settle.
-std::vector<std::string> outlier_lines(const std::string& file, const OutlierReport& report);
-
-/// The robust solve with the command line's options (--reference, the estimator's options).
-template <class Pose>
-atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(
-    const atnet::graph::Network<Pose>& net, const SolveOptions& s);
 
 /// With --outliers (and not the recursive method, which gates online): `net` becomes the network
 /// without its false ATs, at the robust solution's poses (so a later solve starts at the
@@ -114,30 +78,19 @@ atnet::Expected<atnet::graph::RobustEstimate<Pose>> solve_robust(
 /// robust solve fails.
 template <class Pose>
 atnet::Expected<OutlierReport> remove_outliers_in_place(atnet::graph::Network<Pose>& net,
-                                                        const SolveOptions& s,
+                                                        const SolveRequest& s,
                                                         const std::string& file);
 
 /// With --calibrate: the network's noise models calibrated in place, and one note on stderr of
-/// the scales found. An Error (exit 2 for a --groups that matches nothing, else 1) otherwise.
+/// the scales found. A failure (usage: exit 2 for a --groups that matches nothing or an unknown
+/// --reference, else exit 1) otherwise.
 struct CalibrateFailure {
   std::string message;
   bool usage = false;
 };
-/// The calibration options the command line's options ask for (--groups, the estimator's start
-/// and --reference), with the groups checked: a CalibrateFailure with usage set for a --groups
-/// that matches nothing or an unknown --reference.
-template <class Pose>
-atnet::Expected<atnet::graph::CalibrateOptions> calibrate_options(
-    const atnet::graph::Network<Pose>& net, const SolveOptions& s, const std::string& file,
-    CalibrateFailure* failure);
 template <class Pose>
 std::optional<CalibrateFailure> calibrate_in_place(atnet::graph::Network<Pose>& net,
-                                                   const SolveOptions& s, const std::string& file);
-
-/// Solves with the chosen backend.
-template <class Pose>
-atnet::Expected<atnet::graph::Estimate<Pose>> solve(const atnet::graph::Network<Pose>& net,
-                                              const SolveOptions& s);
+                                                   const SolveRequest& s, const std::string& file);
 
 /// The recursive replay's progress line on stderr (when stderr is a terminal and the log has 2,000
 /// ATs or more): `step` for replay's after_each (it calls `each` first, if given), `done()`
@@ -160,7 +113,7 @@ RecursiveProgress<Pose> recursive_progress(
 /// is called after every AT added.
 template <class Pose>
 atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(
-    const atnet::graph::Network<Pose>& net, const SolveOptions& s, bool finish = true,
+    const atnet::graph::Network<Pose>& net, const SolveRequest& s, bool finish = true,
     atnet::graph::ReplayReport* report = nullptr,
     const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>& each = {});
 

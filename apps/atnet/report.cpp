@@ -1,6 +1,5 @@
 #include "report.hpp"
 
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 
@@ -10,137 +9,6 @@ namespace atnet::cli {
 
 using atnet::Pose2;
 using atnet::Pose3;
-
-void Json::comma() {
-  if (after_key_) {
-    after_key_ = false;
-    return;
-  }
-  if (!first_.empty()) {
-    if (!first_.back()) out_ += ",";
-    first_.back() = false;
-  }
-}
-Json& Json::begin_object() {
-  comma();
-  out_ += "{";
-  first_.push_back(true);
-  return *this;
-}
-Json& Json::end_object() {
-  out_ += "}";
-  first_.pop_back();
-  return *this;
-}
-Json& Json::begin_array() {
-  comma();
-  out_ += "[";
-  first_.push_back(true);
-  return *this;
-}
-Json& Json::end_array() {
-  out_ += "]";
-  first_.pop_back();
-  return *this;
-}
-Json& Json::key(const std::string& k) {
-  comma();
-  write_string(k);
-  out_ += ":";
-  after_key_ = true;
-  return *this;
-}
-Json& Json::value(const std::string& s) {
-  comma();
-  write_string(s);
-  return *this;
-}
-void Json::write_string(const std::string& s) {
-  out_ += "\"";
-  for (unsigned char c : s) {
-    switch (c) {
-      case '"':
-        out_ += "\\\"";
-        break;
-      case '\\':
-        out_ += "\\\\";
-        break;
-      case '\n':
-        out_ += "\\n";
-        break;
-      case '\t':
-        out_ += "\\t";
-        break;
-      case '\r':
-        out_ += "\\r";
-        break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out_ += buf;
-        } else {
-          out_ += static_cast<char>(c);
-        }
-    }
-  }
-  out_ += "\"";
-}
-Json& Json::value(double d) {
-  comma();
-  if (!std::isfinite(d)) {
-    out_ += "null";
-    return *this;
-  }
-  char buf[64];
-  auto [p, ec] = std::to_chars(buf, buf + sizeof buf, d);
-  out_.append(buf, p);
-  return *this;
-}
-Json& Json::value(bool b) {
-  comma();
-  out_ += b ? "true" : "false";
-  return *this;
-}
-Json& Json::raw(const std::string& json) {
-  comma();
-  out_ += json;
-  return *this;
-}
-
-Json& Json::null() {
-  comma();
-  out_ += "null";
-  return *this;
-}
-Json& Json::numbers(const std::vector<double>& v) {
-  begin_array();
-  for (double d : v) value(d);
-  return end_array();
-}
-
-std::string fmt(double v, int precision) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*g", precision, v);
-  return buf;
-}
-
-template <>
-std::vector<double> mean_list(const Pose2& p, bool degrees) {
-  return {p.x, p.y, degrees ? atnet::rad_to_deg(p.theta()) : p.theta()};
-}
-template <>
-std::vector<double> mean_list(const Pose3& p, bool) {
-  // q and −q are the same rotation: printed with w ≥ 0, so equal rotations print alike.
-  const double s = p.q.w() < 0.0 ? -1.0 : 1.0;
-  return {p.t.x(), p.t.y(), p.t.z(), s * p.q.x(), s * p.q.y(), s * p.q.z(), s * p.q.w()};
-}
-
-template <class Pose>
-atnet::Ellipse position_ellipse(const atnet::ApproxTransform<Pose>& a, double confidence) {
-  return atnet::error_ellipse(planar_position(a.mean), a.cov.template topLeftCorner<2, 2>(),
-                           confidence);
-}
 
 namespace {
 
@@ -197,13 +65,7 @@ std::string describe(const atnet::ApproxTransform<Pose>& a, const PrintOptions& 
 template <class Pose>
 void json_at(Json& j, const atnet::ApproxTransform<Pose>& a, const PrintOptions& o) {
   j.key("mean").numbers(mean_list(a.mean, o.degrees));
-  j.key("covariance").begin_array();
-  for (int i = 0; i < Pose::kDof; ++i) {
-    std::vector<double> row;
-    for (int k = 0; k < Pose::kDof; ++k) row.push_back(a.cov(i, k));
-    j.numbers(row);
-  }
-  j.end_array();
+  j.key("covariance").rows(a.cov);
   std::vector<double> sd;
   for (int i = 0; i < Pose::kDof; ++i) sd.push_back(std::sqrt(std::max(a.cov(i, i), 0.0)));
   j.key("sigma").numbers(sd);
@@ -257,13 +119,8 @@ void json_first_order_test(Json& j, const atnet::FirstOrderTest<Pose>& t) {
   j.key("mean_nees").value(t.mean_nees).key("ks_distance").value(t.ks_distance);
   std::vector<double> ratio(t.variance_ratio.data(), t.variance_ratio.data() + Pose::kDof);
   j.key("variance_ratio").numbers(ratio);
-  j.key("sampled_covariance").begin_array();
-  for (int r = 0; r < Pose::kDof; ++r) {
-    std::vector<double> row(Pose::kDof);
-    for (int c = 0; c < Pose::kDof; ++c) row[c] = t.sampled_covariance(r, c);
-    j.numbers(row);
-  }
-  j.end_array().end_object();
+  j.key("sampled_covariance").rows(t.sampled_covariance);
+  j.end_object();
 }
 
 template std::string describe_first_order_test(const atnet::FirstOrderTest<atnet::Pose2>&);
@@ -274,7 +131,5 @@ template std::string describe(const atnet::AT2&, const PrintOptions&, const std:
 template std::string describe(const atnet::AT3&, const PrintOptions&, const std::string&);
 template void json_at(Json&, const atnet::AT2&, const PrintOptions&);
 template void json_at(Json&, const atnet::AT3&, const PrintOptions&);
-template atnet::Ellipse position_ellipse(const atnet::AT2&, double);
-template atnet::Ellipse position_ellipse(const atnet::AT3&, double);
 
 }  // namespace atnet::cli

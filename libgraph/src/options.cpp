@@ -1,5 +1,8 @@
 #include "atnet/graph/options.hpp"
 
+#include <cmath>
+#include <cstdlib>
+
 namespace atnet::graph {
 
 namespace {
@@ -99,6 +102,15 @@ std::span<const Word<StepKind>> words(StepKind) {
                                      {StepKind::kMeasurement, "measurement"},
                                      {StepKind::kRejected, "rejected"}};
   return of(w);
+}
+
+Expected<double> parse_number_option(std::string_view name, const std::string& text) {
+  char* end = nullptr;
+  const double d = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || !std::isfinite(d)) {
+    return Error{"option " + std::string(name) + ": '" + text + "' is not a number"};
+  }
+  return d;
 }
 
 }  // namespace atnet::graph

@@ -26,9 +26,9 @@ import uuid
 
 from . import _atnet
 
-# atnet solve's estimator options, as keywords.
-SOLVE_OPTIONS = ("backend", "init", "algorithm", "robust", "robust_scale", "max_iterations",
-                 "reference")
+# atnet solve's options, as keywords (the library's solve request).
+SOLVE_OPTIONS = tuple(_atnet._solve_option_names())
+SOLVE_FLAGS = frozenset(_atnet._solve_flag_names())  # (True or False; the others take a value)
 
 
 def _solve_one(path, out, force, covariances, skip_bad, options):
@@ -116,8 +116,12 @@ def main(argv=None):
     ap.add_argument("--skip-bad", action="store_true", help="skip bad ATs instead of failing")
     ap.add_argument("--json", action="store_true", help="one JSON list of the results")
     for name in SOLVE_OPTIONS:
-        ap.add_argument("--" + name.replace("_", "-"), dest=name, metavar="V",
-                        help="as for atnet solve")
+        if name in SOLVE_FLAGS:
+            ap.add_argument("--" + name.replace("_", "-"), dest=name, action="store_true",
+                            default=None, help="as for atnet solve")
+        else:
+            ap.add_argument("--" + name.replace("_", "-"), dest=name, metavar="V",
+                            help="as for atnet solve")
     a = ap.parse_args(argv)
     options = {k: getattr(a, k) for k in SOLVE_OPTIONS if getattr(a, k) is not None}
     client = None

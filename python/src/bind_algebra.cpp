@@ -3,8 +3,8 @@
 #include <sstream>
 
 #include "atnet/gaussian.hpp"
+#include "atnet/top_view.hpp"
 #include "convert.hpp"
-#include "report.hpp"
 
 namespace atnet::python {
 
@@ -49,7 +49,7 @@ py::dict ellipse_of(const AT& a, double confidence) {
   if (!(confidence > 0.0 && confidence < 1.0)) throw py::value_error("confidence is in (0, 1)");
   return std::visit(
       [&](const auto& x) {
-        const Ellipse e = cli::position_ellipse(x, confidence);
+        const Ellipse e = position_ellipse(x, confidence);
         py::dict d;
         d["center"] = e.center;
         d["half_major"] = e.half_major;

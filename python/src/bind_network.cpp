@@ -7,9 +7,10 @@
 #include "atnet/graph/reduce.hpp"
 #include "atnet/graph/solution.hpp"
 #include "atnet/io/network_io.hpp"
+#include "atnet/io/json.hpp"
+#include "atnet/tasks/solve_file.hpp"
 #include "convert.hpp"
 #include "objects.hpp"
-#include "solve_file.hpp"
 
 namespace atnet::python {
 
@@ -20,7 +21,8 @@ struct Solution {
   std::variant<std::shared_ptr<const graph::Solution2>, std::shared_ptr<const graph::Solution3>> s;
   double seconds = 0.0;
   io::Format format = io::Format::kNative;
-  std::optional<cli::OutlierReport> outliers;  // solve(outliers=True): the ATs left out
+  std::optional<tasks::OutlierReport> outliers;  // solve(outliers=True): the ATs left out
+  std::optional<std::string> calibration;        // solve(calibrate=True): the scales found
 };
 
 struct Reduced {
@@ -47,29 +49,38 @@ FrameId frame_in(const graph::Network<Pose>& n, const py::handle& name) {
 }
 
 Solution solve(const Network& net, const py::kwargs& kwargs) {
-  const cli::SolveOptions so = solve_options(kwargs);
+  const tasks::SolveRequest so = solve_options(kwargs);
   return std::visit(
       [&](const auto& n) {
         using Pose = typename std::decay_t<decltype(*n)>::PoseType;
         py::gil_scoped_release unlocked;
         const auto t0 = std::chrono::steady_clock::now();
+        auto seconds = [&] {
+          return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        };
+        // With calibrate=True the network solved is the calibrated copy.
+        std::shared_ptr<const graph::Network<Pose>> solved = n;
+        std::optional<std::string> calibration;
+        if (so.calibrate) {
+          graph::Network<Pose> copy = *n;
+          calibration = unwrap(tasks::calibrate_in_place(copy, so, nullptr)).summary;
+          solved = std::make_shared<const graph::Network<Pose>>(std::move(copy));
+        }
         if (so.outliers) {
           // The solution is of the network without the rejected ATs.
-          auto r = unwrap(cli::solve_robust(*n, so));
-          auto report = cli::outlier_report(*n, r);
+          auto r = unwrap(tasks::solve_robust(*solved, so));
+          auto report = tasks::outlier_report(*solved, r);
           auto inliers = std::make_shared<const graph::Network<Pose>>(std::move(r.inliers));
-          const double seconds =
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          const double t = seconds();
           auto s = unwrap(graph::Solution<Pose>::of(inliers, std::move(r.estimate), so.estimate));
-          return Solution{std::make_shared<const graph::Solution<Pose>>(std::move(s)), seconds,
-                          net.report.format, std::move(report)};
+          return Solution{std::make_shared<const graph::Solution<Pose>>(std::move(s)), t,
+                          net.report.format, std::move(report), calibration};
         }
-        auto e = unwrap(cli::solve(*n, so));
-        const double seconds =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        auto s = unwrap(graph::Solution<Pose>::of(n, std::move(e), so.estimate));
-        return Solution{std::make_shared<const graph::Solution<Pose>>(std::move(s)), seconds,
-                        net.report.format, std::nullopt};
+        auto e = unwrap(tasks::solve(*solved, so));
+        const double t = seconds();
+        auto s = unwrap(graph::Solution<Pose>::of(solved, std::move(e), so.estimate));
+        return Solution{std::make_shared<const graph::Solution<Pose>>(std::move(s)), t,
+                        net.report.format, std::nullopt, calibration};
       },
       net.net);
 }
@@ -105,7 +116,7 @@ Eigen::MatrixXd pose_rows(const graph::Solution<Pose>& s) {
   const auto& poses = s.estimate().poses;
   Eigen::MatrixXd out(static_cast<Eigen::Index>(poses.size()), Pose::kDof == 3 ? 3 : 7);
   for (size_t k = 0; k < poses.size(); ++k) {
-    const auto m = cli::mean_list(poses[k], false);
+    const auto m = io::mean_list(poses[k], false);
     for (size_t c = 0; c < m.size(); ++c) out(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(c)) = m[c];
   }
   return out;
@@ -113,26 +124,27 @@ Eigen::MatrixXd pose_rows(const graph::Solution<Pose>& s) {
 
 py::dict solve_file(const std::string& path, const std::optional<std::string>& out, bool force,
                     bool covariances, bool skip_bad, const py::kwargs& kwargs) {
-  cli::SolveFileOptions fo;
+  tasks::SolveFileOptions fo;
   fo.solve = solve_options(kwargs);
   fo.out_dir = out;
   fo.force = force;
   fo.covariances = covariances;
   fo.skip_bad = skip_bad;
-  std::string json;
+  tasks::Outcome o;
   {
     py::gil_scoped_release unlocked;
-    if (out) {
-      if (Status s = cli::prepare_out_dir(*out); !s) {
-        cli::Outcome o;
-        o.file = path;
-        o.error = s.message();
-        json = cli::json_of(o);
-      }
+    Status ready = out ? tasks::prepare_out_dir(*out) : Status{};
+    if (ready) {
+      o = tasks::solve_file(path, fo);
+    } else {
+      o.file = path;
+      o.error = ready.message();
     }
-    if (json.empty()) json = cli::json_of(cli::solve_file(path, fo));
   }
-  return py::module_::import("json").attr("loads")(json);
+  // The reader's and the calibration's notes on stderr, as the command line says them.
+  auto stderr_write = py::module_::import("sys").attr("stderr").attr("write");
+  for (const auto& line : o.notes) stderr_write("atnet: " + line + "\n");
+  return py::module_::import("json").attr("loads")(tasks::json_of(o));
 }
 
 }  // namespace
@@ -163,9 +175,11 @@ void bind_network(py::module_& m) {
       .def("solve", &solve,
            "Solves with the global-frame estimator. Keywords are atnet solve's options: backend "
            "(native, ceres), init (auto, file, tree, chordal), algorithm (gn, lm), robust (huber, "
-           "cauchy), robust_scale, max_iterations, reference; outliers=True finds the false ATs "
-           "and solves without them (suspect_odometry=True, outlier_quantile=P as the command "
-           "line's; Solution.outliers lists them)")
+           "cauchy), robust_scale, max_iterations, threads, reference; calibrate=True (groups=...) "
+           "calibrates the noise models first (Solution.calibration says the scales); "
+           "outliers=True finds the false ATs and solves without them (suspect_odometry=True, "
+           "outlier_quantile=P, outlier_noise as the command line's; Solution.outliers lists "
+           "them)")
       .def("__repr__", [](const Network& n) {
         return std::visit(
             [&](const auto& x) {
@@ -234,6 +248,10 @@ void bind_network(py::module_& m) {
           },
           "solve(outliers=True): the rejected ATs, as dicts {name line from to chi2 threshold} "
           "(the JSON key outliers of atnet solve); None otherwise")
+      .def_property_readonly(
+          "calibration", [](const Solution& s) { return s.calibration; },
+          "solve(calibrate=True): the scales found, as atnet solve --calibrate says them "
+          "(\"calibrated: odometry x1.2 loop-closures x0.9\"); None otherwise")
       .def_property_readonly("warnings", [](const Solution& s) {
         return std::visit([](const auto& x) { return x->warnings(); }, s.s);
       })
@@ -345,9 +363,14 @@ void bind_network(py::module_& m) {
         "components a deletion minimises (x y theta; x y z rx ry rz); delta_y_means "
         "'consistent' iterates each Delta-Y triangle's sides until they fit together");
 
+  m.def("_solve_option_names", &solve_option_names,
+        "The keywords of Network.solve and atnet.batch (atnet solve's options, as Python spells "
+        "them)");
+  m.def("_solve_flag_names", &solve_flag_names,
+        "Those of _solve_option_names that are True or False");
   m.def(
       "_check_solve_options", [](const py::kwargs& kwargs) { solve_options(kwargs); },
-      "A ValueError (the command line's reason) for options atnet solve would refuse");
+      "A TypeError or ValueError (the library's reason) for options atnet solve would refuse");
   m.def("_solve_file", &solve_file, py::arg("path"), py::arg("out") = py::none(),
         py::arg("force") = false, py::arg("covariances") = false, py::arg("skip_bad") = false,
         "One file as `atnet solve --json` solves it (writing into `out` as --out does)");

@@ -1,10 +1,8 @@
 #include "convert.hpp"
 
-#include <cctype>
 #include <set>
 
-#include "args.hpp"
-#include "report.hpp"
+#include "atnet/io/json.hpp"
 
 namespace atnet::python {
 
@@ -27,8 +25,8 @@ std::vector<double> numbers_of(const py::array_t<double>& mean) {
 
 }  // namespace
 
-py::array_t<double> mean_array(const Pose2& p) { return array_of(cli::mean_list(p, false)); }
-py::array_t<double> mean_array(const Pose3& p) { return array_of(cli::mean_list(p, false)); }
+py::array_t<double> mean_array(const Pose2& p) { return array_of(io::mean_list(p, false)); }
+py::array_t<double> mean_array(const Pose3& p) { return array_of(io::mean_list(p, false)); }
 
 py::array_t<double> at_mean(const AT& a) {
   return std::visit([](const auto& x) { return mean_array(x.mean); }, a.v);
@@ -70,31 +68,37 @@ std::string name_of(const py::handle& frame) {
   throw py::type_error("a frame is named by a str (or an int for g2o and TORO ids)");
 }
 
-std::string pythonic(std::string message) {
-  // "--robust-scale" → "robust_scale"
-  std::string out;
-  for (size_t k = 0; k < message.size(); ++k) {
-    if (message.compare(k, 2, "--") == 0 && k + 2 < message.size() &&
-        std::isalpha(static_cast<unsigned char>(message[k + 2]))) {
-      k += 2;
-      while (k < message.size() &&
-             (std::isalnum(static_cast<unsigned char>(message[k])) || message[k] == '-')) {
-        out += message[k] == '-' ? '_' : message[k];
-        ++k;
-      }
-      --k;
-    } else {
-      out += message[k];
-    }
+namespace {
+
+// "robust-scale" → "robust_scale"
+std::string pythonic(std::string name) {
+  for (auto& c : name) c = c == '-' ? '_' : c;
+  return name;
+}
+
+}  // namespace
+
+std::vector<std::string> solve_option_names() {
+  std::vector<std::string> out;
+  for (const auto* list : {&tasks::request_options(), &tasks::request_flags(),
+                           &tasks::outlier_search_options()}) {
+    for (const auto& n : *list) out.push_back(pythonic(n));
   }
   return out;
 }
 
-std::vector<std::string> as_arguments(const py::kwargs& kwargs,
-                                      const std::vector<std::string>& known) {
-  std::vector<std::string> argv;
+std::vector<std::string> solve_flag_names() {
+  std::vector<std::string> out;
+  for (const auto& n : tasks::request_flags()) out.push_back(pythonic(n));
+  return out;
+}
+
+tasks::SolveRequest solve_options(const py::kwargs& kwargs) {
+  static const std::vector<std::string> known = solve_option_names();
+  static const std::vector<std::string> flag_list = solve_flag_names();
+  const std::set<std::string> flags(flag_list.begin(), flag_list.end());
   for (const auto& [key, value] : kwargs) {
-    std::string name = key.cast<std::string>();
+    const std::string name = key.cast<std::string>();
     bool ok = false;
     for (const auto& k : known) ok = ok || k == name;
     if (!ok) {
@@ -103,11 +107,8 @@ std::vector<std::string> as_arguments(const py::kwargs& kwargs,
       throw py::type_error("unknown option '" + name + "' (options: " + list + ")");
     }
     if (value.is_none()) continue;
-    // The command line's flags take True or False (numpy's bool too), every other option a value.
-    static const std::set<std::string> flags = cli::with_solve_flags({});
-    std::string dashed = name;
-    for (auto& c : dashed) c = c == '_' ? '-' : c;
-    const bool flag = flags.count(dashed) > 0;
+    // Flags take True or False (numpy's bool too), every other option a value.
+    const bool flag = flags.count(name) > 0;
     const bool boolean = py::isinstance<py::bool_>(value) ||
                          py::str(py::type::of(value)).cast<std::string>().find("numpy.bool") !=
                              std::string::npos;
@@ -115,30 +116,26 @@ std::vector<std::string> as_arguments(const py::kwargs& kwargs,
       throw py::type_error(flag ? "option '" + name + "' is True or False"
                                 : "option '" + name + "' takes a value, not True/False");
     }
-    for (auto& c : name) c = c == '_' ? '-' : c;
-    if (flag) {
-      if (value.attr("__bool__")().cast<bool>()) argv.push_back("--" + name);
-      continue;
-    }
-    argv.push_back("--" + name);
-    argv.push_back(py::str(value).cast<std::string>());
   }
-  return argv;
-}
-
-cli::SolveOptions solve_options(const py::kwargs& kwargs) {
-  static const std::vector<std::string> known = {
-      "backend", "init", "algorithm", "robust", "robust_scale", "max_iterations",
-      "reference", "relinearise_threshold", "relinearise_interval", "gate", "outliers",
-      "suspect_odometry", "outlier_quantile", "outlier_noise"};
-  cli::Args a(as_arguments(kwargs, known), cli::with_solve_flags({}),
-              cli::with_outlier_options(cli::with_solve_options({})));
-  cli::SolveOptions s;
-  std::string error;
-  if (!a.ok()) throw py::value_error(pythonic(a.error()));
-  if (!cli::read_solve_options(a, s, error)) throw py::value_error(pythonic(error));
-  if (!a.ok()) throw py::value_error(pythonic(a.error()));
-  return s;
+  auto given_value = [&kwargs](const std::string& name) -> py::object {
+    const std::string key = pythonic(name);
+    if (!kwargs.contains(key)) return py::none();
+    return kwargs[key.c_str()];
+  };
+  tasks::GivenOptions given;
+  given.text = [&](const std::string& name) -> std::optional<std::string> {
+    py::object v = given_value(name);
+    if (v.is_none()) return std::nullopt;
+    return py::str(v).cast<std::string>();
+  };
+  given.flag = [&](const std::string& name) {
+    py::object v = given_value(name);
+    return !v.is_none() && v.attr("__bool__")().cast<bool>();
+  };
+  given.spelled = pythonic;
+  auto r = tasks::read_solve_request(given);
+  if (!r) throw py::value_error(r.error().message);
+  return std::move(r).value();
 }
 
 }  // namespace atnet::python

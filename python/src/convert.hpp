@@ -1,6 +1,6 @@
 // Between Python and the library: ATs and poses as numpy arrays (the CLI's JSON conventions),
 // frame names from str or int, the library's Errors as atnet.Error, keyword options as the
-// command line's options.
+// library's solve request.
 #pragma once
 
 #include <pybind11/eigen.h>
@@ -17,7 +17,7 @@
 #include "atnet/approx_transform.hpp"
 #include "atnet/expected.hpp"
 #include "atnet/graph/options.hpp"
-#include "common.hpp"
+#include "atnet/tasks/solve_request.hpp"
 
 namespace atnet::python {
 
@@ -67,17 +67,16 @@ E option_value(const char* name, const std::string& text) {
 /// A frame name from a str, or from an int (g2o and TORO vertex ids).
 std::string name_of(const py::handle& frame);
 
-/// Keyword options → the command line's arguments (`init="chordal"` → `--init chordal`,
-/// `robust_scale=2` → `--robust-scale 2`; None is left out), read by the command line's own
-/// option reader, so Python accepts exactly what the CLI accepts. A ValueError with the reader's
-/// message (option names as Python spells them) for anything it refuses.
-cli::SolveOptions solve_options(const py::kwargs& kwargs);
-
-/// The same conversion for options of other commands: the argument list, and a ValueError for an
-/// option not in `known`.
-std::vector<std::string> as_arguments(const py::kwargs& kwargs, const std::vector<std::string>& known);
-/// A message of the command line's reader with option names as Python spells them.
-std::string pythonic(std::string message);
+/// The solve request the keywords ask for (atnet/tasks/solve_request.hpp: `init="chordal"`,
+/// `robust_scale=2`, `outliers=True`; None is left out), read by the library's own reader, so
+/// Python accepts exactly what the command line accepts. A TypeError for an unknown keyword or a
+/// flag given a value (or an option True/False); a ValueError with the reader's message, the
+/// options named as Python spells them, for anything it refuses.
+tasks::SolveRequest solve_options(const py::kwargs& kwargs);
+/// The keywords solve_options() takes, as Python spells them.
+std::vector<std::string> solve_option_names();
+/// Those of them that are flags (True or False).
+std::vector<std::string> solve_flag_names();
 
 void bind_algebra(py::module_& m);
 void bind_network(py::module_& m);

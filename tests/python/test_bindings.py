@@ -1,6 +1,9 @@
 """The Python package against independent routes: the paper's closed forms written here in
 numpy, and the command line's answers (the C++ route) for the same questions."""
+import json
 import os
+import re
+import subprocess
 
 import numpy as np
 import pytest
@@ -354,3 +357,55 @@ def test_solve_with_outliers_names_the_false_closures_as_the_cli(tmp_path):
     close(sol.relative("0", "399").mean, clean.relative("0", "399").mean, 1e-6)
     with pytest.raises(TypeError):
         atnet.read(str(log)).solve(outliers="yes")
+
+
+def test_solve_with_calibration_equals_the_cli():
+    # The library's calibration, asked through Python and through the command line.
+    sol = atnet.read(MANHATTAN).solve(calibrate=True)
+    out = subprocess.run([CLI, "solve", MANHATTAN, "--calibrate", "--json"], capture_output=True,
+                         text=True)
+    assert out.returncode == 0, out.stderr
+    ref = json.loads(out.stdout)
+    close(sol.chi2, ref["chi2_final"])
+    assert sol.iterations == ref["iterations"]
+    said = [l for l in out.stderr.splitlines() if "calibrated:" in l]
+    assert said == ["atnet: %s: %s" % (MANHATTAN, sol.calibration)]
+    assert sol.calibration.startswith("calibrated: odometry x")
+    assert atnet.read(MANHATTAN).solve().calibration is None
+    # Calibrating changes the noise models, so the χ² differs from the plain solve's.
+    assert abs(sol.chi2 - atnet.read(MANHATTAN).solve().chi2) > 1e-6 * sol.chi2
+
+
+@pytest.mark.parametrize("options,flags", [
+    ({"gate": 1.5}, ["--gate", "1.5"]),
+    ({"robust_scale": -1}, ["--robust-scale", "-1"]),
+    ({"robust_scale": "abc"}, ["--robust-scale", "abc"]),
+    ({"max_iterations": 2.5}, ["--max-iterations", "2.5"]),
+    ({"init": "spiral"}, ["--init", "spiral"]),
+    ({"groups": "all=all"}, ["--groups", "all=all"]),
+    ({"suspect_odometry": True}, ["--suspect-odometry"]),
+    ({"outlier_quantile": 0.9}, ["--outlier-quantile", "0.9"]),
+    ({"outliers": True, "robust": "huber"}, ["--outliers", "--robust", "huber"]),
+    ({"outliers": True, "outlier_noise": "guess"}, ["--outliers", "--outlier-noise", "guess"]),
+])
+def test_refused_options_are_refused_as_the_cli_refuses_them(options, flags):
+    # One reader for both faces: the same refusal, the options spelled as each face spells them.
+    out = subprocess.run([CLI, "solve", MANHATTAN, *flags], capture_output=True, text=True)
+    assert out.returncode == 2
+    cli_message = out.stderr.splitlines()[0].removeprefix("atnet: ")
+    with pytest.raises(ValueError) as raised:
+        atnet.read(MANHATTAN).solve(**options)
+    expected = re.sub(r"--([a-z][a-z-]*)", lambda m: m.group(1).replace("-", "_"), cli_message)
+    assert str(raised.value) == expected
+
+
+def test_every_solve_keyword_is_an_option_of_atnet_solve():
+    names = atnet._atnet._solve_option_names()
+    flags = set(atnet._atnet._solve_flag_names())
+    assert {"init", "reference", "outliers", "calibrate", "threads"} <= set(names)
+    assert flags == {"outliers", "suspect_odometry", "calibrate"}
+    # (the recursive estimator's options, which Network.recursive takes, are replay's)
+    help_text = "".join(subprocess.run([CLI, c, "--help"], capture_output=True, text=True).stdout
+                        for c in ("solve", "replay"))
+    for n in names:
+        assert "--" + n.replace("_", "-") in help_text, n

@@ -1054,4 +1054,22 @@ Status write_file_atomic(const std::string& path, std::string_view content, bool
   return {};
 }
 
+std::vector<std::string> read_notes(const ReadReport& rep) {
+  std::vector<std::string> out;
+  for (const auto& w : rep.warnings) out.push_back("warning: " + w);
+  for (std::size_t k = 0; k < rep.skipped_ats.size() && k < 10; ++k) {
+    out.push_back("skipped: " + rep.skipped_ats[k]);
+  }
+  if (rep.skipped_ats.size() > 10) {
+    out.push_back("skipped " + std::to_string(rep.skipped_ats.size()) + " bad ATs in all (" +
+                  std::to_string(rep.skipped_ats.size() - 10) + " more not listed)");
+  }
+  int unknown = 0;
+  for (const auto& [tag, n] : rep.skipped_tags) unknown += n;
+  if (unknown > 0) {
+    out.push_back(rep.source + ": skipped " + std::to_string(unknown) + " records with unknown tags");
+  }
+  return out;
+}
+
 }  // namespace atnet::io

@@ -104,4 +104,8 @@ Expected<E> parse_option(std::string_view name, std::string_view text,
   return Error{std::string(name) + " must be " + choices<E>(only)};
 }
 
+/// The finite number that is all of `text`, or the Error "option NAME: 'text' is not a number",
+/// NAME as the caller's interface spells the option.
+Expected<double> parse_number_option(std::string_view name, const std::string& text);
+
 }  // namespace atnet::graph

@@ -62,6 +62,11 @@ struct ReadReport {
   std::vector<std::string> warnings;        ///< e.g. a pose near gimbal lock
 };
 
+/// The report for a person, one line each: "warning: W" for each warning, "skipped: S" for the
+/// first 10 skipped ATs and a count of the rest, and "SOURCE: skipped N records with unknown
+/// tags".
+std::vector<std::string> read_notes(const ReadReport& report);
+
 template <class Pose>
 struct Loaded {
   graph::Network<Pose> network;

@@ -1,4 +1,4 @@
-#include "solve_file.hpp"
+#include "atnet/tasks/solve_file.hpp"
 
 #include <chrono>
 #include <filesystem>
@@ -7,15 +7,25 @@
 #include "atnet/graph/options.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/trust.hpp"
-#include "report.hpp"
+#include "atnet/io/network_io.hpp"
 
-namespace atnet::cli {
+namespace atnet::tasks {
 
 using atnet::graph::Estimate;
 using atnet::graph::Network;
 
+void json_outliers(io::Json& j, const OutlierReport& report) {
+  j.key("outliers").begin_array();
+  for (const auto& o : report.rejected) {
+    j.begin_object().key("name").value(o.name).key("line").value(o.line);
+    j.key("from").value(o.from).key("to").value(o.to);
+    j.key("chi2").value(o.chi2).key("threshold").value(o.threshold).end_object();
+  }
+  j.end_array();
+}
+
 std::string json_of(const Outcome& o) {
-  Json j;
+  io::Json j;
   j.begin_object().key("file").value(o.file);
   if (!o.ok) {
     j.key("error").value(o.error).end_object();
@@ -24,7 +34,9 @@ std::string json_of(const Outcome& o) {
   j.key("frames").value(o.frames).key("ats").value(o.ats).key("iterations").value(o.iterations);
   j.key("chi2_initial").value(o.chi2_initial).key("chi2_final").value(o.chi2_final);
   j.key("converged").value(o.converged).key("stop_reason").value(o.reason);
-  json_warnings(j, o.warnings);
+  j.key("warnings").begin_array();
+  for (const auto& w : o.warnings) j.value(w);
+  j.end_array();
   j.key("seconds").value(o.seconds);
   if (o.outliers) json_outliers(j, *o.outliers);
   if (!o.frames_json.empty()) j.key("marginals").raw(o.frames_json);  // last: it can be long
@@ -45,21 +57,16 @@ Network<Pose> with_poses(const Network<Pose>& net, const Estimate<Pose>& e) {
 template <class Pose>
 atnet::Expected<std::string> frames_json(const Network<Pose>& net,
                                          const atnet::graph::Estimate<Pose>& e,
-                                         const SolveOptions& so) {
-  auto fm = atnet::graph::frame_marginals(net, e, so.estimate);
+                                         const graph::EstimateOptions& eo) {
+  auto fm = atnet::graph::frame_marginals(net, e, eo);
   if (!fm) return fm.error();
-  Json j;
+  io::Json j;
   j.begin_array();
   for (const auto& f : fm.value()) {
     j.begin_object().key("frame").value(f.frame);
-    j.key("pose").numbers(mean_list(f.pose, false));
-    j.key("covariance").begin_array();
-    for (int r = 0; r < Pose::kDof; ++r) {
-      std::vector<double> row(Pose::kDof);
-      for (int k = 0; k < Pose::kDof; ++k) row[k] = f.covariance(r, k);
-      j.numbers(row);
-    }
-    j.end_array().end_object();
+    j.key("pose").numbers(io::mean_list(f.pose, false));
+    j.key("covariance").rows(f.covariance);
+    j.end_object();
   }
   j.end_array();
   return j.str();
@@ -68,7 +75,7 @@ atnet::Expected<std::string> frames_json(const Network<Pose>& net,
 }  // namespace
 
 Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
-  const SolveOptions& so = options.solve;
+  const SolveRequest& so = options.solve;
   const auto& out_dir = options.out_dir;
   const bool force = options.force;
   Outcome o;
@@ -85,18 +92,20 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
   std::visit(
       [&](auto& l) {
         using Pose = typename std::decay_t<decltype(l.network)>::PoseType;
-        report_read(l.report);
-        if (auto f = calibrate_in_place(l.network, so, file)) {
-          o.error = f->message;
-          o.input_error = f->usage;
+        o.notes = io::read_notes(l.report);
+        bool usage = false;
+        auto calibrated = calibrate_in_place(l.network, so, &usage);
+        if (!calibrated) {
+          o.error = file + ": " + calibrated.error().message;
+          o.input_error = usage;
           return;
         }
+        if (so.calibrate) o.notes.push_back(file + ": " + calibrated->summary);
         o.frames = l.network.frame_count();
         o.ats = l.network.at_count();
-        auto ref = so.reference_name.empty() ? atnet::Expected<atnet::graph::FrameId>(0)
-                                              : l.network.frame_named(so.reference_name);
-        if (!ref) {
-          o.error = file + ": " + ref.error().message + " (--reference)";
+        auto eo = estimate_options(l.network, so);
+        if (!eo) {
+          o.error = file + ": " + eo.error().message;
           o.input_error = true;  // bad usage for this file, not a failed computation
           return;
         }
@@ -128,7 +137,7 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
         o.converged = e->converged();
         o.warnings = atnet::graph::solution_warnings(net, e.value());
         if (options.covariances) {
-          auto fj = frames_json(net, e.value(), so);
+          auto fj = frames_json(net, e.value(), eo.value());
           if (!fj) {
             o.ok = false;
             o.error = file + ": " + fj.error().message;
@@ -160,7 +169,7 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
           if (atnet::Status s = atnet::io::write_file_atomic(path, content, force); !s) {
             o.ok = false;
             o.input_error = true;
-            o.error = s.message() + (force ? "" : " (use --force to replace it)");
+            o.error = s.message() + (force ? "" : " (the force option replaces it)");
             return;
           }
         }
@@ -184,4 +193,4 @@ Status prepare_out_dir(const std::string& dir) {
   return {};
 }
 
-}  // namespace atnet::cli
+}  // namespace atnet::tasks

@@ -1,9 +1,11 @@
 /// @file
 /// @brief The umbrella header: every public header — the AT algebra, networks of ATs, the
-/// estimators, uncertainty (marginals, calibration, trust, Monte Carlo) and the readers.
+/// estimators, uncertainty (marginals, calibration, trust, Monte Carlo), the readers and writers,
+/// and the tools' tasks (the solve request, a file solved as `atnet solve` solves it).
 ///
 /// `#include <atnet/atnet.hpp>` and link `atnet::atnet`. Everything is in namespace `atnet`
-/// (`atnet::Pose2`, `atnet::compound`, `atnet::graph::estimate`, `atnet::io::read_network`).
+/// (`atnet::Pose2`, `atnet::compound`, `atnet::graph::estimate`, `atnet::io::read_network`,
+/// `atnet::tasks::solve_file`).
 /// The Ceres cross-check backend is separate: `<atnet/ceres/ceres_backend.hpp>`.
 #pragma once
 
@@ -20,6 +22,7 @@
 #include <atnet/rpy.hpp>
 #include <atnet/sensing.hpp>
 #include <atnet/so3.hpp>
+#include <atnet/top_view.hpp>
 #include <atnet/unscented.hpp>
 #include <atnet/version.hpp>
 
@@ -40,4 +43,8 @@
 #include <atnet/graph/solution.hpp>
 #include <atnet/graph/trust.hpp>
 
+#include <atnet/io/json.hpp>
 #include <atnet/io/network_io.hpp>
+
+#include <atnet/tasks/solve_file.hpp>
+#include <atnet/tasks/solve_request.hpp>
