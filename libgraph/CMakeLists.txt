@@ -23,6 +23,7 @@ add_library(graph
   src/options.cpp
   src/query.cpp
   src/chain.cpp
+  src/compare.cpp
 )
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

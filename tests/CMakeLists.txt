@@ -53,6 +53,7 @@ add_executable(graph_tests
   graph/options_test.cpp
   graph/query_test.cpp
   graph/chain_test.cpp
+  graph/compare_test.cpp
   graph/io/network_io_test.cpp
 )
 target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet::graph_internals atnet_test_support GTest::gtest_main)

@@ -2,7 +2,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
-#include <future>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <variant>
@@ -13,6 +13,7 @@
 #include "atnet/monte_carlo.hpp"
 #include "atnet/graph/marginals.hpp"
 #include "atnet/graph/network_monte_carlo.hpp"
+#include "atnet/graph/compare.hpp"
 #include "atnet/graph/reduce.hpp"
 #include "commands.hpp"
 #include "reduction_report.hpp"
@@ -36,13 +37,10 @@ struct McBudget {
 };
 
 // First-order answer for (a, b) by a method; the estimate's poses are returned for warm starts.
-// With `warnings`, what solution_warnings says of the global solve is added to it.
 template <class Pose>
 atnet::Expected<ApproxTransform<Pose>> first_order(const Network<Pose>& net, FrameId a, FrameId b,
                                                    Method m, const SolveRequest& so,
-                                                   std::vector<Pose>* poses = nullptr,
-                                                   std::vector<std::string>* warnings = nullptr,
-                                                   const atnet::graph::TrustOptions& trust = {}) {
+                                                   std::vector<Pose>* poses) {
   if (m == Method::kReduce) {
     auto r = atnet::graph::reduce(net, a, b);
     if (!r) return r.error();
@@ -50,13 +48,9 @@ atnet::Expected<ApproxTransform<Pose>> first_order(const Network<Pose>& net, Fra
   }
   auto e = solve(net, so);
   if (!e) return e.error();
-  if (warnings) {
-    const auto w = atnet::graph::solution_warnings(net, e.value(), trust);
-    warnings->insert(warnings->end(), w.begin(), w.end());
-  }
   auto marg = atnet::graph::Marginals<Pose>::compute(net, e.value(), so.estimate);
   if (!marg) return marg.error();
-  if (poses) *poses = e->poses;
+  *poses = e->poses;
   return marg->relative(a, b);
 }
 
@@ -93,16 +87,6 @@ atnet::Expected<atnet::graph::NetworkMonteCarlo<Pose>> resample(
   Progress progress(stderr_is_terminal());
   o.on_progress = [&](std::size_t d, std::size_t n) { progress(d, n); };
   return atnet::graph::network_monte_carlo(net, a, b, o, warm);
-}
-
-// "412 draws in 3.1 s (5 failed to solve; the first: ...)".
-template <class Pose>
-std::string draws_said(const atnet::graph::NetworkMonteCarlo<Pose>& r) {
-  std::string s = std::to_string(r.draws) + " draws in " + fmt(r.seconds, 3) + " s";
-  if (r.failed) {
-    s += " (" + std::to_string(r.failed) + " failed to solve; the first: " + r.first_failure + ")";
-  }
-  return s;
 }
 
 // Fraction of samples inside the ellipse of probability P of the samples' own 2-D covariance.
@@ -195,7 +179,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   const std::uint64_t seed = budget.seed;
   if (s.size() < 10) {
     return say("too few draws could be solved: " + std::to_string(s.size()) + " of " +
-               draws_said(mc_run.value())),
+               atnet::graph::draws_summary(mc_run.value())),
            kExitFailed;
   }
   if (failures) say("warning: " + std::to_string(failures) + " of " + std::to_string(mc_run->draws) +
@@ -301,6 +285,15 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   return kExitOk;
 }
 
+// A row's note for people: the reducer's rows say their expression and steps.
+template <class Pose>
+std::string note_of(const atnet::graph::CompareRow<Pose>& row) {
+  if (!row.reduction) return row.note;
+  const auto& r = *row.reduction;
+  return shown_expression(r.expression, false) + " [" + atnet::graph::word(r.kind) + "; " +
+         reduction_summary(r, false) + "]";
+}
+
 template <class Pose>
 int compare(const Network<Pose>& net, const std::string& file, const std::string& from,
             const std::string& to, const SolveRequest& so, const Common& c, const McBudget& budget,
@@ -309,144 +302,50 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
   if (!a || !b) return kExitUsage;
   auto ro = reduce_options<Pose>(ra);
   if (!ro) return say(ro.error().message), kExitUsage;
-  struct Entry {
-    std::string name;
-    std::optional<ApproxTransform<Pose>> at;
-    std::string note;
+  auto eo = atnet::tasks::estimate_options(net, so);
+  if (!eo) return say(file + ": " + eo.error().message), kExitUsage;
+  atnet::graph::CompareOptions<Pose> co;
+  co.estimate = eo.value();
+  co.recursive = so.recursive;
+  co.reduce = ro.value();
+  co.trust = c.trust;
+  co.solve = [&so](const Network<Pose>& n, const atnet::graph::EstimateOptions&) {
+    return solve(n, so);
   };
-  // The recursive estimator, its own online answer and the one after the final
-  // re-linearisation: a replay of the whole log, independent of the global and reduced
-  // answers, so it runs on a thread of its own while they are computed (all only read the
-  // network).
-  auto recursive_pending = std::async(std::launch::async, [&] {
-    std::vector<Entry> out;
-    std::vector<std::string> said;
-    auto map = recursive_map(net, so, false);
-    if (!map) {
-      out.push_back({"recursive", std::nullopt, map.error().message});
-      return std::pair{out, said};
-    }
-    auto ra_ = map_frame(map.value(), from);
-    auto rb_ = map_frame(map.value(), to);
-    if (!ra_ || !rb_) {
-      out.push_back({"recursive", std::nullopt, (ra_ ? rb_.error() : ra_.error()).message});
-      return std::pair{out, said};
-    }
-    auto online = map->relative(*ra_, *rb_);
-    out.push_back(online ? Entry{"recursive online", online.value(), "ATs in file order, as a robot has it (no final re-linearisation)"}
-                         : Entry{"recursive online", std::nullopt, online.error().message});
-    auto fin = map->relinearise(so.estimate.max_iterations);
-    auto done = fin ? map->relative(*ra_, *rb_) : atnet::Expected<ApproxTransform<Pose>>(fin.error());
-    const auto stop = fin ? atnet::graph::stop_warning(map->estimate()) : std::nullopt;
-    if (stop) said.push_back("recursive: " + *stop);
-    out.push_back(done ? Entry{"recursive", done.value(),
-                               stop ? "after the final re-linearisation, which stopped at its "
-                                      "iteration limit: not an optimum"
-                                    : "after the final re-linearisation"}
-                       : Entry{"recursive", std::nullopt, done.error().message});
-    return std::pair{out, said};
-  });
-  std::vector<Pose> warm;
-  std::vector<std::string> warnings;
-  auto g = first_order(net, *a, *b, Method::kGlobal, so, &warm, &warnings, c.trust);
-  if (!g) return say(file + ": " + g.error().message), kExitFailed;
-  return_freed_memory();  // (the global solve's factor: torus3D's peak 147 -> 122 MB)
-  std::vector<Entry> rows;
-  rows.push_back({"global", g.value(), ""});
-  // The reducer: each strategy that gives a different answer is a row of its own.
-  using atnet::graph::ReduceStrategy;
-  auto run_strategy = [&](ReduceStrategy st) {
-    atnet::graph::ReduceOptions o = ro.value();
-    o.strategy = st;
-    return atnet::graph::reduce(net, *a, *b, o);
-  };
-  auto reduced = run_strategy(ra.strategy);
-  auto row_of = [&](const std::string& name, const auto& r) {
-    if (!r) return Entry{name, std::nullopt, r.error().message};
-    return Entry{name, r->at,
-                 shown_expression(r->expression, false) + " [" +
-                     atnet::graph::word(r->kind) + "; " +
-                     reduction_summary(r.value(), false) + "]"};
-  };
-  rows.push_back(row_of("reduce (" + atnet::graph::word(ra.strategy) + ")", reduced));
-  // Delta-Y was used: the same strategy with the other kind of Delta-Y sides.
-  if (reduced && reduced->delta_y_steps > 0) {
-    atnet::graph::ReduceOptions o = ro.value();
-    o.consistent_delta_y = !o.consistent_delta_y;
-    rows.push_back(row_of("reduce (" + atnet::graph::word(ra.strategy) + ", " +
-                              atnet::graph::word(o.consistent_delta_y ? atnet::graph::DeltaYMeans::kConsistent
-                                                                  : atnet::graph::DeltaYMeans::kMerged) +
-                              " Delta-Y)",
-                          atnet::graph::reduce(net, *a, *b, o)));
-  }
-  if (ra.strategy == ReduceStrategy::kAuto && reduced &&
-      reduced->kind != atnet::graph::ReductionKind::kSeriesParallel) {
-    // Auto used Delta-Y: deletion alone differs. Auto deleted: Delta-Y alone may or may not apply.
-    if (reduced->delta_y_steps > 0) rows.push_back(row_of("reduce (delete)", run_strategy(ReduceStrategy::kDelete)));
-    if (!reduced->deleted.empty()) {
-      auto dy = run_strategy(ReduceStrategy::kDeltaY);
-      rows.push_back(dy ? row_of("reduce (delta-y)", dy)
-                        : Entry{"reduce (delta-y)", std::nullopt, "does not apply: " + dy.error().message});
-    }
-  }
-  // The recursive rows (computed beside the reducer's, on the other core).
-  auto [recursive_rows, recursive_warnings] = recursive_pending.get();
-  rows.insert(rows.end(), recursive_rows.begin(), recursive_rows.end());
-  warnings.insert(warnings.end(), recursive_warnings.begin(), recursive_warnings.end());
-  std::optional<atnet::graph::NetworkMonteCarlo<Pose>> mc_run;
-  if (budget.samples > 0) {
-    auto r = resample(net, *a, *b, Method::kGlobal, so, warm, budget);
-    if (!r) {
-      rows.push_back({"monte carlo", std::nullopt, r.error().message});
-    } else {
-      mc_run = r.value();
-      if (mc_run->samples.size() >= 10) {
-        rows.push_back({"monte carlo", atnet::sample_moments<Pose>(mc_run->samples, g->mean).at,
-                        draws_said(*mc_run)});
-      } else {
-        rows.push_back({"monte carlo", std::nullopt,
-                        "too few draws solved (" + std::to_string(mc_run->samples.size()) +
-                            "): " + draws_said(*mc_run)});
-      }
-    }
-  }
-  auto mahalanobis = [&](const ApproxTransform<Pose>& x) {
-    const Eigen::VectorXd d = minus(x.mean, g->mean);
-    return std::sqrt(atnet::mahalanobis_squared(d, g->cov));
-  };
-  for (const auto& e : rows) {
-    if (!e.at || e.name == "monte carlo") continue;
-    const auto w = atnet::graph::answer_warnings(*e.at, to + " relative to " + from + " (" + e.name + ")",
-                                                 c.trust);
-    warnings.insert(warnings.end(), w.begin(), w.end());
-  }
-  // The global first-order answer against the Monte Carlo sample, in all dimensions.
-  std::optional<atnet::FirstOrderTest<Pose>> full;
-  if (mc_run && mc_run->samples.size() >= 10) {
-    full = atnet::test_first_order<Pose>(g.value(), mc_run->samples);
-    if (!full->passed()) {
-      warnings.push_back("first order does not describe the Monte Carlo sample: " +
-                         full->failures.front());
-    }
-  }
-  say_warnings(warnings);
+  auto progress = recursive_progress(net);
+  co.after_each = progress.step;
+  co.after_global = return_freed_memory;  // (the global solve's factor: torus3D's peak 147 -> 122 MB)
+  co.monte_carlo.max_draws = budget.samples;
+  co.monte_carlo.seconds = budget.seconds;
+  co.monte_carlo.seed = budget.seed;
+  auto mc_progress = std::make_unique<Progress>(stderr_is_terminal());
+  co.monte_carlo.on_progress = [&](std::size_t d, std::size_t n) { (*mc_progress)(d, n); };
+  auto study = atnet::graph::compare(net, *a, *b, co);
+  progress.done();
+  mc_progress.reset();  // (its line cleared before anything is printed)
+  if (!study) return say(file + ": " + study.error().message), kExitFailed;
+  const auto& rows = study->rows;
+  const auto& mc_run = study->monte_carlo;
+  const auto& full = study->first_order_test;
+  say_warnings(study->warnings);
   if (c.json) {
     Json j;
     j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
-    json_warnings(j, warnings);
+    json_warnings(j, study->warnings);
     if (rejected) json_outliers(j, *rejected);
     j.key("methods").begin_array();
     for (const auto& e : rows) {
-      j.begin_object().key("method").value(e.name);
+      const std::string note = note_of(e);
+      j.begin_object().key("method").value(e.method);
       if (e.at) {
         json_at(j, *e.at, c.print);
-        j.key("mahalanobis_to_global").value(mahalanobis(*e.at));
-        j.key("covariance_relative_difference").value((e.at->cov - g->cov).norm() / g->cov.norm());
+        j.key("mahalanobis_to_global").value(e.mahalanobis_to_global);
+        j.key("covariance_relative_difference").value(e.covariance_relative_difference);
       } else {
-        j.key("error").value(e.note);
+        j.key("error").value(note);
       }
-      if (e.at && !e.note.empty()) j.key("note").value(e.note);
-      if (e.name == "monte carlo" && mc_run) {
+      if (e.at && !note.empty()) j.key("note").value(note);
+      if (e.method == "monte carlo" && mc_run) {
         j.key("draws").value(static_cast<int>(mc_run->draws));
         j.key("failed_draws").value(static_cast<int>(mc_run->failed));
         j.key("seconds").value(mc_run->seconds);
@@ -460,16 +359,16 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
   }
   std::string out = to + " relative to " + from + "\n";
   for (const auto& e : rows) {
-    out += "\n" + e.name + (e.note.empty() ? "" : ": " + e.note) + "\n";
+    const std::string note = note_of(e);
+    out += "\n" + e.method + (note.empty() ? "" : ": " + note) + "\n";
     if (!e.at) continue;
     out += describe(*e.at, c.print);
-    if (e.name != "global") {
-      out += "  vs global: mean differs by " + fmt(mahalanobis(*e.at), 3) +
+    if (e.method != "global") {
+      out += "  vs global: mean differs by " + fmt(e.mahalanobis_to_global, 3) +
              " (Mahalanobis, in the global covariance); covariance differs by " +
-             fmt(100 * (e.at->cov - g->cov).norm() / g->cov.norm(), 3) +
-             "% (Frobenius, relative)\n";
+             fmt(100 * e.covariance_relative_difference, 3) + "% (Frobenius, relative)\n";
     }
-    if (e.name == "monte carlo" && full) out += describe_first_order_test(*full);
+    if (e.method == "monte carlo" && full) out += describe_first_order_test(*full);
   }
   std::fputs(out.c_str(), stdout);
   return kExitOk;

@@ -189,14 +189,6 @@ void json_rejected(Json& j, const atnet::graph::ReplayReport& report) {
   j.end_array();
 }
 
-template <class Pose>
-atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEstimator<Pose>& map,
-                                           const std::string& name) {
-  auto f = map.network().find_frame(name);
-  if (!f) return atnet::Error{"frame '" + name + "' is not reached by any AT in log order"};
-  return *f;
-}
-
 #define ATNET_INSTANTIATE(Pose)                                                                   \
   template std::optional<CalibrateFailure> calibrate_in_place(                                  \
       atnet::graph::Network<Pose>&, const SolveRequest&, const std::string&);                   \
@@ -206,8 +198,6 @@ atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEs
   template RecursiveProgress<Pose> recursive_progress(                                          \
       const atnet::graph::Network<Pose>&,                                                     \
       const std::function<void(atnet::graph::AtId, const atnet::graph::StepReport&)>&);       \
-  template atnet::Expected<atnet::graph::FrameId> map_frame(                                    \
-      const atnet::graph::RecursiveEstimator<Pose>&, const std::string&);                      \
   template atnet::Expected<OutlierReport> remove_outliers_in_place(                              \
       atnet::graph::Network<Pose>&, const SolveRequest&, const std::string&);
 

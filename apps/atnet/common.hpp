@@ -123,10 +123,7 @@ std::vector<std::string> rejected_sensings(const atnet::graph::ReplayReport& rep
 /// A "rejected" key: [{name line merged d2 threshold note}, ...] of the replay's rejected ones.
 void json_rejected(Json& j, const atnet::graph::ReplayReport& report);
 
-/// A frame of the recursive map by name (an Error if no AT reaches it).
-template <class Pose>
-atnet::Expected<atnet::graph::FrameId> map_frame(const atnet::graph::RecursiveEstimator<Pose>& map,
-                                           const std::string& name);
+using atnet::graph::map_frame;  // (a frame of the recursive map by name: recursive.hpp)
 
 /// Whether stderr is a terminal (progress bars).
 bool stderr_is_terminal();

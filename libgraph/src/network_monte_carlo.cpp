@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -98,6 +99,19 @@ Expected<NetworkMonteCarlo<Pose>> network_monte_carlo(const Network<Pose>& net, 
   return r;
 }
 
+template <class Pose>
+std::string draws_summary(const NetworkMonteCarlo<Pose>& r) {
+  char seconds[32];
+  std::snprintf(seconds, sizeof seconds, "%.3g", r.seconds);
+  std::string s = std::to_string(r.draws) + " draws in " + seconds + " s";
+  if (r.failed) {
+    s += " (" + std::to_string(r.failed) + " failed to solve; the first: " + r.first_failure + ")";
+  }
+  return s;
+}
+
+template std::string draws_summary(const NetworkMonteCarlo<Pose2>&);
+template std::string draws_summary(const NetworkMonteCarlo<Pose3>&);
 template Expected<NetworkMonteCarlo<Pose2>> network_monte_carlo(const Network<Pose2>&, FrameId,
                                                                 FrameId,
                                                                 const NetworkMonteCarloOptions&,

@@ -47,14 +47,11 @@ Status answer(const Network<Pose>& net, const std::vector<std::pair<FrameId, Fra
       if (auto r = map->relinearise(o.estimate.max_iterations); !r) return Error{r.error().message};
       for (auto& a : answers) {
         // (The map numbers its frames in log order: the pair's frames by name.)
-        FrameId ends[2];
-        for (int k = 0; k < 2; ++k) {
-          const std::string& name = net.frame(k == 0 ? a.from : a.to).name;
-          auto f = map->network().find_frame(name);
-          if (!f) return Error{"frame '" + name + "' is not reached by any AT in log order"};
-          ends[k] = *f;
-        }
-        auto r = map->relative(ends[0], ends[1]);
+        auto from = map_frame(map.value(), net.frame(a.from).name);
+        if (!from) return Error{from.error().message};
+        auto to = map_frame(map.value(), net.frame(a.to).name);
+        if (!to) return Error{to.error().message};
+        auto r = map->relative(*from, *to);
         if (!r) return Error{r.error().message};
         a.at = r.value();
       }

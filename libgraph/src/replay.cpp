@@ -215,7 +215,15 @@ Expected<RecursiveEstimator<Pose>> replay(
   return est;
 }
 
+template <class Pose>
+Expected<FrameId> map_frame(const RecursiveEstimator<Pose>& map, const std::string& name) {
+  auto f = map.network().find_frame(name);
+  if (!f) return Error{"frame '" + name + "' is not reached by any AT in log order"};
+  return *f;
+}
+
 #define AT_INSTANTIATE(Pose)                                                                \
+  template Expected<FrameId> map_frame(const RecursiveEstimator<Pose>&, const std::string&); \
   template Expected<RecursiveEstimator<Pose>> replay(                                       \
       const Network<Pose>&, const RecursiveOptions&,                                        \
       const std::function<void(AtId, const StepReport&, const RecursiveEstimator<Pose>&)>&, \

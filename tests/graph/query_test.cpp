@@ -9,25 +9,11 @@
 
 #include <cmath>
 
+#include "support/networks.hpp"
+
 namespace atnet::graph {
 namespace {
 
-// a → b → c and a → c in parallel (consistent rotations: 0.3 + 0.2 = 0.5), then c → d; rotations
-// exact, translations uncertain with full covariances.
-Network2 series_parallel() {
-  Network2 n;
-  for (const char* f : {"a", "b", "c", "d"}) EXPECT_TRUE(n.add_frame(f).ok());
-  auto cov = [](double sx, double sy, double rho) {
-    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
-    C(0, 0) = sx * sx, C(1, 1) = sy * sy, C(0, 1) = C(1, 0) = rho * sx * sy;
-    return C;
-  };
-  EXPECT_TRUE(n.add_at("A", 0, 1, AT2{Pose2(1.0, 0.1, 0.3), cov(0.1, 0.05, 0.3)}).ok());
-  EXPECT_TRUE(n.add_at("B", 1, 2, AT2{Pose2(0.9, -0.2, 0.2), cov(0.08, 0.07, -0.2)}).ok());
-  EXPECT_TRUE(n.add_at("C", 0, 2, AT2{Pose2(1.8, 0.5, 0.5), cov(0.2, 0.15, 0.1)}).ok());
-  EXPECT_TRUE(n.add_at("D", 2, 3, AT2{Pose2(0.5, 0.4, -0.1), cov(0.05, 0.09, 0.0)}).ok());
-  return n;
-}
 
 void expect_same(const AT2& a, const AT2& b, double tol) {
   EXPECT_LT(minus(a.mean, b.mean).norm(), tol) << a.mean.vector().transpose() << " vs "
@@ -36,7 +22,7 @@ void expect_same(const AT2& a, const AT2& b, double tol) {
 }
 
 TEST(Query, GlobalReduceAndRecursiveAgreeWithoutAngularError) {
-  const Network2 n = series_parallel();
+  const Network2 n = test::series_parallel();
   const std::vector<std::pair<FrameId, FrameId>> pairs = {{0, 3}, {1, 3}, {3, 0}, {0, 1}};
   QueryOptions<Pose2> o;
   std::vector<QueryResult<Pose2>> by;

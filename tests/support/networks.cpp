@@ -1,5 +1,7 @@
 #include "networks.hpp"
 
+#include <gtest/gtest.h>
+
 namespace atnet::test {
 
 template <class Pose>
@@ -42,6 +44,21 @@ Synthetic<Pose> synthetic_network(const SyntheticOptions& o) {
     s.network.frames()[f].initial = p;
   }
   return s;
+}
+
+graph::Network<Pose2> series_parallel() {
+  graph::Network<Pose2> n;
+  for (const char* f : {"a", "b", "c", "d"}) EXPECT_TRUE(n.add_frame(f).ok());
+  auto cov = [](double sx, double sy, double rho) {
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+    C(0, 0) = sx * sx, C(1, 1) = sy * sy, C(0, 1) = C(1, 0) = rho * sx * sy;
+    return C;
+  };
+  EXPECT_TRUE(n.add_at("A", 0, 1, AT2{Pose2(1.0, 0.1, 0.3), cov(0.1, 0.05, 0.3)}).ok());
+  EXPECT_TRUE(n.add_at("B", 1, 2, AT2{Pose2(0.9, -0.2, 0.2), cov(0.08, 0.07, -0.2)}).ok());
+  EXPECT_TRUE(n.add_at("C", 0, 2, AT2{Pose2(1.8, 0.5, 0.5), cov(0.2, 0.15, 0.1)}).ok());
+  EXPECT_TRUE(n.add_at("D", 2, 3, AT2{Pose2(0.5, 0.4, -0.1), cov(0.05, 0.09, 0.0)}).ok());
+  return n;
 }
 
 template Synthetic<Pose2> synthetic_network(const SyntheticOptions&);

@@ -25,4 +25,9 @@ struct Synthetic {
 template <class Pose>
 Synthetic<Pose> synthetic_network(const SyntheticOptions& o);
 
+/// a → b → c and a → c in parallel (consistent rotations: 0.3 + 0.2 = 0.5), then c → d; rotations
+/// exact (no angular error: every estimator's answer is the one linear answer), translations
+/// uncertain with full covariances. ATs A, B, C, D.
+graph::Network<Pose2> series_parallel();
+
 }  // namespace atnet::test

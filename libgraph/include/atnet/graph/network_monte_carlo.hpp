@@ -54,4 +54,8 @@ Expected<NetworkMonteCarlo<Pose>> network_monte_carlo(const Network<Pose>& netwo
                                                       const NetworkMonteCarloOptions& options,
                                                       const std::vector<Pose>& warm = {});
 
+/// "412 draws in 3.1 s (5 failed to solve; the first: ...)", for people.
+template <class Pose>
+std::string draws_summary(const NetworkMonteCarlo<Pose>& run);
+
 }  // namespace atnet::graph

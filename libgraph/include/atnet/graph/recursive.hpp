@@ -262,6 +262,11 @@ struct ReplayReport {
 /// AT added with its index and report. Errors name the AT and its line; ATs never reached from
 /// the reference are an error listing them. With options.gate_loop_closures, the loop closures
 /// are gated too; the rejected ones (only) are reported, marked loop_closure.
+/// A frame of a replayed map by its name in the network replayed (the map numbers its frames in
+/// log order), or the Error "frame 'NAME' is not reached by any AT in log order".
+template <class Pose>
+Expected<FrameId> map_frame(const RecursiveEstimator<Pose>& map, const std::string& name);
+
 template <class Pose>
 Expected<RecursiveEstimator<Pose>> replay(
     const Network<Pose>& network, const RecursiveOptions& options = {},

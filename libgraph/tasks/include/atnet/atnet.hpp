@@ -28,6 +28,7 @@
 
 #include <atnet/graph/calibrate.hpp>
 #include <atnet/graph/chain.hpp>
+#include <atnet/graph/compare.hpp>
 #include <atnet/graph/estimate.hpp>
 #include <atnet/graph/marginals.hpp>
 #include <atnet/graph/network.hpp>
