@@ -27,6 +27,7 @@ pybind11_add_module(_atnet MODULE
   src/bind_algebra.cpp
   src/bind_network.cpp
   src/bind_recursive.cpp
+  src/bind_study.cpp
 )
 target_link_libraries(_atnet PRIVATE atnet::atnet)  # the library only: nothing of apps/
 target_compile_options(_atnet PRIVATE ${ATNET_WARNINGS})

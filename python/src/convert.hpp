@@ -81,5 +81,6 @@ std::vector<std::string> solve_flag_names();
 void bind_algebra(py::module_& m);
 void bind_network(py::module_& m);
 void bind_recursive(py::module_& m);
+void bind_study(py::module_& m);
 
 }  // namespace atnet::python

@@ -11,4 +11,5 @@ PYBIND11_MODULE(_atnet, m) {
   atnet::python::bind_algebra(m);
   atnet::python::bind_network(m);
   atnet::python::bind_recursive(m);
+  atnet::python::bind_study(m);
 }

@@ -409,3 +409,45 @@ def test_every_solve_keyword_is_an_option_of_atnet_solve():
                         for c in ("solve", "replay"))
     for n in names:
         assert "--" + n.replace("_", "-") in help_text, n
+
+
+@pytest.mark.parametrize("method", ["global", "reduce", "recursive", "unscented"])
+def test_query_by_every_method_equals_the_cli(method):
+    fig3 = os.path.join(DATA, "fig3.atn")
+    frames = atnet.read(fig3).frames
+    pairs = [(frames[0], frames[-1]), (frames[1], frames[2])]
+    cli = subprocess.run([CLI, "query", fig3, *[f for p in pairs for f in p], "--method", method,
+                          "--json"], capture_output=True, text=True)
+    answers = atnet.read(fig3).query(pairs, method=method) if cli.returncode == 0 else None
+    if cli.returncode != 0:  # (the unscented method answers chains only: refused alike)
+        with pytest.raises(atnet.Error) as raised:
+            atnet.read(fig3).query(pairs, method=method)
+        assert str(raised.value) in cli.stderr
+        return
+    ref = json.loads(cli.stdout)
+    assert len(answers) == len(ref)
+    for got, want, (a, b) in zip(answers, ref, pairs):
+        assert (got["from"], got["to"]) == (a, b)
+        close(got["at"].mean, want["mean"])
+        close(got["at"].covariance, want["covariance"])
+        assert got["warnings"] == want["warnings"]
+    with pytest.raises(ValueError, match="method must be"):
+        atnet.read(fig3).query(pairs, method="oracle")
+
+
+def test_compare_equals_the_cli():
+    fig3 = os.path.join(DATA, "fig3.atn")
+    ref = cli_json("compare", fig3, "w", "u", "--samples", "0")
+    got = atnet.read(fig3).compare("w", "u")
+    assert [r["method"] for r in got["rows"]] == [r["method"] for r in ref["methods"]]
+    for g, r in zip(got["rows"], ref["methods"]):
+        close(g["at"].mean, r["mean"])
+        close(g["at"].covariance, r["covariance"])
+        close(g["mahalanobis_to_global"], r["mahalanobis_to_global"])
+        close(g["covariance_relative_difference"], r["covariance_relative_difference"])
+    assert got["warnings"] == ref["warnings"]
+    assert got["draws"] is None and got["calibration"] is None and got["outliers"] is None
+    drawn = atnet.read(fig3).compare("w", "u", samples=50, seed=3)
+    assert drawn["draws"] == 50 and drawn["rows"][-1]["method"] == "monte carlo"
+    again = cli_json("compare", fig3, "w", "u", "--samples", "50", "--seed", "3")
+    close(drawn["rows"][-1]["at"].covariance, again["methods"][-1]["covariance"])

@@ -276,6 +276,21 @@ Expected<CalibrationDone> calibrate_in_place(graph::Network<Pose>& net, const So
   return done;
 }
 
+template <class Pose>
+Expected<Prepared> prepare_in_place(graph::Network<Pose>& net, const SolveRequest& request,
+                                    bool remove_outliers, bool* usage) {
+  Prepared out;
+  auto c = calibrate_in_place(net, request, usage);
+  if (!c) return c.error();
+  out.calibration = std::move(c->summary);
+  if (request.outliers && remove_outliers) {
+    auto r = tasks::remove_outliers(net, request);
+    if (!r) return Error{request.spelled("outliers") + ": " + r.error().message};
+    out.outliers = std::move(r).value();
+  }
+  return out;
+}
+
 #define ATNET_INSTANTIATE(Pose)                                                                   \
   template Expected<graph::EstimateOptions> estimate_options(const graph::Network<Pose>&,         \
                                                              const SolveRequest&);                \
@@ -289,7 +304,9 @@ Expected<CalibrationDone> calibrate_in_place(graph::Network<Pose>& net, const So
                                                                const SolveRequest&);              \
   template std::string calibration_summary(const graph::Calibration<Pose>&);                      \
   template Expected<CalibrationDone> calibrate_in_place(graph::Network<Pose>&, const SolveRequest&, \
-                                                        bool*);
+                                                        bool*);          \
+  template Expected<Prepared> prepare_in_place(graph::Network<Pose>&, const SolveRequest&, bool,  \
+                                               bool*);
 
 ATNET_INSTANTIATE(Pose2)
 ATNET_INSTANTIATE(Pose3)

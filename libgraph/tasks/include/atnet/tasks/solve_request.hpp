@@ -139,4 +139,17 @@ struct CalibrationDone {
 template <class Pose>
 Expected<CalibrationDone> calibrate_in_place(graph::Network<Pose>& net, const SolveRequest& request, bool* usage);
 
+/// What a network was made ready with before a question (query, compare): the calibration's
+/// summary (empty when none was asked) and the ATs left out (when asked).
+struct Prepared {
+  std::string calibration;
+  std::optional<OutlierReport> outliers;
+};
+/// The calibration the request asks for, then its search for false ATs when it asks for one and
+/// `remove_outliers` (not for the recursive method, which gates them online), in place. Errors
+/// as calibrate_in_place's (with `*usage`) and remove_outliers'.
+template <class Pose>
+Expected<Prepared> prepare_in_place(graph::Network<Pose>& net, const SolveRequest& request,
+                                    bool remove_outliers, bool* usage);
+
 }  // namespace atnet::tasks
