@@ -235,17 +235,7 @@ void bind_network(py::module_& m) {
       .def_property_readonly("seconds", [](const Solution& s) { return s.seconds; })
       .def_property_readonly(
           "outliers",
-          [](const Solution& s) -> py::object {
-            if (!s.outliers) return py::none();
-            py::list out;
-            for (const auto& o : s.outliers->rejected) {
-              py::dict d;
-              d["name"] = o.name, d["line"] = o.line, d["from"] = o.from, d["to"] = o.to;
-              d["chi2"] = o.chi2, d["threshold"] = o.threshold;
-              out.append(d);
-            }
-            return out;
-          },
+          [](const Solution& s) { return outliers_list(s.outliers); },
           "solve(outliers=True): the rejected ATs, as dicts {name line from to chi2 threshold} "
           "(the JSON key outliers of atnet solve); None otherwise")
       .def_property_readonly(

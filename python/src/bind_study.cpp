@@ -30,18 +30,7 @@ std::pair<NetPtr<Pose>, tasks::Prepared> ready(const NetPtr<Pose>& n, const task
 py::dict prepared_dict(const tasks::Prepared& p) {
   py::dict d;
   d["calibration"] = p.calibration.empty() ? py::object(py::none()) : py::str(p.calibration);
-  if (p.outliers) {
-    py::list out;
-    for (const auto& o : p.outliers->rejected) {
-      py::dict x;
-      x["name"] = o.name, x["line"] = o.line, x["from"] = o.from, x["to"] = o.to;
-      x["chi2"] = o.chi2, x["threshold"] = o.threshold;
-      out.append(x);
-    }
-    d["outliers"] = out;
-  } else {
-    d["outliers"] = py::none();
-  }
+  d["outliers"] = outliers_list(p.outliers);
   return d;
 }
 

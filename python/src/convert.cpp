@@ -78,6 +78,18 @@ std::string pythonic(std::string name) {
 
 }  // namespace
 
+py::object outliers_list(const std::optional<tasks::OutlierReport>& report) {
+  if (!report) return py::none();
+  py::list out;
+  for (const auto& o : report->rejected) {
+    py::dict d;
+    d["name"] = o.name, d["line"] = o.line, d["from"] = o.from, d["to"] = o.to;
+    d["chi2"] = o.chi2, d["threshold"] = o.threshold;
+    out.append(d);
+  }
+  return out;
+}
+
 std::vector<std::string> solve_option_names() {
   std::vector<std::string> out;
   for (const auto* list : {&tasks::request_options(), &tasks::request_flags(),

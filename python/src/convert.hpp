@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -66,6 +67,10 @@ E option_value(const char* name, const std::string& text) {
 
 /// A frame name from a str, or from an int (g2o and TORO vertex ids).
 std::string name_of(const py::handle& frame);
+
+/// The ATs a robust solve left out as dicts {name line from to chi2 threshold} (the JSON key
+/// outliers of atnet solve), or None when no search was asked.
+py::object outliers_list(const std::optional<tasks::OutlierReport>& report);
 
 /// The solve request the keywords ask for (atnet/tasks/solve_request.hpp: `init="chordal"`,
 /// `robust_scale=2`, `outliers=True`; None is left out), read by the library's own reader, so
