@@ -19,7 +19,7 @@
 
 #include "atnet/monte_carlo.hpp"
 #include "atnet/ceres/ceres_backend.hpp"
-#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace {

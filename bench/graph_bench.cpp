@@ -6,7 +6,7 @@
 #include <string>
 
 #include "atnet/monte_carlo.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace {

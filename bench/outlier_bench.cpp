@@ -1,6 +1,6 @@
 // False loop closures on the real logs in ../shared/data: each log corrupted with random, local
-// and grouped false closures (graph/simulate.hpp's add_false_closures, fractions of its real loop
-// closures), then solved by atnet's robust solve (graph/outliers.hpp) and, when a GTSAM build is
+// and grouped false closures (graph/network/simulate.hpp's add_false_closures, fractions of its real loop
+// closures), then solved by atnet's robust solve (graph/batch/outliers.hpp) and, when a GTSAM build is
 // given, by GTSAM's graduated non-convexity (GNC with TLS, odometry as known inliers, from the
 // odometry start) in the same run. Per case: how many false closures were named, how many real
 // ones were rejected, the ATE (rms and worst position error, frame 0 aligned) against the clean
@@ -27,11 +27,11 @@
 #include <vector>
 
 #include "atnet/gaussian.hpp"
-#include "atnet/graph/residual.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/outliers.hpp"
-#include "atnet/graph/recursive.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/network/residual.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/batch/outliers.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/network/simulate.hpp"
 #include "atnet/io/network_io.hpp"
 #include "child_process.hpp"
 

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "atnet/graph/recursive.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace {

@@ -7,9 +7,9 @@
 #include <string_view>
 #include <variant>
 
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/recursive.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

@@ -9,7 +9,7 @@
 #include <variant>
 #include <vector>
 
-#include "atnet/graph/recursive.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace {

@@ -6,7 +6,7 @@
 #include <string_view>
 #include <variant>
 
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace {

@@ -1,25 +1,32 @@
 # libgraph: networks of ATs and the algorithms on them (no I/O).
 add_library(graph
-  src/network.cpp
-  src/noise.cpp
-  src/reduce.cpp
-  src/residual.cpp
-  src/ordering.cpp
-  src/fixed_block_cholesky.cpp
-  src/block_kernels.cpp
-  src/incremental_cholesky.cpp
-  src/estimate.cpp
-  src/factor_inverse.cpp
-  src/marginals.cpp
-  src/recursive.cpp
-  src/sensing_procedure.cpp
-  src/replay.cpp
-  src/simulate.cpp
-  src/trust.cpp
-  src/network_monte_carlo.cpp
-  src/solution.cpp
-  src/calibrate.cpp
-  src/outliers.cpp
+  # the network of ATs and its measurement model
+  src/network/network.cpp
+  src/network/noise.cpp
+  src/network/residual.cpp
+  src/network/simulate.cpp
+  # the series-parallel reducer (Section 5)
+  src/reduce/reduce.cpp
+  # the factorisations (internal): block Cholesky, fixed and incremental, their orderings
+  src/factor/ordering.cpp
+  src/factor/fixed_block_cholesky.cpp
+  src/factor/block_kernels.cpp
+  src/factor/incremental_cholesky.cpp
+  src/factor/factor_inverse.cpp
+  # the batch solve: the global-frame estimator, its solutions, false ATs
+  src/batch/estimate.cpp
+  src/batch/solution.cpp
+  src/batch/outliers.cpp
+  # the recursive estimator and the sensing procedure (Section 6)
+  src/recursive/recursive.cpp
+  src/recursive/sensing_procedure.cpp
+  src/recursive/replay.cpp
+  # uncertainty: marginals, calibration, trust, Monte Carlo
+  src/uncertainty/marginals.cpp
+  src/uncertainty/calibrate.cpp
+  src/uncertainty/trust.cpp
+  src/uncertainty/network_monte_carlo.cpp
+  # the faces: option words, the query, the chain, the compare study
   src/options.cpp
   src/query.cpp
   src/chain.cpp
@@ -28,6 +35,8 @@ add_library(graph
 add_library(atnet::graph ALIAS graph)
 target_include_directories(graph PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# (the internal headers by their room: "factor/ordering.hpp", "batch/problem.hpp")
+target_include_directories(graph PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 include(cmake/atnet-cholmod.cmake)
 if(NOT TARGET atnet::cholmod)
   message(FATAL_ERROR "SuiteSparse's CHOLMOD not found (cholmod.h, libcholmod): install libsuitesparse-dev")

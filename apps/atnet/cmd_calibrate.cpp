@@ -3,7 +3,7 @@
 #include <filesystem>
 #include <variant>
 
-#include "atnet/graph/calibrate.hpp"
+#include "atnet/graph/uncertainty/calibrate.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 

@@ -7,8 +7,8 @@
 #include <variant>
 
 #include "atnet/monte_carlo.hpp"
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/network/simulate.hpp"
 #include "commands.hpp"
 #include "common.hpp"
 #include "svg.hpp"

@@ -7,7 +7,7 @@
 #include "args.hpp"
 #include "atnet/angle.hpp"
 #include "atnet/graph/chain.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/unscented.hpp"
 #include "atnet/io/network_io.hpp"
 #include "common.hpp"

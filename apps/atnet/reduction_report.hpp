@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "args.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "report.hpp"
 
 namespace atnet::cli {

@@ -5,7 +5,7 @@
 #include <utility>
 
 #include "atnet/gaussian.hpp"
-#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 #include "atnet/graph/options.hpp"
 #include "atnet/monte_carlo.hpp"
 

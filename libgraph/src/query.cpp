@@ -1,7 +1,7 @@
 #include "atnet/graph/query.hpp"
 
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/unscented.hpp"
 
 namespace atnet::graph {

@@ -4,8 +4,8 @@
 #include <chrono>
 #include <memory>
 
-#include "atnet/graph/reduce.hpp"
-#include "atnet/graph/solution.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
+#include "atnet/graph/batch/solution.hpp"
 #include "atnet/io/network_io.hpp"
 #include "atnet/io/json.hpp"
 #include "atnet/tasks/solve_file.hpp"

@@ -3,7 +3,7 @@
 #include <memory>
 
 #include "atnet/graph/options.hpp"
-#include "atnet/graph/recursive.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/sensing.hpp"
 #include "convert.hpp"
 #include "objects.hpp"

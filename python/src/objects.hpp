@@ -8,8 +8,8 @@
 #include <vector>
 #include <variant>
 
-#include "atnet/graph/network.hpp"
-#include "atnet/graph/recursive.hpp"
+#include "atnet/graph/network/network.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace atnet::python {

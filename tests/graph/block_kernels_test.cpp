@@ -1,6 +1,6 @@
-// The block kernels (libgraph/src/block_kernels.hpp), each version — the AVX2 one where the
+// The block kernels (libgraph/src/factor/block_kernels.hpp), each version — the AVX2 one where the
 // processor has it and the portable one — against Eigen's dense products of the same blocks.
-#include "block_kernels.hpp"
+#include "factor/block_kernels.hpp"
 
 #include <gtest/gtest.h>
 

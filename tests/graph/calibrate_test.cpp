@@ -4,7 +4,7 @@
 // 95% band (and before it is not); the redundancies add up to the degrees of freedom (an
 // identity of least squares); wrong loop closures are excluded by name; a tree has nothing to
 // estimate; bad group specifications are errors.
-#include "atnet/graph/calibrate.hpp"
+#include "atnet/graph/uncertainty/calibrate.hpp"
 
 #include <gtest/gtest.h>
 
@@ -13,7 +13,7 @@
 #include <random>
 
 #include "atnet/gaussian.hpp"
-#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 
 namespace atnet::graph {
 namespace {

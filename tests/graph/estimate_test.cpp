@@ -1,13 +1,13 @@
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/network/simulate.hpp"
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
 #include "atnet/covariance.hpp"
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 #include "support/networks.hpp"
 #include "support/shared_data.hpp"

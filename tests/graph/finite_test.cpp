@@ -6,10 +6,10 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/recursive.hpp"
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/io/network_io.hpp"
 #include "support/poses.hpp"
 

@@ -1,4 +1,4 @@
-#include "fixed_block_cholesky.hpp"
+#include "factor/fixed_block_cholesky.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "incremental_cholesky.hpp"
+#include "factor/incremental_cholesky.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,11 +1,11 @@
-#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
 
-#include "atnet/graph/noise.hpp"
-#include "atnet/graph/residual.hpp"
+#include "atnet/graph/network/noise.hpp"
+#include "atnet/graph/network/residual.hpp"
 #include "support/networks.hpp"
 
 namespace atnet::graph {

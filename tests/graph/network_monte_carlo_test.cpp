@@ -1,6 +1,6 @@
 // The network Monte Carlo against closed forms: a chain without angular error is linear, so the
 // sampled covariance of its end must be the sum of the ATs' covariances within sampling error.
-#include "atnet/graph/network_monte_carlo.hpp"
+#include "atnet/graph/uncertainty/network_monte_carlo.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "atnet/graph/noise.hpp"
+#include "atnet/graph/network/noise.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,11 +1,11 @@
-#include "ordering.hpp"
+#include "factor/ordering.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <numeric>
 
-#include "fixed_block_cholesky.hpp"
+#include "factor/fixed_block_cholesky.hpp"
 
 namespace atnet::graph {
 namespace {

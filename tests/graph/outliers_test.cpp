@@ -9,12 +9,12 @@
 #include <set>
 
 #include "atnet/graph/options.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/noise.hpp"
-#include "atnet/graph/outliers.hpp"
-#include "atnet/graph/recursive.hpp"
-#include "atnet/graph/residual.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/network/noise.hpp"
+#include "atnet/graph/batch/outliers.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/network/residual.hpp"
+#include "atnet/graph/network/simulate.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "support/networks.hpp"
 

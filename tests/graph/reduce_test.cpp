@@ -1,4 +1,4 @@
-#include "atnet/graph/reduce.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,8 +11,8 @@
 
 #include "atnet/covariance.hpp"
 #include "atnet/io/network_io.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/marginals.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 #include "support/poses.hpp"
 #include "support/shared_data.hpp"
 

@@ -1,4 +1,4 @@
-#include "atnet/graph/residual.hpp"
+#include "atnet/graph/network/residual.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // The sensing procedure of Section 6.2 on the recursive estimator's map: feasibility, the χ²
 // gate, merging several sensings, planning, and polar and spherical sensings through the
 // nonlinear model — each against an independent computation written in the test.
-#include "atnet/graph/recursive.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,14 +11,14 @@
 #include <numeric>
 
 #include "atnet/gaussian.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/network/simulate.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "atnet/polar.hpp"
-#include "incremental_cholesky.hpp"
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/noise.hpp"
-#include "atnet/graph/residual.hpp"
-#include "atnet/graph/trust.hpp"
+#include "factor/incremental_cholesky.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/network/noise.hpp"
+#include "atnet/graph/network/residual.hpp"
+#include "atnet/graph/uncertainty/trust.hpp"
 #include "atnet/io/network_io.hpp"
 #include "support/shared_data.hpp"
 #include "support/networks.hpp"

@@ -1,6 +1,6 @@
 // The Manhattan-world simulator against its own truth, by statistics written here: every AT's
 // error from the true relation is a draw from its declared covariance.
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/network/simulate.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "atnet/graph/solution.hpp"
+#include "atnet/graph/batch/solution.hpp"
 
 #include <gtest/gtest.h>
 

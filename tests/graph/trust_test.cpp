@@ -1,14 +1,14 @@
 // The warnings' thresholds against their independent sources: a Monte Carlo of compounded chains
 // for the angular limit, the χ² quantile for the χ² check, closed forms for the degrees of
 // freedom, and a simulated log whose dead-reckoning start ends in a local minimum.
-#include "atnet/graph/trust.hpp"
+#include "atnet/graph/uncertainty/trust.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "atnet/gaussian.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/network/simulate.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "support/networks.hpp"
 

@@ -28,7 +28,7 @@ for root, _, files in os.walk(os.path.join(prefix, "lib", "cmake", "atnet")):
         text = open(os.path.join(root, f)).read()
         for tree in (os.path.realpath(source), os.path.realpath(build)):
             assert tree not in text, f"{f} refers to {tree}"
-for header in ("atnet.hpp", "pose2.hpp", "version.hpp", "graph/solution.hpp",
+for header in ("atnet.hpp", "pose2.hpp", "version.hpp", "graph/batch/solution.hpp",
                "io/network_io.hpp"):
     assert os.path.isfile(os.path.join(prefix, "include", "atnet", header)), header
 # The internal headers (factorisations, ordering, kernels) are not part of the package.

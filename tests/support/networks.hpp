@@ -3,7 +3,7 @@
 /// and loop closures, each measured with its own (full, correlated) covariance.
 #pragma once
 
-#include "atnet/graph/network.hpp"
+#include "atnet/graph/network/network.hpp"
 #include "support/poses.hpp"
 
 namespace atnet::test {

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <memory>
 
-#include "atnet/graph/noise.hpp"
+#include "atnet/graph/network/noise.hpp"
 
 namespace atnet::ceres_backend {
 namespace {

@@ -17,7 +17,7 @@
 
 #include "atnet/covariance.hpp"
 #include "atnet/rpy.hpp"
-#include "atnet/graph/noise.hpp"
+#include "atnet/graph/network/noise.hpp"
 
 namespace atnet::io {
 namespace {

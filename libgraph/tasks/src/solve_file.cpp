@@ -5,8 +5,8 @@
 #include <variant>
 
 #include "atnet/graph/options.hpp"
-#include "atnet/graph/marginals.hpp"
-#include "atnet/graph/trust.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/graph/uncertainty/trust.hpp"
 #include "atnet/io/network_io.hpp"
 
 namespace atnet::tasks {

@@ -11,9 +11,9 @@
 
 #include "atnet/approx_transform.hpp"
 #include "atnet/expected.hpp"
-#include "atnet/graph/network.hpp"
+#include "atnet/graph/network/network.hpp"
 #include "atnet/graph/options.hpp"
-#include "atnet/graph/trust.hpp"
+#include "atnet/graph/uncertainty/trust.hpp"
 
 namespace atnet::graph {
 

@@ -19,12 +19,12 @@
 #include "atnet/approx_transform.hpp"
 #include "atnet/expected.hpp"
 #include "atnet/first_order_test.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/network.hpp"
-#include "atnet/graph/network_monte_carlo.hpp"
-#include "atnet/graph/recursive.hpp"
-#include "atnet/graph/reduce.hpp"
-#include "atnet/graph/trust.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/network/network.hpp"
+#include "atnet/graph/uncertainty/network_monte_carlo.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
+#include "atnet/graph/uncertainty/trust.hpp"
 
 namespace atnet::graph {
 

@@ -18,11 +18,11 @@
 #include <string_view>
 
 #include "atnet/expected.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/network_monte_carlo.hpp"
-#include "atnet/graph/recursive.hpp"
-#include "atnet/graph/reduce.hpp"
-#include "atnet/graph/simulate.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/uncertainty/network_monte_carlo.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
+#include "atnet/graph/network/simulate.hpp"
 
 namespace atnet::graph {
 

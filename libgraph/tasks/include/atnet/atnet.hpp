@@ -26,23 +26,23 @@
 #include <atnet/unscented.hpp>
 #include <atnet/version.hpp>
 
-#include <atnet/graph/calibrate.hpp>
+#include <atnet/graph/uncertainty/calibrate.hpp>
 #include <atnet/graph/chain.hpp>
 #include <atnet/graph/compare.hpp>
-#include <atnet/graph/estimate.hpp>
-#include <atnet/graph/marginals.hpp>
-#include <atnet/graph/network.hpp>
-#include <atnet/graph/network_monte_carlo.hpp>
-#include <atnet/graph/noise.hpp>
+#include <atnet/graph/batch/estimate.hpp>
+#include <atnet/graph/uncertainty/marginals.hpp>
+#include <atnet/graph/network/network.hpp>
+#include <atnet/graph/uncertainty/network_monte_carlo.hpp>
+#include <atnet/graph/network/noise.hpp>
 #include <atnet/graph/options.hpp>
-#include <atnet/graph/outliers.hpp>
+#include <atnet/graph/batch/outliers.hpp>
 #include <atnet/graph/query.hpp>
-#include <atnet/graph/recursive.hpp>
-#include <atnet/graph/reduce.hpp>
-#include <atnet/graph/residual.hpp>
-#include <atnet/graph/simulate.hpp>
-#include <atnet/graph/solution.hpp>
-#include <atnet/graph/trust.hpp>
+#include <atnet/graph/recursive/recursive.hpp>
+#include <atnet/graph/reduce/reduce.hpp>
+#include <atnet/graph/network/residual.hpp>
+#include <atnet/graph/network/simulate.hpp>
+#include <atnet/graph/batch/solution.hpp>
+#include <atnet/graph/uncertainty/trust.hpp>
 
 #include <atnet/io/json.hpp>
 #include <atnet/io/network_io.hpp>

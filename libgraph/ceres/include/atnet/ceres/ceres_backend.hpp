@@ -10,8 +10,8 @@
 #pragma once
 
 #include "atnet/expected.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/network.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/network/network.hpp"
 
 namespace atnet::ceres_backend {
 

@@ -27,7 +27,7 @@
 #include <vector>
 
 #include "atnet/expected.hpp"
-#include "atnet/graph/network.hpp"
+#include "atnet/graph/network/network.hpp"
 #include "atnet/graph/options.hpp"
 
 namespace atnet::io {

@@ -15,12 +15,12 @@
 #include <vector>
 
 #include "atnet/expected.hpp"
-#include "atnet/graph/calibrate.hpp"
-#include "atnet/graph/estimate.hpp"
-#include "atnet/graph/network.hpp"
+#include "atnet/graph/uncertainty/calibrate.hpp"
+#include "atnet/graph/batch/estimate.hpp"
+#include "atnet/graph/network/network.hpp"
 #include "atnet/graph/options.hpp"
-#include "atnet/graph/outliers.hpp"
-#include "atnet/graph/recursive.hpp"
+#include "atnet/graph/batch/outliers.hpp"
+#include "atnet/graph/recursive/recursive.hpp"
 
 namespace atnet::tasks {
 
@@ -31,11 +31,11 @@ struct SolveRequest {
   graph::Backend backend = graph::Backend::kNative;
   /// The frame held fixed, by name (empty: the estimator's choice, the first frame).
   std::string reference;
-  /// The network's noise models calibrated before anything else (graph/calibrate.hpp), the ATs
+  /// The network's noise models calibrated before anything else (graph/uncertainty/calibrate.hpp), the ATs
   /// grouped as `groups` says.
   bool calibrate = false;
   std::string groups = graph::kDefaultGroups;
-  /// False ATs found and left out by the robust solve (graph/outliers.hpp) before anything else;
+  /// False ATs found and left out by the robust solve (graph/batch/outliers.hpp) before anything else;
   /// with the recursive method, every loop closure gated online instead
   /// (recursive.gate_loop_closures).
   bool outliers = false;
