@@ -7,6 +7,8 @@ add_library(graph
   src/network/simulate.cpp
   # the series-parallel reducer (Section 5)
   src/reduce/reduce.cpp
+  src/reduce/blocks.cpp
+  src/reduce/delta_y.cpp
   # the factorisations (internal): block Cholesky, fixed and incremental, their orderings
   src/factor/ordering.cpp
   src/factor/fixed_block_cholesky.cpp
