@@ -54,7 +54,8 @@ target_include_directories(graph_internals INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(graph_internals INTERFACE atnet::graph)
 
 # libgraph/io: the file formats (the only part of the libraries that touches files).
-add_library(graph_io io/src/network_io.cpp io/src/json.cpp)
+add_library(graph_io io/src/reader.cpp io/src/writer.cpp io/src/json.cpp)
+target_include_directories(graph_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/io/src)
 add_library(atnet::graph_io ALIAS graph_io)
 target_include_directories(graph_io PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/io/include>
                                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

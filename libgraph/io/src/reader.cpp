@@ -1,23 +1,19 @@
-#include "atnet/io/network_io.hpp"
-
+// Reading networks (network_io.hpp): the format and dimension sniffed from the first records
+// that say, then one parser for the three formats' records (g2o, TORO, native), building the
+// network and its read report.
 #include <sys/stat.h>
-#include <unistd.h>
 
 #include <cerrno>
-#include <charconv>
-#include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <fstream>
 #include <limits>
 #include <optional>
-#include <sstream>
 #include <unordered_map>
 
 #include "atnet/covariance.hpp"
-#include "atnet/rpy.hpp"
 #include "atnet/graph/network/noise.hpp"
+#include "atnet/io/network_io.hpp"
+#include "atnet/rpy.hpp"
+#include "lexer.hpp"
 
 namespace atnet::io {
 namespace {
@@ -25,204 +21,7 @@ namespace {
 using graph::FileNoise;
 using graph::Network;
 using graph::NoiseModel;
-
-// A parse failure at a line; caught at the module's boundary and turned into an Error.
-struct LineError {
-  int line;
-  std::string message;
-};
-
-bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
-
-void split(std::string_view line, std::vector<std::string_view>& out) {
-  out.clear();
-  std::size_t i = 0;
-  const std::size_t n = line.size();
-  while (i < n) {
-    while (i < n && is_space(line[i])) ++i;
-    if (i >= n) break;
-    const std::size_t start = i;
-    while (i < n && !is_space(line[i])) ++i;
-    out.push_back(line.substr(start, i - start));
-  }
-}
-
-// A number in its shortest round-trip form (1e+09), for messages and the writers.
-std::string num(double v) {
-  char buf[64];
-  auto [p, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, p);
-}
-
-std::string quoted(std::string_view s) {
-  std::string q = "'";
-  for (char c : s.substr(0, 40)) q += (c >= 32 && c < 127) ? c : '?';
-  if (s.size() > 40) q += "...";
-  return q + "'";
-}
-
-double parse_double(std::string_view tok, int line, const char* what) {
-  double v = 0.0;
-  const char* b = tok.data();
-  const char* e = b + tok.size();
-  if (!tok.empty() && *b == '+') ++b;  // from_chars does not take a leading '+'
-  auto [p, ec] = std::from_chars(b, e, v);
-  if (ec == std::errc::result_out_of_range) {
-    // from_chars reports subnormals as out of range; strtod gives their value.
-    std::string s(tok);
-    errno = 0;
-    char* end = nullptr;
-    const double sv = std::strtod(s.c_str(), &end);
-    if (end == s.c_str() + s.size() && std::isfinite(sv) && std::abs(sv) < 1.0) return sv;
-    throw LineError{line, std::string(what) + " " + quoted(tok) + " is out of range"};
-  }
-  if (ec != std::errc() || p != e) {
-    throw LineError{line, std::string(what) + ": bad number " + quoted(tok)};
-  }
-  if (!std::isfinite(v)) {
-    throw LineError{line, std::string(what) + " " + quoted(tok) + " is not a finite number"};
-  }
-  return v;
-}
-
-// A number no larger in magnitude than `bound` (network_io.hpp's kMax* constants).
-double parse_bounded(std::string_view tok, int line, const char* what, double bound) {
-  const double v = parse_double(tok, line, what);
-  if (std::abs(v) > bound) {
-    throw LineError{line, std::string(what) + " " + quoted(tok) +
-                              " is beyond the magnitude a log may hold (" + num(bound) + ")"};
-  }
-  return v;
-}
-
-long long parse_id(std::string_view tok, int line) {
-  long long v = 0;
-  auto [p, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
-  if (ec == std::errc::result_out_of_range || (ec == std::errc() && p == tok.data() + tok.size() &&
-                                               (v < 0 || v > std::numeric_limits<int>::max()))) {
-    throw LineError{line, "vertex id " + quoted(tok) + " is out of range (0 to 2147483647)"};
-  }
-  if (ec != std::errc() || p != tok.data() + tok.size()) {
-    throw LineError{line, "bad vertex id " + quoted(tok) + " (needs a non-negative integer)"};
-  }
-  return v;
-}
-
-template <int N>
-Eigen::Matrix<double, N, N> upper_triangle(const std::vector<std::string_view>& t, std::size_t at,
-                                           int line, const char* what, double bound) {
-  Eigen::Matrix<double, N, N> M;
-  for (int i = 0; i < N; ++i)
-    for (int j = i; j < N; ++j) M(i, j) = M(j, i) = parse_bounded(t[at++], line, what, bound);
-  return M;
-}
-
-Eigen::Quaterniond parse_quaternion(const std::vector<std::string_view>& t, std::size_t at,
-                                    int line) {
-  const double qx = parse_double(t[at], line, "qx"), qy = parse_double(t[at + 1], line, "qy");
-  const double qz = parse_double(t[at + 2], line, "qz"), qw = parse_double(t[at + 3], line, "qw");
-  Eigen::Quaterniond q(qw, qx, qy, qz);
-  const double n = q.norm();
-  if (n == 0.0) throw LineError{line, "quaternion has zero norm"};
-  if (std::abs(n - 1.0) > 1e-3) {
-    std::ostringstream os;
-    os << "quaternion has norm " << n << ", not 1 (tolerance 1e-3)";
-    throw LineError{line, os.str()};
-  }
-  return q.normalized();
-}
-
-struct PendingAt {
-  std::string name, from, to;
-  int line;
-};
-
-enum class Tag {
-  kUnknown,
-  kVertexSe2,
-  kEdgeSe2,
-  kVertexSe3,
-  kEdgeSe3,
-  kFix,
-  kVertex2,
-  kEdge2,
-  kVertex3,
-  kEdge3,
-  kDimension,
-  kAngles,
-  kFrame,
-  kAt,
-  kSense,
-  kSensePolar,
-  kFov,
-  kNativeFix
-};
-
-Tag tag_of(std::string_view t, bool native) {
-  if (t == "VERTEX_SE2") return Tag::kVertexSe2;
-  if (t == "EDGE_SE2") return Tag::kEdgeSe2;
-  if (t == "VERTEX_SE3:QUAT") return Tag::kVertexSe3;
-  if (t == "EDGE_SE3:QUAT") return Tag::kEdgeSe3;
-  if (t == "FIX") return Tag::kFix;
-  if (t == "VERTEX2" || t == "VERTEX") return Tag::kVertex2;
-  if (t == "EDGE2" || t == "EDGE") return Tag::kEdge2;
-  if (t == "VERTEX3") return Tag::kVertex3;
-  if (t == "EDGE3") return Tag::kEdge3;
-  if (native) {
-    if (t == "dimension") return Tag::kDimension;
-    if (t == "angles") return Tag::kAngles;
-    if (t == "frame") return Tag::kFrame;
-    if (t == "at") return Tag::kAt;
-    if (t == "sense") return Tag::kSense;
-    if (t == "sense_polar") return Tag::kSensePolar;
-    if (t == "fov") return Tag::kFov;
-    if (t == "fix") return Tag::kNativeFix;
-  }
-  return Tag::kUnknown;
-}
-
-int dimension_of(Tag t) {
-  switch (t) {
-    case Tag::kVertexSe2:
-    case Tag::kEdgeSe2:
-    case Tag::kVertex2:
-    case Tag::kEdge2:
-      return 2;
-    case Tag::kVertexSe3:
-    case Tag::kEdgeSe3:
-    case Tag::kVertex3:
-    case Tag::kEdge3:
-      return 3;
-    default:
-      return 0;
-  }
-}
-
-// Iterates over the lines of a text: CRLF and CR line endings, comments after '#'.
-class LineReader {
- public:
-  explicit LineReader(std::string_view text) : text_(text) {}
-  // Lines end at '\n'; a '\r' before it (Windows) or anywhere else counts as white space.
-  bool next(std::string_view& line) {
-    if (pos_ >= text_.size()) return false;
-    const char* begin = text_.data() + pos_;
-    const void* nl = std::memchr(begin, '\n', text_.size() - pos_);
-    const std::size_t len = nl ? static_cast<const char*>(nl) - begin : text_.size() - pos_;
-    line = std::string_view(begin, len);
-    pos_ += len + (nl ? 1 : 0);
-    ++number_;
-    if (const void* hash = std::memchr(line.data(), '#', line.size())) {
-      line = line.substr(0, static_cast<const char*>(hash) - line.data());
-    }
-    return true;
-  }
-  int number() const { return number_; }
-
- private:
-  std::string_view text_;
-  std::size_t pos_ = 0;
-  int number_ = 0;
-};
+using namespace detail;  // (the lexer's tokens, numbers and tags)
 
 // Decides the format and dimension from the first records that say.
 struct Sniff {
@@ -812,37 +611,6 @@ Expected<Loaded<Pose>> Parser<Pose>::run() {
   return std::move(out_);
 }
 
-// ---- writing ---------------------------------------------------------------------------------
-
-bool is_integer_name(const std::string& s) {
-  if (s.empty() || s.size() > 10) return false;
-  for (char c : s)
-    if (c < '0' || c > '9') return false;
-  return std::stoll(s) <= std::numeric_limits<int>::max() && (s == "0" || s[0] != '0');
-}
-
-template <class Pose>
-void append_pose(std::string& o, const Pose& p, bool rpy) {
-  if constexpr (Pose::kDof == 3) {
-    (void)rpy;
-    o += num(p.x) + " " + num(p.y) + " " + num(p.theta());
-  } else {
-    o += num(p.t.x()) + " " + num(p.t.y()) + " " + num(p.t.z());
-    if (rpy) {
-      const Eigen::Vector3d a = rpy_from_quaternion(p.q);
-      o += " " + num(a(0)) + " " + num(a(1)) + " " + num(a(2));
-    } else {
-      o += " " + num(p.q.x()) + " " + num(p.q.y()) + " " + num(p.q.z()) + " " + num(p.q.w());
-    }
-  }
-}
-
-template <class M>
-void append_upper(std::string& o, const M& m) {
-  for (int i = 0; i < m.rows(); ++i)
-    for (int j = i; j < m.cols(); ++j) o += " " + num(m(i, j));
-}
-
 }  // namespace
 
 std::span<const graph::Word<Format>> words(Format) {
@@ -922,137 +690,6 @@ template Expected<Loaded<Pose3>> parse_network<Pose3>(std::string_view, const st
                                                       const ReadOptions&);
 template Expected<Loaded<Pose2>> read_network<Pose2>(const std::string&, const ReadOptions&);
 template Expected<Loaded<Pose3>> read_network<Pose3>(const std::string&, const ReadOptions&);
-
-template <class Pose>
-Expected<std::string> write_network(const graph::Network<Pose>& net, Format format) {
-  constexpr bool k2 = Pose::kDof == 3;
-  std::string o;
-  o.reserve(static_cast<std::size_t>(net.at_count()) * 160 +
-            static_cast<std::size_t>(net.frame_count()) * 60);
-  if (format == Format::kNative) {
-    o += "# atnet network\n";
-    o += k2 ? "dimension 2\n" : "dimension 3\n";
-    for (const auto& f : net.frames()) {
-      o += "frame " + f.name;
-      if (f.initial) {
-        o += " ";
-        append_pose(o, *f.initial, false);
-      }
-      o += "\n";
-    }
-    for (const auto& f : net.frames())
-      if (f.fixed) o += "fix " + f.name + "\n";
-    for (const auto& f : net.frames()) {
-      if (!f.field_of_view) continue;
-      const FieldOfView& v = *f.field_of_view;
-      o += "fov " + f.name + " " + num(v.half_angle) + " " + num(v.max_range) + " " +
-           num(v.min_range) + "\n";
-    }
-    const auto& polar = net.polar_sensings();
-    std::size_t next_polar = 0;
-    auto write_polar_until = [&](int ats) {
-      for (; next_polar < polar.size() && polar[next_polar].after_ats <= ats; ++next_polar) {
-        const auto& p = polar[next_polar];
-        o += "sense_polar " + p.name + " " + net.frame(p.from).name + " " + net.frame(p.to).name;
-        for (int i = 0; i < p.z.size(); ++i) o += " " + num(p.z(i));
-        o += " cov";
-        for (int i = 0; i < p.cov.rows(); ++i)
-          for (int j = i; j < p.cov.cols(); ++j) o += " " + num(p.cov(i, j));
-        o += "\n";
-      }
-    };
-    for (int k = 0; k < net.at_count(); ++k) {
-      write_polar_until(k);
-      const auto& e = net.at(k);
-      o += (e.kind == graph::AtKind::kSensing ? "sense " : "at ") + e.name + " " +
-           net.frame(e.from).name + " " + net.frame(e.to).name + " ";
-      append_pose(o, e.at.mean, false);
-      o += " cov";
-      append_upper(o, e.at.cov);
-      o += "\n";
-    }
-    write_polar_until(net.at_count());
-    return o;
-  }
-  for (const auto& f : net.frames()) {
-    if (!is_integer_name(f.name)) {
-      return Error{"frame '" + f.name + "' has no integer id; " + graph::word(format) +
-                   " files need integer ids"};
-    }
-  }
-  const bool toro = format == Format::kToro;
-  const NoiseModel model = (toro && !k2) ? NoiseModel::kToroRpy : NoiseModel::kG2oLocal;
-  const char* vtag =
-      k2 ? (toro ? "VERTEX2 " : "VERTEX_SE2 ") : (toro ? "VERTEX3 " : "VERTEX_SE3:QUAT ");
-  const char* etag = k2 ? (toro ? "EDGE2 " : "EDGE_SE2 ") : (toro ? "EDGE3 " : "EDGE_SE3:QUAT ");
-  for (const auto& f : net.frames()) {
-    if (!f.initial) continue;
-    o += vtag + f.name + " ";
-    append_pose(o, *f.initial, toro);
-    o += "\n";
-  }
-  for (const auto& e : net.ats()) {
-    typename Pose::Covariance info;
-    if (e.file_noise && e.file_noise->model == model) {
-      info = e.file_noise->information;
-    } else {
-      auto i = graph::information_from_covariance(e.at.mean, e.at.cov, model);
-      if (!i) return Error{"AT '" + e.name + "': " + i.error().message};
-      info = i.value();
-    }
-    o += etag + net.frame(e.from).name + " " + net.frame(e.to).name + " ";
-    append_pose(o, e.at.mean, toro);
-    if constexpr (k2) {
-      if (toro) {
-        o += " " + num(info(0, 0)) + " " + num(info(0, 1)) + " " + num(info(1, 1)) + " " +
-             num(info(2, 2)) + " " + num(info(0, 2)) + " " + num(info(1, 2));
-      } else {
-        append_upper(o, info);
-      }
-    } else {
-      append_upper(o, info);
-    }
-    o += "\n";
-  }
-  if (!toro) {
-    bool any = false;
-    for (const auto& f : net.frames()) {
-      if (!f.fixed) continue;
-      o += any ? " " : "FIX ";
-      o += f.name;
-      any = true;
-    }
-    if (any) o += "\n";
-  }
-  return o;
-}
-
-template Expected<std::string> write_network(const graph::Network<Pose2>&, Format);
-template Expected<std::string> write_network(const graph::Network<Pose3>&, Format);
-
-Status write_file_atomic(const std::string& path, std::string_view content, bool overwrite) {
-  struct stat st {};
-  if (!overwrite && ::stat(path.c_str(), &st) == 0) {
-    return Error{path + ": exists; refusing to overwrite it"};
-  }
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) return Error{path + ": cannot write: " + std::strerror(errno)};
-  const bool wrote = std::fwrite(content.data(), 1, content.size(), f) == content.size();
-  const bool flushed = std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
-  const bool closed = std::fclose(f) == 0;
-  if (!wrote || !flushed || !closed) {
-    const std::string why = std::strerror(errno);
-    std::remove(tmp.c_str());
-    return Error{path + ": write failed: " + why};
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    std::remove(tmp.c_str());
-    return Error{path + ": cannot rename into place: " + why};
-  }
-  return {};
-}
 
 std::vector<std::string> read_notes(const ReadReport& rep) {
   std::vector<std::string> out;
