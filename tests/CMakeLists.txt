@@ -12,7 +12,7 @@ target_compile_definitions(atnet_test_support PRIVATE
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 target_link_libraries(atnet_test_support PUBLIC atnet::graph GTest::gtest)
 
-# One test binary per concept directory; one test file per header.
+# One test binary per layer; one test file per header, in the folders of the rooms.
 add_executable(at_tests
   at/so3_test.cpp
   at/pose2_test.cpp
@@ -32,29 +32,29 @@ target_link_libraries(at_tests PRIVATE atnet_test_support GTest::gtest_main)
 gtest_discover_tests(at_tests DISCOVERY_TIMEOUT 60)
 
 add_executable(graph_tests
-  graph/noise_test.cpp
-  graph/reduce_test.cpp
-  graph/residual_test.cpp
-  graph/ordering_test.cpp
-  graph/incremental_cholesky_test.cpp
-  graph/block_kernels_test.cpp
-  graph/fixed_block_cholesky_test.cpp
-  graph/estimate_test.cpp
-  graph/marginals_test.cpp
-  graph/recursive_test.cpp
-  graph/sensing_test.cpp
-  graph/finite_test.cpp
-  graph/network_monte_carlo_test.cpp
-  graph/simulate_test.cpp
-  graph/trust_test.cpp
-  graph/solution_test.cpp
-  graph/calibrate_test.cpp
-  graph/outliers_test.cpp
-  graph/options_test.cpp
-  graph/query_test.cpp
+  graph/network/noise_test.cpp
+  graph/network/residual_test.cpp
+  graph/network/simulate_test.cpp
+  graph/reduce/reduce_test.cpp
+  graph/batch/estimate_test.cpp
+  graph/batch/finite_test.cpp
+  graph/batch/outliers_test.cpp
+  graph/batch/solution_test.cpp
+  graph/factor/block_kernels_test.cpp
+  graph/factor/fixed_block_cholesky_test.cpp
+  graph/factor/incremental_cholesky_test.cpp
+  graph/factor/ordering_test.cpp
+  graph/recursive/recursive_test.cpp
+  graph/recursive/sensing_test.cpp
+  graph/uncertainty/calibrate_test.cpp
+  graph/uncertainty/marginals_test.cpp
+  graph/uncertainty/network_monte_carlo_test.cpp
+  graph/uncertainty/trust_test.cpp
+  graph/io/network_io_test.cpp
   graph/chain_test.cpp
   graph/compare_test.cpp
-  graph/io/network_io_test.cpp
+  graph/options_test.cpp
+  graph/query_test.cpp
 )
 target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet::graph_internals atnet_test_support GTest::gtest_main)
 target_compile_definitions(graph_tests PRIVATE

@@ -5,7 +5,7 @@
 /// noise model), an estimator stopped at its iteration limit.
 ///
 /// The default angular limit, 8°, comes from this project's Monte Carlo of compounded chains
-/// (tests/graph/trust_test.cpp repeats it; 20,000 draws each): while the answer's own σθ stays
+/// (tests/graph/uncertainty/trust_test.cpp repeats it; 20,000 draws each): while the answer's own σθ stays
 /// at 8° or below, the first-order 95% region holds at least 93.4% of the samples in chains of
 /// up to 10 steps and 92.1% at 20; at 16° it holds 87.6% (5 steps), 81.4% (10) and 73.6% (20).
 #pragma once
