@@ -158,3 +158,22 @@ def test_a_plain_script_without_a_main_guard_gets_its_answers(logs, tmp_path):
         ref = cli_json("solve", f, "--init", "chordal")
         assert abs(row["chi2_final"] - ref["chi2_final"]) <= 1e-9 * ref["chi2_final"]
     assert marker.read_text() == "run\n", "the script was imported again"
+
+
+def test_the_library_options_reach_the_workers_flags_included(client, logs):
+    # Every solve option the library has, flags too, through solve_many and the shell entry
+    # point: the outlier search and the calibration as atnet solve runs them.
+    got = batch.solve_many(logs[:1], client=client, outliers=True, calibrate=True)
+    ref = cli_json("solve", logs[0], "--outliers", "--calibrate")
+    assert abs(got[0]["chi2_final"] - ref["chi2_final"]) <= 1e-9 * ref["chi2_final"]
+    assert [o["line"] for o in got[0]["outliers"]] == [o["line"] for o in ref["outliers"]]
+    address = client.scheduler.address
+    run = subprocess.run([sys.executable, "-m", "atnet.batch", logs[0], "--scheduler", address,
+                          "--outliers", "--calibrate", "--json"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    import json
+    shell = json.loads(run.stdout)
+    assert abs(shell[0]["chi2_final"] - ref["chi2_final"]) <= 1e-9 * ref["chi2_final"]
+    assert "outliers" in shell[0]
+    with pytest.raises(ValueError, match="suspect_odometry goes with outliers"):
+        batch.solve_many(logs[:1], client=client, suspect_odometry=True)
