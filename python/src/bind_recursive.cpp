@@ -158,6 +158,15 @@ void bind_recursive(py::module_& m) {
                   d["merged"] = rep.merged;
                   d["distance_squared"] = rep.gate.distance_squared;
                   d["threshold"] = rep.gate.threshold;
+                  py::list each;  // each sensing's own gate (only those that pass are merged)
+                  for (const auto& g : rep.each) {
+                    py::dict x;
+                    x["accepted"] = g.accepted;
+                    x["distance_squared"] = g.distance_squared;
+                    x["threshold"] = g.threshold;
+                    each.append(x);
+                  }
+                  d["each"] = each;
                   d["observation"] = Eigen::VectorXd(rep.observation);
                   d["predicted"] = Eigen::VectorXd(rep.predicted);
                   return d;
@@ -165,8 +174,9 @@ void bind_recursive(py::module_& m) {
                 self.r);
           },
           py::arg("frm"), py::arg("to"), py::arg("sensings"), py::arg("gate_probability") = 0.99,
-          "Section 6.2, steps 2-3: merge the sensings of frm -> to, gate them against the map's "
-          "prediction (χ²), update the map only if they pass")
+          "Section 6.2, steps 2-3: gate each sensing of frm -> to against the map's prediction "
+          "(χ²; 'each' says how each fared), merge those that pass, gate the merged one, update "
+          "the map only if it passes")
       .def(
           "plan",
           [](const Recursive& self, const py::handle& i, const py::handle& j,

@@ -297,6 +297,12 @@ def test_the_sensing_procedure_and_planning():
     bad = rec.sense("r2", "lm", [atnet.AT([2.5, -3, 57 * deg], cov)])
     assert not bad["applied"] and bad["distance_squared"] > bad["threshold"]
     close(rec.relative("r2", "lm").covariance, after, 1e-12)
+    # A glitch beside a good sensing goes alone: each sensing's own gate, the good one applied.
+    mixed = rec.sense("r2", "lm", [atnet.AT([1.06, 0.41, -11.7 * deg], cov),
+                                   atnet.AT([2.5, -3, 57 * deg], cov)])
+    assert [e["accepted"] for e in mixed["each"]] == [True, False]
+    assert mixed["applied"] and mixed["merged"] == 1
+    assert mixed["each"][1]["distance_squared"] > mixed["each"][1]["threshold"]
 
 
 def test_planning_equals_the_cli():

@@ -108,4 +108,28 @@ GateResult gate_innovation(const Eigen::VectorXd& nu, const Eigen::MatrixXd& S, 
   return g;
 }
 
+// Do several sensings of one relation agree with each other? Their differences ν_k from their
+// merge, weighted by their own covariances: Σ ν_kᵀ C_k⁻¹ ν_k is χ² with (n − 1)·d degrees of
+// freedom when they measure one relation with the noise they claim (d: the dimension of a
+// sensing; in a map without angular error the translation's, the exactly known rotations having
+// to agree). One sensing agrees with itself.
+template <class Pose>
+GateResult agreement(const std::vector<Eigen::VectorXd>& nu, const std::vector<Eigen::MatrixXd>& cov,
+                     bool linear, double probability) {
+  constexpr int kT = Pose::kDof == 3 ? 2 : 3, kR = Pose::kDof - kT;
+  GateResult g;
+  g.accepted = true;
+  if (nu.size() < 2) return g;
+  const int d = linear ? kT : static_cast<int>(nu.front().size());
+  for (std::size_t k = 0; k < nu.size(); ++k) {
+    const Eigen::VectorXd v = linear ? Eigen::VectorXd(nu[k].head(kT)) : nu[k];
+    const Eigen::MatrixXd C = linear ? Eigen::MatrixXd(cov[k].topLeftCorner(kT, kT)) : cov[k];
+    g.distance_squared += v.dot(C.ldlt().solve(v));
+    if (linear && nu[k].tail(kR).norm() > 1e-9) g.distance_squared = std::numeric_limits<double>::infinity();
+  }
+  g.threshold = chi2_quantile(probability, static_cast<int>(nu.size() - 1) * d);
+  g.accepted = g.distance_squared <= g.threshold;
+  return g;
+}
+
 }  // namespace atnet::graph::detail

@@ -1,6 +1,7 @@
 // Replaying a logged network through the recursive estimator in its order (the ATs as motions
 // and measurements, the sensings through Section 6.2's procedure), as a robot would have met it.
 #include <algorithm>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -15,31 +16,73 @@ namespace atnet::graph {
 
 namespace {
 
-// Section 6.2 for a group of sensings of one relation (ATs, oriented from → to, or polar).
+// Who a sensing of a group is, for the report: its name, line and AT (−1 for a range-bearing one).
+struct Who {
+  std::string name;
+  int line = 0;
+  AtId at = -1;
+};
+
+// Section 6.2 for a group of sensings of one relation (ATs, oriented from → to, or polar): an
+// outcome for each sensing its own gate rejected, and one for the others, merged, in the order
+// of the log (the merged one where its first sensing was).
 template <class Pose>
-Expected<SensingOutcome> sense_group(RecursiveEstimator<Pose>& est, const Network<Pose>& net,
-                                     FrameId from, FrameId to,
-                                     std::span<const ApproxTransform<Pose>> ats,
-                                     std::span<const PolarSensing> polar, const std::string& name,
-                                     int line, double gate) {
-  SensingOutcome out;
-  out.name = name;
-  out.line = line;
-  out.polar = !polar.empty();
-  out.merged = static_cast<int>(out.polar ? polar.size() : ats.size());
-  if (out.merged > 1) out.name += "+" + std::to_string(out.merged - 1);
+Expected<std::vector<SensingOutcome>> sense_group(RecursiveEstimator<Pose>& est,
+                                                  const Network<Pose>& net, FrameId from,
+                                                  FrameId to,
+                                                  std::span<const ApproxTransform<Pose>> ats,
+                                                  std::span<const PolarSensing> polar,
+                                                  const std::vector<Who>& who, double gate) {
+  const bool is_polar = !polar.empty();
   const auto& map = est.network();
   const auto a = map.find_frame(net.frame(from).name), b = map.find_frame(net.frame(to).name);
+  std::optional<Feasibility> feasibility;
   if (net.frame(from).field_of_view) {
     auto f = est.feasibility(*a, *b, *net.frame(from).field_of_view, 0.9);
-    if (f) out.feasibility = f->feasibility;
+    if (f) feasibility = f->feasibility;
   }
-  auto r = out.polar ? est.sense_polar(*a, *b, polar, gate) : est.sense(*a, *b, ats, gate);
-  if (!r) return Error{(line > 0 ? "line " + std::to_string(line) + ": " : std::string()) +
-                       "sensing '" + name + "': " + r.error().message};
-  out.applied = r->applied;
-  out.distance_squared = r->gate.distance_squared;
-  out.threshold = r->gate.threshold;
+  auto r = is_polar ? est.sense_polar(*a, *b, polar, gate) : est.sense(*a, *b, ats, gate);
+  const Who& first = who.front();
+  if (!r) return Error{(first.line > 0 ? "line " + std::to_string(first.line) + ": " : std::string()) +
+                       "sensing '" + first.name + "': " + r.error().message};
+  auto outcome = [&](const Who& w) {
+    SensingOutcome o;
+    o.name = w.name;
+    o.line = w.line;
+    o.at = w.at;
+    o.polar = is_polar;
+    o.feasibility = feasibility;
+    return o;
+  };
+  std::vector<SensingOutcome> out;
+  std::size_t first_kept = who.size();
+  for (std::size_t k = 0; k < who.size() && first_kept == who.size(); ++k)
+    if (r->each[k].accepted) first_kept = k;
+  for (std::size_t k = 0; k < who.size(); ++k) {
+    SensingOutcome o = outcome(who[k]);
+    if (k == first_kept) {  // the ones that passed their own gates, merged
+      o.merged = r->merged;
+      if (o.merged > 1) o.name += "+" + std::to_string(o.merged - 1);
+      o.applied = r->applied;
+      o.distance_squared = r->gate.distance_squared;
+      o.threshold = r->gate.threshold;
+      if (!r->agreement.accepted) {  // each near the prediction, but not near each other
+        o.distance_squared = r->agreement.distance_squared;
+        o.threshold = r->agreement.threshold;
+        char d2[64];
+        std::snprintf(d2, sizeof d2, "%.4g above %.4g", o.distance_squared, o.threshold);
+        o.note = "rejected with the " + std::to_string(o.merged - 1) +
+                 " merged with it: they disagree with each other (χ² about their merge " + d2 +
+                 "); the map is unchanged";
+      }
+    } else if (!r->each[k].accepted) {  // rejected on its own
+      o.distance_squared = r->each[k].distance_squared;
+      o.threshold = r->each[k].threshold;
+    } else {
+      continue;  // (merged into the first that passed)
+    }
+    out.push_back(o);
+  }
   return out;
 }
 
@@ -112,10 +155,14 @@ Expected<RecursiveEstimator<Pose>> replay(
     while (polar_before(k)) {
       const PolarRecord& p = polar[next_polar];
       std::vector<PolarSensing> group = {{p.z, p.cov}};
+      std::vector<Who> who = {{p.name, p.line, -1}};
       std::size_t n = next_polar + 1;
       while (n < polar.size() && polar[n].after_ats <= k && polar[n].from == p.from &&
-             polar[n].to == p.to)
-        group.push_back({polar[n].z, polar[n].cov}), ++n;
+             polar[n].to == p.to) {
+        group.push_back({polar[n].z, polar[n].cov});
+        who.push_back({polar[n].name, polar[n].line, -1});
+        ++n;
+      }
       next_polar = n;
       if (!known[p.from] || !known[p.to]) {
         SensingOutcome o;
@@ -125,10 +172,9 @@ Expected<RecursiveEstimator<Pose>> replay(
         rep_out.sensings.push_back(o);
         continue;
       }
-      auto o = sense_group<Pose>(est, net, p.from, p.to, {}, group, p.name, p.line,
-                                 options.gate_probability);
+      auto o = sense_group<Pose>(est, net, p.from, p.to, {}, group, who, options.gate_probability);
       if (!o) return o.error();
-      rep_out.sensings.push_back(o.value());
+      for (auto& x : o.value()) rep_out.sensings.push_back(std::move(x));
     }
     return {};
   };
@@ -136,22 +182,23 @@ Expected<RecursiveEstimator<Pose>> replay(
     if (Status s = polar_until(k); !s) return Error{s.message()};
     const auto& first = net.at(k);
     if (first.kind == AtKind::kSensing && !done[k] && known[first.from] && known[first.to]) {
-      // Sensings of one relation in a row (no range-bearing one between them) are merged
-      // (Eqs. 8-10), then gated.
+      // Sensings of one relation in a row (no range-bearing one between them): each gated
+      // alone, the ones that pass merged (Eqs. 8-10) and gated again.
       std::vector<ApproxTransform<Pose>> group;
+      std::vector<Who> who;
       AtId j = k;
       for (; j < net.at_count() && net.at(j).kind == AtKind::kSensing &&
              same_relation(net.at(j), first) && !polar_before(j);
            ++j) {
         const auto& e = net.at(j);
         group.push_back(e.from == first.from ? e.at : reverse(e.at));
+        who.push_back({e.name, e.line, j});
         done[j] = 1;
       }
-      auto o = sense_group<Pose>(est, net, first.from, first.to, group, {}, first.name, first.line,
+      auto o = sense_group<Pose>(est, net, first.from, first.to, group, {}, who,
                                  options.gate_probability);
       if (!o) return o.error();
-      o->at = k;
-      rep_out.sensings.push_back(o.value());
+      for (auto& x : o.value()) rep_out.sensings.push_back(std::move(x));
       k = j - 1;
       continue;
     }

@@ -61,20 +61,45 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense(
     if (!is_finite(sensings[k].mean))
       return Error{"sensing " + std::to_string(k + 1) + ": the mean is not finite"};
   }
-  auto merged = merge_all(sensings);
+  SensingReport<Pose> rep;
+  rep.predicted = pose_vector(pred->mean);
+  // Each sensing gated alone first, so that one glitch does not take a good sensing with it;
+  // those that pass are merged (Eqs. 8-10) and the merged one gated again (they may disagree
+  // with each other while each is near the prediction).
+  std::vector<ApproxTransform<Pose>> kept;
+  for (const auto& z : sensings) {
+    rep.each.push_back(detail::gate_innovation<Pose>(minus(z.mean, pred->mean), pred->cov + z.cov,
+                                                     linear(), gate_probability));
+    if (rep.each.back().accepted) kept.push_back(z);
+  }
+  const std::size_t alone = sensings.size() - kept.size();  // rejected on their own
+  for (std::size_t k = 0; k < alone; ++k) count_rejected();
+  if (kept.empty()) {
+    rep.gate = rep.each.front();
+    rep.observation = pose_vector(sensings.front().mean);
+    rep.observation_cov = sensings.front().cov;
+    rep.innovation_cov = pred->cov + sensings.front().cov;
+    rep.step.kind = StepKind::kRejected;
+    return rep;
+  }
+  auto merged = merge_all(std::span<const ApproxTransform<Pose>>(kept));
   if (!merged) return Error{"merging the sensings: " + merged.error().message};
   const ApproxTransform<Pose> z = merged.value();
-  SensingReport<Pose> rep;
-  rep.merged = static_cast<int>(sensings.size());
+  rep.merged = static_cast<int>(kept.size());
   rep.observation = pose_vector(z.mean);
   rep.observation_cov = z.cov;
-  rep.predicted = pose_vector(pred->mean);
   rep.innovation_cov = pred->cov + z.cov;
+  {
+    std::vector<VectorXd> nu;
+    std::vector<MatrixXd> cov;
+    for (const auto& k : kept) nu.push_back(minus(k.mean, z.mean)), cov.push_back(k.cov);
+    rep.agreement = detail::agreement<Pose>(nu, cov, linear(), gate_probability);
+  }
   rep.gate = detail::gate_innovation<Pose>(minus(z.mean, pred->mean), rep.innovation_cov,
                                            linear(), gate_probability);
-  if (!rep.gate.accepted) {
+  if (!rep.agreement.accepted || !rep.gate.accepted) {
     rep.step.kind = StepKind::kRejected;
-    count_rejected();
+    for (std::size_t k = 0; k < kept.size(); ++k) count_rejected();
     return rep;
   }
   const auto& map = network();
@@ -96,34 +121,53 @@ Expected<SensingReport<Pose>> RecursiveEstimator<Pose>::sense_polar(
   if (sensings.empty()) return Error{"no sensings to merge"};
   if (Status s = check_gate_probability(gate_probability); !s) return Error{s.message()};
   if (linear()) return Error{detail::kPolarInLinearMap};
-  // Merge in polar coordinates (Eqs. 8–10 on vectors, bearings wrapped).
-  VectorXd z;
-  MatrixXd C;
-  for (const auto& s : sensings) {
+  for (const auto& s : sensings)
     if (Status st = detail::check_polar_sensing<Pose>(s); !st) return Error{st.message()};
-    if (z.size() == 0) {
-      z = s.z;
-      C = s.cov;
-      continue;
-    }
+  MatrixXd H;
+  const VectorXd h = polar_of(VectorXd(pred->mean.translation()), &H);
+  const MatrixXd P = H * pred->cov.template topLeftCorner<kT, kT>() * H.transpose();
+  SensingReport<Pose> rep;
+  rep.predicted = h;
+  // Each gated alone, then the ones that pass merged in polar coordinates (Eqs. 8-10 on
+  // vectors, bearings wrapped) and the merged one gated again, as sense() does.
+  std::vector<const PolarSensing*> kept;
+  for (const auto& s : sensings) {
+    rep.each.push_back(chi2_gate(detail::polar_difference(s.z, h), P + s.cov, gate_probability));
+    if (rep.each.back().accepted) kept.push_back(&s);
+  }
+  for (std::size_t k = 0; k < sensings.size() - kept.size(); ++k) count_rejected();
+  if (kept.empty()) {
+    rep.gate = rep.each.front();
+    rep.observation = sensings.front().z;
+    rep.observation_cov = sensings.front().cov;
+    rep.innovation_cov = P + sensings.front().cov;
+    rep.step.kind = StepKind::kRejected;
+    return rep;
+  }
+  VectorXd z = kept.front()->z;
+  MatrixXd C = kept.front()->cov;
+  for (std::size_t k = 1; k < kept.size(); ++k) {
+    const auto& s = *kept[k];
     const Eigen::LLT<MatrixXd> sum(C + s.cov);
     const MatrixXd K = sum.solve(C).transpose();  // C (C + C₂)⁻¹
     z = z + K * detail::polar_difference(s.z, z);
-    for (int k = 1; k < kT; ++k) z(k) = wrap_angle(z(k));
+    for (int i = 1; i < kT; ++i) z(i) = wrap_angle(z(i));
     C = symmetrized(MatrixXd(C - K * C));
   }
-  MatrixXd H;
-  const VectorXd h = polar_of(VectorXd(pred->mean.translation()), &H);
-  SensingReport<Pose> rep;
-  rep.merged = static_cast<int>(sensings.size());
+  rep.merged = static_cast<int>(kept.size());
   rep.observation = z;
   rep.observation_cov = C;
-  rep.predicted = h;
-  rep.innovation_cov = H * pred->cov.template topLeftCorner<kT, kT>() * H.transpose() + C;
+  rep.innovation_cov = P + C;
+  {
+    std::vector<VectorXd> nu;
+    std::vector<MatrixXd> cov;
+    for (const auto* k : kept) nu.push_back(detail::polar_difference(k->z, z)), cov.push_back(k->cov);
+    rep.agreement = detail::agreement<Pose>(nu, cov, /*linear=*/false, gate_probability);
+  }
   rep.gate = chi2_gate(detail::polar_difference(z, h), rep.innovation_cov, gate_probability);
-  if (!rep.gate.accepted) {
+  if (!rep.agreement.accepted || !rep.gate.accepted) {
     rep.step.kind = StepKind::kRejected;
-    count_rejected();
+    for (std::size_t k = 0; k < kept.size(); ++k) count_rejected();
     return rep;
   }
   auto step = add_polar(from, to, PolarSensing{z, C});

@@ -195,22 +195,24 @@ TEST(Sensing, SeveralSensingsAreMergedBeforeTheUpdate) {
     EXPECT_LT(pose_gap(many.pose(f), one.pose(f)), 1e-12);
 }
 
-// Several range-bearing sensings of one relation are merged before the gate (Eqs. 8–10 on the
-// polar vectors): against the information form written here, C = (Σ Cₖ⁻¹)⁻¹ and
+// Several range-bearing sensings of one relation that pass their gates are merged (Eqs. 8–10 on
+// the polar vectors): against the information form written here, C = (Σ Cₖ⁻¹)⁻¹ and
 // z = C Σ Cₖ⁻¹ zₖ, the bearings taken about the first (they straddle ±π, so a merge that does not
 // wrap them lands on the wrong side of the circle). Full, different covariances: a gain built
 // from the wrong sensing's covariance moves both z and C.
 TEST(Sensing, SeveralPolarSensingsMergeInTheInformationForm) {
-  const auto s = synthetic<Pose2>(8, 0, /*angular_error=*/true, 9);
-  auto map = std::move(replay(s.network)).value();
-  const FrameId i = 1, j = 6;
+  // A landmark straight behind r1 (bearing π, where the bearings' cut is), known to 10 cm, and
+  // three sensings of it near the prediction, each passing its own gate.
+  Network2 net;
+  for (const char* f : {"w", "r1", "lm"}) ASSERT_TRUE(net.add_frame(f).ok());
+  ASSERT_TRUE(net.add_at("A", 0, 1, AT2{Pose2(1.0, 0.0, 0.1), Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal()}).ok());
+  ASSERT_TRUE(net.add_at("B", 1, 2, AT2{Pose2(-3.0, 0.0, 0.0), Eigen::Vector3d(0.01, 0.01, 0.001).asDiagonal()}).ok());
+  auto map = std::move(replay(net)).value();
+  const FrameId i = *map.network().find_frame("r1"), j = *map.network().find_frame("lm");
   const AT2 pred = map.relative(i, j).value();
   const double r = std::hypot(pred.mean.x, pred.mean.y), phi = std::atan2(pred.mean.y, pred.mean.x);
-  // Rotate the three sensings' bearings so that they straddle ±π: the same sensing geometry
-  // seen with the map's bearing moved by π − φ (the gate is not the point here).
   std::vector<PolarSensing> z(3);
-  const double shift = M_PI - phi;
-  const double bearings[3] = {phi + shift - 0.004, phi + shift + 0.006, phi + shift - 0.001};
+  const double bearings[3] = {M_PI - 0.004, M_PI + 0.006, M_PI - 0.001};
   const double ranges[3] = {r + 0.02, r - 0.01, r + 0.005};
   const double sr[3] = {0.02, 0.03, 0.015}, sb[3] = {0.004, 0.002, 0.005}, rho[3] = {0.3, -0.5, 0.1};
   for (int k = 0; k < 3; ++k) {
@@ -219,6 +221,7 @@ TEST(Sensing, SeveralPolarSensingsMergeInTheInformationForm) {
     C << sr[k] * sr[k], rho[k] * sr[k] * sb[k], rho[k] * sr[k] * sb[k], sb[k] * sb[k];
     z[k].cov = C;
   }
+  ASSERT_NEAR(std::abs(phi), M_PI, 1e-6);
   ASSERT_GT(z[0].z(1), 3.0);   // just below +π
   ASSERT_LT(z[1].z(1), -3.0);  // and just above −π: they straddle the cut
   Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
@@ -236,6 +239,7 @@ TEST(Sensing, SeveralPolarSensingsMergeInTheInformationForm) {
   auto rep = map.sense_polar(i, j, z, 1.0 - 1e-12);
   ASSERT_TRUE(rep.ok()) << rep.error().message;
   EXPECT_EQ(rep->merged, 3);
+  for (const auto& g : rep->each) EXPECT_TRUE(g.accepted);
   ASSERT_EQ(rep->observation.size(), 2);
   EXPECT_NEAR(rep->observation(0), expected(0), 1e-12);
   EXPECT_NEAR(wrap_angle(rep->observation(1) - expected(1)), 0.0, 1e-12);
@@ -370,6 +374,187 @@ TEST(Sensing, SphericalSensingAgreesWithItsCartesianMapping) {
   bad = z;
   bad.cov(0, 0) = -1.0;
   EXPECT_FALSE(b.sense_polar(i, j, std::span<const PolarSensing>(&bad, 1), 0.99).ok());
+}
+
+}  // namespace
+}  // namespace atnet::graph
+
+namespace atnet::graph {
+namespace {
+
+// A log: w → r1 → r2, the landmark lm from w, then sensings of lm from r2 (SENSINGS).
+Network2 sensed_log(const std::string& sensings) {
+  const std::string text =
+      "at A w r1 1 0 0.1 sigma 0.05 0.05 0.02\n"
+      "at B r1 r2 1 0 0.1 sigma 0.05 0.05 0.02\n"
+      "at L w lm 3 1 0 sigma 0.1 0.1 0.05\n" +
+      sensings;
+  auto r = io::parse_network(text, "glitch.atn");
+  EXPECT_TRUE(r.ok()) << r.error().message;
+  return std::get<io::Loaded<Pose2>>(r.value()).network;
+}
+
+// The d² of one sensing against the map of the first three ATs, written out here: the
+// prediction r2 → lm by compounding (a chain: the reducer's series steps, Eqs. 1-7) and the
+// innovation with both covariances summed.
+double own_d2(const AT2& z) {
+  const Network2 n = sensed_log("");
+  const AT2 r2_lm = compound(reverse(compound(n.at(0).at, n.at(1).at)), n.at(2).at);
+  const Eigen::Vector3d v = minus(z.mean, r2_lm.mean);
+  return v.dot((r2_lm.cov + z.cov).ldlt().solve(v));
+}
+
+TEST(Sensing, AGlitchBesideAGoodSensingIsRejectedAloneByItsOwnName) {
+  // S1 agrees with the map; G, a sensing of the same relation right after it, is metres off.
+  const Network2 net = sensed_log(
+      "sense S1 r2 lm 1.07 0.4 -0.2 sigma 0.05 0.05 0.02\n"
+      "sense G r2 lm 9 9 2 sigma 0.05 0.05 0.02\n");
+  ReplayReport report;
+  auto rec = replay(net, {}, {}, &report);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  ASSERT_EQ(report.sensings.size(), 2u);
+  const double k2 = chi2_quantile(0.99, 3);
+  const auto& s1 = report.sensings[0];
+  EXPECT_EQ(s1.name, "S1");  // alone: nothing merged with it
+  EXPECT_EQ(s1.line, 4);
+  EXPECT_EQ(s1.merged, 1);
+  EXPECT_TRUE(s1.applied);
+  EXPECT_NEAR(s1.distance_squared, own_d2(net.at(3).at), 1e-9);
+  const auto& g = report.sensings[1];
+  EXPECT_EQ(g.name, "G");
+  EXPECT_EQ(g.line, 5);
+  EXPECT_EQ(g.at, 4);
+  EXPECT_FALSE(g.applied);
+  EXPECT_NEAR(g.distance_squared, own_d2(net.at(4).at), 1e-9 * own_d2(net.at(4).at));
+  EXPECT_GT(g.distance_squared, k2);
+  EXPECT_NEAR(g.threshold, k2, 1e-12);
+  // The map is the one of the log with S1 and without G.
+  auto alone = replay(sensed_log("sense S1 r2 lm 1.07 0.4 -0.2 sigma 0.05 0.05 0.02\n"));
+  ASSERT_TRUE(alone.ok());
+  const FrameId r2 = *rec->network().find_frame("r2"), lm = *rec->network().find_frame("lm");
+  const AT2 a = rec->relative(r2, lm).value(), b = alone->relative(r2, lm).value();
+  EXPECT_LT(pose_gap(a.mean, b.mean), 1e-12);
+  EXPECT_LT((a.cov - b.cov).norm(), 1e-12);
+}
+
+TEST(Sensing, SensingsThatPassAloneButDisagreeAreRejectedTogether) {
+  // Under a vague prediction (the landmark known to ±3 m), two sensings 4 m apart each pass
+  // their own gates, and their merge passes too; but at their own σ of 5 cm they cannot both be
+  // right, and which is cannot be told: the map keeps neither.
+  const std::string text =
+      "at A w r1 1 0 0.1 sigma 0.05 0.05 0.02\n"
+      "at B r1 r2 1 0 0.1 sigma 0.05 0.05 0.02\n"
+      "at L w lm 3 1 0 sigma 3 3 0.05\n"
+      "sense P r2 lm -0.9 -1.5 -0.2 sigma 0.05 0.05 0.02\n"
+      "sense Q r2 lm 3.1 -1.5 -0.2 sigma 0.05 0.05 0.02\n";
+  auto r = io::parse_network(text, "apart.atn");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& net = std::get<io::Loaded<Pose2>>(r.value()).network;
+  // The independent prediction and each gate, written out.
+  const AT2 pred = compound(reverse(compound(net.at(0).at, net.at(1).at)), net.at(2).at);
+  const double k2 = chi2_quantile(0.99, 3);
+  auto d2_of = [&](const AT2& z) {
+    const Eigen::Vector3d v = minus(z.mean, pred.mean);
+    return v.dot((pred.cov + z.cov).ldlt().solve(v));
+  };
+  ASSERT_LT(d2_of(net.at(3).at), k2);  // each passes alone
+  ASSERT_LT(d2_of(net.at(4).at), k2);
+  const AT2 z = merge(net.at(3).at, net.at(4).at).value();
+  ASSERT_LT(d2_of(z), k2);  // and so does their merge
+  // Their agreement: each one's difference from the merge in its own covariance, χ²(3).
+  double agree = 0.0;
+  for (int k : {3, 4}) {
+    const Eigen::Vector3d v = minus(net.at(k).at.mean, z.mean);
+    agree += v.dot(net.at(k).at.cov.ldlt().solve(v));
+  }
+  ASSERT_GT(agree, k2);
+  ReplayReport report;
+  auto rec = replay(net, {}, {}, &report);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  ASSERT_EQ(report.sensings.size(), 1u);
+  const auto& o = report.sensings[0];
+  EXPECT_EQ(o.name, "P+1");
+  EXPECT_EQ(o.merged, 2);
+  EXPECT_FALSE(o.applied);
+  EXPECT_NEAR(o.distance_squared, agree, 1e-9 * agree);
+  EXPECT_NEAR(o.threshold, k2, 1e-12);
+  EXPECT_NE(o.note.find("disagree with each other"), std::string::npos) << o.note;
+  EXPECT_EQ(rec->network().at_count(), 3);
+  // Two that agree (2 cm apart) are merged and applied.
+  const std::string close_text = text.substr(0, text.find("sense P")) +
+                                 "sense P r2 lm 1.07 0.4 -0.2 sigma 0.05 0.05 0.02\n"
+                                 "sense Q r2 lm 1.09 0.4 -0.2 sigma 0.05 0.05 0.02\n";
+  auto c = io::parse_network(close_text, "close.atn");
+  ASSERT_TRUE(c.ok());
+  ReplayReport close_report;
+  ASSERT_TRUE(replay(std::get<io::Loaded<Pose2>>(c.value()).network, {}, {}, &close_report).ok());
+  ASSERT_EQ(close_report.sensings.size(), 1u);
+  EXPECT_TRUE(close_report.sensings[0].applied);
+  EXPECT_EQ(close_report.sensings[0].name, "P+1");
+}
+
+TEST(Sensing, EachReportsEverySensingsOwnGate) {
+  auto map = std::move(replay(sensed_log(""))).value();
+  const FrameId r2 = *map.network().find_frame("r2"), lm = *map.network().find_frame("lm");
+  const Network2 n = sensed_log(
+      "sense S1 r2 lm 1.07 0.4 -0.2 sigma 0.05 0.05 0.02\n"
+      "sense G r2 lm 9 9 2 sigma 0.05 0.05 0.02\n"
+      "sense S2 r2 lm 1.05 0.43 -0.21 sigma 0.05 0.05 0.02\n");
+  const std::vector<AT2> zs = {n.at(3).at, n.at(4).at, n.at(5).at};
+  auto rep = map.sense(r2, lm, zs, 0.99);
+  ASSERT_TRUE(rep.ok()) << rep.error().message;
+  ASSERT_EQ(rep->each.size(), 3u);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(rep->each[k].distance_squared, own_d2(zs[k]), 1e-9 * std::max(1.0, own_d2(zs[k])));
+  EXPECT_TRUE(rep->each[0].accepted);
+  EXPECT_FALSE(rep->each[1].accepted);
+  EXPECT_TRUE(rep->each[2].accepted);
+  EXPECT_EQ(rep->merged, 2);  // S1 ⊗ S2, without G
+  EXPECT_TRUE(rep->agreement.accepted);
+  EXPECT_NEAR(rep->agreement.threshold, chi2_quantile(0.99, 3), 1e-12);
+  EXPECT_TRUE(rep->applied);
+  const AT2 z = merge(zs[0], zs[2]).value();
+  EXPECT_NEAR(rep->gate.distance_squared, own_d2(z), 1e-9);
+}
+
+TEST(Sensing, APolarGlitchBesideAGoodRangeBearingIsRejectedAlone) {
+  const Network2 net = sensed_log(
+      "sense_polar P1 r2 lm 1.14 0.36 sigma 0.05 0.02\n"
+      "sense_polar G r2 lm 4.0 -2.0 sigma 0.05 0.02\n");
+  ASSERT_EQ(net.polar_sensings().size(), 2u);
+  // The prediction of (range, bearing) and its covariance by a central-difference Jacobian of
+  // the polar map at the compounded r2 → lm, written here.
+  const Network2 n = sensed_log("");
+  const AT2 pred = compound(reverse(compound(n.at(0).at, n.at(1).at)), n.at(2).at);
+  auto polar = [](const Eigen::Vector2d& t) {
+    return Eigen::Vector2d(t.norm(), std::atan2(t.y(), t.x()));
+  };
+  const Eigen::Vector2d t(pred.mean.x, pred.mean.y);
+  Eigen::Matrix2d H;
+  for (int c = 0; c < 2; ++c) {
+    Eigen::Vector2d dt = Eigen::Vector2d::Zero();
+    dt(c) = 1e-6;
+    H.col(c) = (polar(t + dt) - polar(t - dt)) / 2e-6;
+  }
+  auto d2_of = [&](const PolarRecord& p) {
+    Eigen::Vector2d v = p.z - polar(t);
+    v(1) = wrap_angle(v(1));
+    const Eigen::Matrix2d S = H * pred.cov.topLeftCorner<2, 2>() * H.transpose() + p.cov;
+    return v.dot(S.ldlt().solve(v));
+  };
+  ReplayReport report;
+  auto rec = replay(net, {}, {}, &report);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  ASSERT_EQ(report.sensings.size(), 2u);
+  EXPECT_EQ(report.sensings[0].name, "P1");
+  EXPECT_TRUE(report.sensings[0].applied);
+  EXPECT_EQ(report.sensings[0].merged, 1);
+  EXPECT_NEAR(report.sensings[0].distance_squared, d2_of(net.polar_sensings()[0]), 1e-6);
+  EXPECT_EQ(report.sensings[1].name, "G");
+  EXPECT_EQ(report.sensings[1].line, 5);
+  EXPECT_FALSE(report.sensings[1].applied);
+  const double g = d2_of(net.polar_sensings()[1]);
+  EXPECT_NEAR(report.sensings[1].distance_squared, g, 1e-6 * g);
+  EXPECT_GT(g, chi2_quantile(0.99, 2));
 }
 
 }  // namespace

@@ -112,12 +112,19 @@ struct PolarSensing {
 /// The outcome of a sensing (Section 6.2 steps 2 and 3).
 template <class Pose>
 struct SensingReport {
-  int merged = 0;               ///< how many sensings were merged into one
+  /// Each sensing's own gate: its innovation against the prediction, with its covariance plus
+  /// the prediction's. Only those that pass are merged.
+  std::vector<GateResult> each;
+  int merged = 0;               ///< how many sensings were merged into one (0: none passed)
+  /// The merged ones against each other: Σ ν_kᵀ C_k⁻¹ ν_k of their differences from the merge,
+  /// χ² with (merged − 1)·d degrees of freedom; always accepted for one. A failure rejects them
+  /// all (which of them is wrong cannot be told).
+  GateResult agreement;
   Eigen::VectorXd observation;  ///< merged: (x y θ), (x y z qx qy qz qw), or polar
   Eigen::MatrixXd observation_cov;
   Eigen::VectorXd predicted;       ///< the prediction from the map, in the same coordinates
   Eigen::MatrixXd innovation_cov;  ///< prediction covariance + observation covariance
-  GateResult gate;                 ///< χ² test of the innovation
+  GateResult gate;                 ///< χ² test of the merged one's innovation (none passed: the first's own)
   bool applied = false;            ///< false: rejected as a glitch, map unchanged
   StepReport step;
 };
@@ -170,9 +177,11 @@ class RecursiveEstimator {
   Expected<FeasibilityReport<Pose>> feasibility(FrameId sensor, FrameId object,
                                                 const FieldOfView& fov, double confidence) const;
 
-  /// Section 6.2, steps 2–3: merges the sensings of the relation from → to (Eqs. 8–10), gates
-  /// the merged one against the prediction relative(from, to) at `gate_probability` (χ² with as
-  /// many degrees of freedom as the observation has), and updates the map only if it passes.
+  /// Section 6.2, steps 2–3: gates each sensing of the relation from → to against the
+  /// prediction relative(from, to) at `gate_probability` (χ² with as many degrees of freedom as
+  /// the observation has), merges those that pass (Eqs. 8–10), gates the merged one again (they
+  /// may disagree with each other), and updates the map only if it passes. A glitch beside good
+  /// sensings is so rejected alone.
   Expected<SensingReport<Pose>> sense(FrameId from, FrameId to,
                                       std::span<const ApproxTransform<Pose>> sensings,
                                       double gate_probability = 0.99);
@@ -235,7 +244,9 @@ class RecursiveEstimator {
 /// What replay() did with one sensing (or several of one relation, merged): Section 6.2's
 /// feasibility (where the sensor's frame has a field of view), the χ² gate, the update.
 struct SensingOutcome {
-  std::string name;  ///< the first sensing's name (with "+N" when N more were merged)
+  /// The sensing's name; for sensings merged, the first's (with "+N" when N more were merged).
+  /// A sensing its own gate rejected has an outcome of its own.
+  std::string name;
   int line = 0;
   AtId at = -1;      ///< the (first) AT of the network, −1 for a range-bearing sensing
   bool loop_closure = false;  ///< a loop closure gated by gate_loop_closures (not a sensing)
@@ -255,8 +266,9 @@ struct ReplayReport {
 /// network's reference (its FIX frame, or its first frame, at its file pose). An AT between two
 /// frames not yet in the map waits until one of them is. Sensings (AtKind::kSensing ATs and the
 /// network's range-bearing records) between frames already in the map go through Section 6.2:
-/// consecutive sensings of one relation are merged, feasibility is assessed where the sensor's
-/// frame has a field of view, and the χ² gate at `options.gate_probability` decides; a rejected
+/// consecutive sensings of one relation are gated each, those that pass merged and gated again
+/// (RecursiveEstimator::sense), feasibility is assessed where the sensor's frame has a field of
+/// view, and the χ² gate at `options.gate_probability` decides; a rejected
 /// sensing leaves the map unchanged and is reported in `report`. A sensing that reaches a new
 /// frame (a first sighting) enters as an AT. `after_each` (may be empty) is called after every
 /// AT added with its index and report. Errors name the AT and its line; ATs never reached from
