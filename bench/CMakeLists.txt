@@ -12,7 +12,7 @@ if(ATNET_HAVE_CERES)  # (against Ceres)
 endif()
 
 add_executable(recursive_bench recursive_bench.cpp)
-target_link_libraries(recursive_bench PRIVATE atnet::graph_io)
+target_link_libraries(recursive_bench PRIVATE atnet::graph_io bench_child_process)
 target_compile_definitions(recursive_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 
 add_executable(query_bench query_bench.cpp)

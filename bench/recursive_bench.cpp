@@ -4,23 +4,42 @@
 // re-linearisations and reorders on the way, the final re-linearisation, and the final χ² next
 // to a batch solve of the same log measured in the same run (its time is the peer ratio).
 //
+// With GTSAM's iSAM2 (--isam2 PATH, or the environment variable ATNET_ISAM2: the program of
+// bench/peers/gtsam_isam2.cpp, built outside the project), the same logs go through iSAM2 in the
+// same run, frame by frame with a marginal query of the newest pose after every update, and a
+// second table sets them side by side: the whole log, the χ² at the last step (the file's ATs at
+// each one's estimate then, in g2o's definition, computed here for both) and iSAM2's after one
+// more re-linearising update, the step latency (one AT: an update and the query), and iSAM2's
+// peak memory. Without one it says so.
+//
 // usage: recursive_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--threshold T] [--interval N]
 //                        [--max-relinearisations N] [--reorder-fill-ratio R] [--json]
+//                        [--isam2 PATH] [--order file|frame]
+// --order frame: every AT where its later frame comes (a loop closure when the robot reaches its
+// newer end; frames numbered along the trajectory, as in the standard g2o logs, which list most
+// loop closures after all the odometry), for both estimators; default: the file's order.
 // --json prints a JSON list instead, one object per log: log, frames, ats, online_s, batch_s,
 // chi2_online, chi2_final, chi2_batch, step_median_ms, step_p99_ms, step_max_ms,
 // relinearisations (and reorders, final_relinearisation_s, final_iterations).
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "atnet/graph/batch/estimate.hpp"
 #include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/io/network_io.hpp"
+#include "child_process.hpp"
 
 namespace {
 
@@ -45,6 +64,14 @@ struct Result {
   double step_median_ms = 0, step_p99_ms = 0, step_max_ms = 0;
   graph::RecursiveStatistics stats;
   double query_s = 0;
+  std::string error;
+};
+
+// iSAM2 on the same log (bench/peers/gtsam_isam2.cpp), as a child process.
+struct Isam2 {
+  double seconds = 0, step_median_ms = 0, step_p99_ms = 0, step_max_ms = 0, chi2 = -1;
+  double chi2_settled = -1;  ///< after one more update that re-linearises (not in its time)
+  long peak_kb = 0;
   std::string error;
 };
 
@@ -135,14 +162,102 @@ std::string json_of(const Result& r) {
   return buf;
 }
 
+// iSAM2 on `path`: the driver's figures, and the χ² of the log's ATs at its final estimate
+// (its written poses read back, frames matched by name).
+template <class Pose>
+Isam2 run_isam2(const std::string& driver, const std::string& path, const graph::Network<Pose>& net,
+                double threshold, bool frame_order) {
+  Isam2 out;
+  const std::string written =
+      (std::filesystem::temp_directory_path() / ("atnet_isam2_" + std::to_string(::getpid()) + ".poses"))
+          .string();
+  char t[32];
+  std::snprintf(t, sizeof t, "%g", threshold);
+  const bench::Run r = bench::run(
+      {driver, path, written, "--threshold", t, "--order", frame_order ? "frame" : "file"});
+  if (r.status != 0) {
+    out.error = "exit " + std::to_string(r.status);
+    return out;
+  }
+  out.seconds = bench::last_number_after(r.output, "isam2_seconds");
+  out.step_median_ms = bench::last_number_after(r.output, "step_median_ms");
+  out.step_p99_ms = bench::last_number_after(r.output, "step_p99_ms");
+  out.step_max_ms = bench::last_number_after(r.output, "step_max_ms");
+  out.peak_kb = r.peak_kb;
+  auto chi2_of = [&](const std::string& file, double& chi2) {
+    // The driver's poses, one per line: ID and the pose's numbers (x y θ; x y z qx qy qz qw).
+    std::ifstream in(file);
+    std::map<std::string, Pose> by_name;
+    for (std::string line; std::getline(in, line);) {
+      std::istringstream ls(line);
+      std::string id;
+      double v[7] = {0, 0, 0, 0, 0, 0, 1};
+      ls >> id;
+      for (int k = 0; k < (Pose::kDof == 3 ? 3 : 7); ++k) ls >> v[k];
+      if constexpr (Pose::kDof == 3) {
+        by_name[id] = Pose(v[0], v[1], v[2]);
+      } else {
+        by_name[id] = Pose(Eigen::Vector3d(v[0], v[1], v[2]),
+                           Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized());
+      }
+    }
+    std::filesystem::remove(file);
+    std::vector<Pose> poses(net.frame_count());
+    for (int f = 0; f < net.frame_count(); ++f) {
+      auto it = by_name.find(net.frame(f).name);
+      if (it == by_name.end()) {
+        out.error = "frame " + net.frame(f).name + " not in iSAM2's estimate";
+        return;
+      }
+      poses[f] = it->second;
+    }
+    chi2 = graph::chi2(net, poses);
+  };
+  chi2_of(written, out.chi2);
+  chi2_of(written + ".settled", out.chi2_settled);
+  return out;
+}
+
+// The network with its ATs where their later frames come (stable: ties keep the file's order).
+template <class Pose>
+graph::Network<Pose> in_frame_order(const graph::Network<Pose>& net) {
+  graph::Network<Pose> out;
+  for (const auto& f : net.frames()) {
+    out.add_frame(f.name, f.initial).value();
+    out.frames().back().fixed = f.fixed;
+  }
+  std::vector<graph::AtId> order(net.at_count());
+  for (graph::AtId k = 0; k < net.at_count(); ++k) order[k] = k;
+  std::stable_sort(order.begin(), order.end(), [&](graph::AtId a, graph::AtId b) {
+    return std::max(net.at(a).from, net.at(a).to) < std::max(net.at(b).from, net.at(b).to);
+  });
+  for (graph::AtId k : order) {
+    const auto& e = net.at(k);
+    out.add_at(e.name, e.from, e.to, e.at, e.file_noise, e.line).value();
+    out.ats().back().kind = e.kind;
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  bench::start_spawner();  // (first: a child's peak memory counts its parent's at the fork)
   std::string dir = ATNET_SHARED_DATA_DIR;
   std::vector<std::string> logs = {"2d/intel.g2o", "2d/M3500.g2o", "2d/city10000.g2o"};
   graph::RecursiveOptions o;
   bool json = false;
+  std::string isam2 = std::getenv("ATNET_ISAM2") ? std::getenv("ATNET_ISAM2") : "";
+  bool frame_order = false;
   for (int k = 1; k < argc; ++k) {
+    if (!std::strcmp(argv[k], "--isam2") && k + 1 < argc) {
+      isam2 = argv[++k];
+      continue;
+    }
+    if (!std::strcmp(argv[k], "--order") && k + 1 < argc) {
+      frame_order = !std::strcmp(argv[++k], "frame");
+      continue;
+    }
     if (!std::strcmp(argv[k], "--logs") && k + 1 < argc) {
       logs.clear();
       std::stringstream ss(argv[++k]);
@@ -171,8 +286,10 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (!json) {
-    std::printf("re-linearisation threshold %g, at most every %d ATs, at most %d in a row\n\n",
-                o.relinearise_threshold, o.relinearise_interval, o.max_relinearisations);
+    std::printf("re-linearisation threshold %g, at most every %d ATs, at most %d in a row; ATs in "
+                "%s order\n\n",
+                o.relinearise_threshold, o.relinearise_interval, o.max_relinearisations,
+                frame_order ? "frame" : "file");
     std::printf(
         "| log | frames | ATs | online s | step median ms | step p99 ms | step max ms | "
         "relins | reorders | χ² online | final relin s (its) | χ² final | χ² batch | rel. gap | "
@@ -180,6 +297,7 @@ int main(int argc, char** argv) {
         "\n");
   }
   std::vector<std::string> objects;
+  std::vector<std::pair<Result, Isam2>> side_by_side;
   for (const auto& log : logs) {
     const auto path = std::filesystem::path(dir) / log;
     Result r;
@@ -189,13 +307,43 @@ int main(int argc, char** argv) {
     } else if (auto any = io::read_network(path.string()); !any) {
       r.error = any.error().message;
     } else {
-      std::visit([&](const auto& l) { r = run(r.log, l.network, o); }, any.value());
+      std::visit(
+          [&](const auto& l) {
+            const auto net = frame_order ? in_frame_order(l.network) : l.network;
+            r = run(r.log, net, o);
+            if (!isam2.empty())
+              side_by_side.push_back(
+                  {r, run_isam2(isam2, path.string(), net, o.relinearise_threshold, frame_order)});
+          },
+          any.value());
     }
     if (json) {
       objects.push_back(json_of(r));
     } else {
       print_row(r);
       std::fflush(stdout);
+    }
+  }
+  if (!json && isam2.empty()) {
+    std::printf("\nrecursive_bench: GTSAM's iSAM2 not measured (set ATNET_ISAM2 or --isam2: "
+                "bench/peers/README.md)\n");
+  } else if (!json) {
+    std::printf(
+        "\niSAM2 (threshold %g, re-linearisation every 10 updates; an update per AT and a "
+        "marginal query of the newest pose after each) in the same run:\n\n"
+        "| log | iSAM2 s | atnet s | iSAM2 / atnet | χ² last step iSAM2 | χ² iSAM2 settled | χ² "
+        "online atnet | step median ms iSAM2 / atnet | p99 ms iSAM2 / atnet | worst ms iSAM2 / "
+        "atnet | iSAM2 peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        o.relinearise_threshold);
+    for (const auto& [r, i] : side_by_side) {
+      if (!i.error.empty() || !r.error.empty()) {
+        std::printf("| %s | failed: %s |\n", r.log.c_str(), (i.error + r.error).c_str());
+        continue;
+      }
+      std::printf("| %s | %.3f | %.3f | %.2f | %.6g | %.6g | %.6g | %.3f / %.3f | %.3f / %.3f | %.2f / %.2f | %.1f |\n",
+                  r.log.c_str(), i.seconds, r.online_s, i.seconds / r.online_s, i.chi2,
+                  i.chi2_settled, r.chi2_online, i.step_median_ms, r.step_median_ms, i.step_p99_ms,
+                  r.step_p99_ms, i.step_max_ms, r.step_max_ms, i.peak_kb / 1024.0);
     }
   }
   if (json) {

@@ -21,6 +21,8 @@
 #include <gtsam/slam/PriorFactor.h>
 #include <gtsam/slam/dataset.h>
 
+#include "g2o_dimension.hpp"
+
 template <class Pose>
 int solve(const std::string& in, const std::string& out, bool is3d) {
   using namespace gtsam;
@@ -84,16 +86,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   bool is3d = argc > 3 && std::strcmp(argv[3], "--3d") == 0;
-  if (!is3d) {  // sniff: a 3-D g2o log has VERTEX_SE3:QUAT records
-    FILE* f = std::fopen(argv[1], "r");
-    char line[512];
-    while (f && std::fgets(line, sizeof line, f))
-      if (std::strncmp(line, "VERTEX_SE3", 10) == 0 || std::strncmp(line, "EDGE_SE3", 8) == 0) {
-        is3d = true;
-        break;
-      }
-    if (f) std::fclose(f);
-  }
+  is3d = is3d || is_3d_g2o(argv[1]);
   return is3d ? solve<gtsam::Pose3>(argv[1], argv[2], true)
               : solve<gtsam::Pose2>(argv[1], argv[2], false);
 }
