@@ -20,7 +20,9 @@
 // loop closures after all the odometry), for both estimators; default: the file's order.
 // --json prints a JSON list instead, one object per log: log, frames, ats, online_s, batch_s,
 // chi2_online, chi2_final, chi2_batch, step_median_ms, step_p99_ms, step_max_ms,
-// relinearisations (and reorders, final_relinearisation_s, final_iterations).
+// relinearisations (and reorders, final_relinearisation_s, final_iterations), and with iSAM2 an
+// "isam2" object: seconds, chi2_last_step, chi2_settled, step_median_ms, step_p99_ms,
+// step_max_ms, peak_mb.
 #include <unistd.h>
 
 #include <algorithm>
@@ -318,7 +320,20 @@ int main(int argc, char** argv) {
           any.value());
     }
     if (json) {
-      objects.push_back(json_of(r));
+      std::string o = json_of(r);
+      if (!isam2.empty() && !side_by_side.empty() && side_by_side.back().first.log == r.log &&
+          side_by_side.back().second.error.empty() && r.error.empty()) {
+        const Isam2& i = side_by_side.back().second;
+        char buf[512];
+        std::snprintf(buf, sizeof buf,
+                      ", \"isam2\": {\"seconds\": %.6f, \"chi2_last_step\": %.12g, "
+                      "\"chi2_settled\": %.12g, \"step_median_ms\": %.6f, \"step_p99_ms\": %.6f, "
+                      "\"step_max_ms\": %.6f, \"peak_mb\": %.1f}}",
+                      i.seconds, i.chi2, i.chi2_settled, i.step_median_ms, i.step_p99_ms,
+                      i.step_max_ms, i.peak_kb / 1024.0);
+        o = o.substr(0, o.size() - 1) + buf;  // (into the log's object)
+      }
+      objects.push_back(o);
     } else {
       print_row(r);
       std::fflush(stdout);
