@@ -17,6 +17,7 @@ add_library(graph
   src/factor/factor_inverse.cpp
   # the batch solve: the global-frame estimator, its solutions, false ATs
   src/batch/estimate.cpp
+  src/batch/start.cpp
   src/batch/solution.cpp
   src/batch/outliers.cpp
   # the recursive estimator and the sensing procedure (Section 6)
