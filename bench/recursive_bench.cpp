@@ -257,7 +257,13 @@ int main(int argc, char** argv) {
       continue;
     }
     if (!std::strcmp(argv[k], "--order") && k + 1 < argc) {
-      frame_order = !std::strcmp(argv[++k], "frame");
+      const std::string order = argv[++k];
+      if (order != "file" && order != "frame") {
+        std::fprintf(stderr, "recursive_bench: --order must be file or frame, not '%s'\n",
+                     order.c_str());
+        return 2;
+      }
+      frame_order = order == "frame";
       continue;
     }
     if (!std::strcmp(argv[k], "--logs") && k + 1 < argc) {

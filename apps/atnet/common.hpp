@@ -59,9 +59,7 @@ using atnet::tasks::OutlierReport;
 using atnet::tasks::outlier_lines;
 using atnet::tasks::SolveRequest;
 using atnet::tasks::json_outliers;
-using atnet::tasks::outlier_report;
 using atnet::tasks::solve;
-using atnet::tasks::solve_robust;
 bool read_solve_options(Args& a, SolveRequest& s, std::string& error);
 /// `s` plus the names of the request's options with values (for Args).
 std::set<std::string> with_solve_options(std::set<std::string> s);

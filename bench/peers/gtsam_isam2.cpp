@@ -11,7 +11,9 @@
 // between two frames not yet known waits until one of them is. Re-linearisation: threshold T
 // (default 0.1) every N updates (default 10), GTSAM's other parameters at their defaults. A prior
 // on the first frame fixes the gauge. Prints "updates K", "isam2_seconds S" (all updates and
-// queries), "step_median_ms", "step_p99_ms", "step_max_ms" (one step: an edge's update and its query),
+// queries), "step_median_ms", "step_p99_ms", "step_max_ms" (one step: an edge's update and its
+// query), "waiting W" (edges never reached), "relinearized R" (variables over the run) and
+// "gtsam_error E" (GTSAM's own 2 × error at the last step, a cross-check of the bench's χ²),
 // and writes the estimate after the last update to OUT, a pose per line to full precision: "ID x
 // y theta" or "ID x y z qx qy qz qw"; then one more update that re-linearises every variable past
 // the threshold, and that estimate to OUT.settled.
@@ -210,7 +212,12 @@ int main(int argc, char** argv) {
   bool frame_order = false;
   for (int k = 3; k < argc; ++k) {
     if (!std::strcmp(argv[k], "--order") && k + 1 < argc) {
-      frame_order = !std::strcmp(argv[++k], "frame");
+      const char* order = argv[++k];
+      if (std::strcmp(order, "file") && std::strcmp(order, "frame")) {
+        std::fprintf(stderr, "gtsam_isam2: --order must be file or frame, not '%s'\n", order);
+        return 2;
+      }
+      frame_order = !std::strcmp(order, "frame");
       continue;
     }
     if (!std::strcmp(argv[k], "--3d")) is3d = true;

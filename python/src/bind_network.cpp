@@ -58,14 +58,11 @@ Solution solve(const Network& net, const py::kwargs& kwargs) {
         auto seconds = [&] {
           return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         };
-        // With calibrate=True the network solved is the calibrated copy.
-        std::shared_ptr<const graph::Network<Pose>> solved = n;
+        // With calibrate=True the network solved is the calibrated copy (the false ATs are the
+        // robust solve's below, which gives its own solution of the ones kept).
+        const auto [solved, prepared] = prepared_copy(n, so, /*remove_outliers=*/false);
         std::optional<std::string> calibration;
-        if (so.calibrate) {
-          graph::Network<Pose> copy = *n;
-          calibration = unwrap(tasks::calibrate_in_place(copy, so, nullptr)).summary;
-          solved = std::make_shared<const graph::Network<Pose>>(std::move(copy));
-        }
+        if (so.calibrate) calibration = prepared.calibration;
         if (so.outliers) {
           // The solution is of the network without the rejected ATs.
           auto r = unwrap(tasks::solve_robust(*solved, so));

@@ -16,17 +16,6 @@ namespace {
 
 using graph::FrameId;
 
-// The network the request asks questions of: calibrated and cleared of false ATs when asked (a
-// copy; the caller's network is unchanged), and the preparation's reports.
-template <class Pose>
-std::pair<NetPtr<Pose>, tasks::Prepared> ready(const NetPtr<Pose>& n, const tasks::SolveRequest& so,
-                                               bool remove_outliers) {
-  if (!so.calibrate && !(so.outliers && remove_outliers)) return {n, {}};
-  graph::Network<Pose> copy = *n;
-  auto prepared = unwrap(tasks::prepare_in_place(copy, so, remove_outliers, nullptr));
-  return {std::make_shared<const graph::Network<Pose>>(std::move(copy)), std::move(prepared)};
-}
-
 py::dict prepared_dict(const tasks::Prepared& p) {
   py::dict d;
   d["calibration"] = p.calibration.empty() ? py::object(py::none()) : py::str(p.calibration);
@@ -47,7 +36,10 @@ py::list query(const Network& net, const std::vector<std::pair<py::object, py::o
   return std::visit(
       [&](const auto& n0) {
         using Pose = typename std::decay_t<decltype(*n0)>::PoseType;
-        auto [n, prepared] = ready(n0, so, m != graph::QueryMethod::kRecursive);
+        auto [n, prepared] = [&] {
+          py::gil_scoped_release unlocked;
+          return prepared_copy(n0, so, m != graph::QueryMethod::kRecursive);
+        }();
         std::vector<std::pair<FrameId, FrameId>> ids;
         for (const auto& [a, b] : pairs) {
           ids.emplace_back(unwrap(n->frame_named(name_of(a))), unwrap(n->frame_named(name_of(b))));
@@ -87,7 +79,10 @@ py::dict compare(const Network& net, const py::handle& from, const py::handle& t
   return std::visit(
       [&](const auto& n0) {
         using Pose = typename std::decay_t<decltype(*n0)>::PoseType;
-        auto [n, prepared] = ready(n0, so, true);
+        auto [n, prepared] = [&] {
+          py::gil_scoped_release unlocked;
+          return prepared_copy(n0, so, true);
+        }();
         const FrameId a = unwrap(n->frame_named(name_of(from)));
         const FrameId b = unwrap(n->frame_named(name_of(to)));
         graph::CompareOptions<Pose> co;

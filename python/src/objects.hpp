@@ -11,6 +11,8 @@
 #include "atnet/graph/network/network.hpp"
 #include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/io/network_io.hpp"
+#include "atnet/tasks/solve_request.hpp"
+#include "convert.hpp"
 
 namespace atnet::python {
 
@@ -36,6 +38,19 @@ struct Network {
   io::ReadReport report;
   int dimension() const { return net.index() == 0 ? 2 : 3; }
 };
+
+/// The network a request asks questions of: calibrated, and cleared of false ATs when
+/// `remove_outliers` and asked (a copy; the caller's network is unchanged; the network itself
+/// when nothing is asked), and the preparation's reports. atnet.Error for the library's Errors.
+template <class Pose>
+std::pair<NetPtr<Pose>, tasks::Prepared> prepared_copy(const NetPtr<Pose>& n,
+                                                       const tasks::SolveRequest& so,
+                                                       bool remove_outliers) {
+  if (!so.calibrate && !(so.outliers && remove_outliers)) return {n, {}};
+  graph::Network<Pose> copy = *n;
+  auto prepared = unwrap(tasks::prepare_in_place(copy, so, remove_outliers, nullptr));
+  return {std::make_shared<const graph::Network<Pose>>(std::move(copy)), std::move(prepared)};
+}
 
 template <class Pose>
 using EstimatorPtr = std::shared_ptr<graph::RecursiveEstimator<Pose>>;
