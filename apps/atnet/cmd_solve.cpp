@@ -167,31 +167,6 @@ atnet::Expected<std::vector<Pair>> read_pairs(const std::string& source) {
   return out;
 }
 
-template <class Pose>
-void json_answer(Json& j, const std::string& file, const Pair& p, const std::string& method,
-                 const atnet::ApproxTransform<Pose>& result, const std::string& expression,
-                 const std::vector<std::string>& warnings, const Common& c,
-                 const atnet::graph::ReplayReport* replayed, const OutlierReport* rejected) {
-  j.begin_object().key("file").value(file).key("from").value(p.from).key("to").value(p.to);
-  j.key("method").value(method);
-  json_at(j, result, c.print);
-  if constexpr (Pose::kDof == 6) {
-    const auto el = atnet::error_ellipsoid(result.mean.t, result.cov.template topLeftCorner<3, 3>(),
-                                           c.print.confidence);
-    j.key("ellipsoid")
-        .begin_object()
-        .key("half_axes")
-        .numbers({el.half_axes(0), el.half_axes(1), el.half_axes(2)});
-    j.key("axes").begin_array();
-    for (int k = 0; k < 3; ++k) j.numbers({el.axes(0, k), el.axes(1, k), el.axes(2, k)});
-    j.end_array().key("confidence").value(c.print.confidence).end_object();
-  }
-  if (!expression.empty()) j.key("expression").value(expression);
-  json_warnings(j, warnings);
-  if (replayed) json_rejected(j, *replayed);
-  if (rejected) json_outliers(j, *rejected);
-  j.end_object();
-}
 
 template <class Pose>
 std::string text_answer(const Pair& p, const std::string& method,
@@ -253,8 +228,9 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
     const std::string expression =
         method == QueryMethod::kReduce ? shown_expression(ans.expression, false) : ans.expression;
     if (c.json)
-      json_answer(j, file, pairs[k], name, ans.at, expression, ans.warnings, c,
-                  method == QueryMethod::kRecursive ? &replayed : nullptr, rejected);
+      atnet::tasks::json_query_answer(j, file, pairs[k].from, pairs[k].to, name, ans.at, expression,
+                                      ans.warnings, c.print,
+                                      method == QueryMethod::kRecursive ? &replayed : nullptr, rejected);
     else
       text += (k ? "\n" : "") + text_answer(pairs[k], name, ans.at, expression, c);
   }

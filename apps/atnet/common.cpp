@@ -20,11 +20,6 @@ void say_warnings(const std::vector<std::string>& warnings) {
   for (const auto& w : warnings) say("warning: " + w);
 }
 
-void json_warnings(Json& j, const std::vector<std::string>& warnings) {
-  j.key("warnings").begin_array();
-  for (const auto& w : warnings) j.value(w);
-  j.end_array();
-}
 
 int usage_error(const std::string& msg, const char* help) {
   say(msg);
@@ -172,22 +167,6 @@ std::vector<std::string> rejected_sensings(const atnet::graph::ReplayReport& rep
   return out;
 }
 
-void json_rejected(Json& j, const atnet::graph::ReplayReport& report) {
-  j.key("rejected").begin_array();
-  for (const auto& o : report.sensings) {
-    if (o.applied) continue;
-    j.begin_object().key("name").value(o.name).key("line").value(o.line);
-    j.key("merged").value(o.merged).key("polar").value(o.polar);
-    j.key("loop_closure").value(o.loop_closure);
-    if (o.note.empty()) {
-      j.key("d2").value(o.distance_squared).key("threshold").value(o.threshold);
-    } else {
-      j.key("note").value(o.note);
-    }
-    j.end_object();
-  }
-  j.end_array();
-}
 
 #define ATNET_INSTANTIATE(Pose)                                                                   \
   template std::optional<CalibrateFailure> calibrate_in_place(                                  \

@@ -47,8 +47,7 @@ struct Common {
 
 /// "atnet: warning: MSG" on stderr for each.
 void say_warnings(const std::vector<std::string>& warnings);
-/// A "warnings" key with the list (always present, possibly empty) in an open JSON object.
-void json_warnings(Json& j, const std::vector<std::string>& warnings);
+using atnet::tasks::json_warnings;  // a "warnings" key (atnet/tasks/answer_json.hpp)
 /// Reads the common options; false (with a.error() or a message said) on bad values.
 bool read_common(Args& a, Common& c, std::string& error);
 
@@ -118,8 +117,7 @@ atnet::Expected<atnet::graph::RecursiveEstimator<Pose>> recursive_map(
 /// "sensing 'S' (line 12) rejected: d² 14.2 above 9.21 (χ² gate at 0.99); the map is unchanged"
 /// for each rejected or unusable sensing of a replay.
 std::vector<std::string> rejected_sensings(const atnet::graph::ReplayReport& report, double gate);
-/// A "rejected" key: [{name line merged d2 threshold note}, ...] of the replay's rejected ones.
-void json_rejected(Json& j, const atnet::graph::ReplayReport& report);
+using atnet::tasks::json_rejected;  // a "rejected" key of a replay's rejected sensings
 
 using atnet::graph::map_frame;  // (a frame of the recursive map by name: recursive.hpp)
 

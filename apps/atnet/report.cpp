@@ -62,21 +62,6 @@ std::string describe(const atnet::ApproxTransform<Pose>& a, const PrintOptions& 
   return s;
 }
 
-template <class Pose>
-void json_at(Json& j, const atnet::ApproxTransform<Pose>& a, const PrintOptions& o) {
-  j.key("mean").numbers(mean_list(a.mean, o.degrees));
-  j.key("covariance").rows(a.cov);
-  std::vector<double> sd;
-  for (int i = 0; i < Pose::kDof; ++i) sd.push_back(std::sqrt(std::max(a.cov(i, i), 0.0)));
-  j.key("sigma").numbers(sd);
-  const atnet::Ellipse e = position_ellipse(a, o.confidence);
-  j.key("ellipse").begin_object();
-  j.key("half_major").value(e.half_major);
-  j.key("half_minor").value(e.half_minor);
-  j.key("angle").value(o.degrees ? atnet::rad_to_deg(e.angle) : e.angle);
-  j.key("confidence").value(o.confidence);
-  j.end_object();
-}
 
 template <class Pose>
 std::string describe_first_order_test(const atnet::FirstOrderTest<Pose>& t) {
@@ -129,7 +114,5 @@ template void json_first_order_test(Json&, const atnet::FirstOrderTest<atnet::Po
 template void json_first_order_test(Json&, const atnet::FirstOrderTest<atnet::Pose3>&);
 template std::string describe(const atnet::AT2&, const PrintOptions&, const std::string&);
 template std::string describe(const atnet::AT3&, const PrintOptions&, const std::string&);
-template void json_at(Json&, const atnet::AT2&, const PrintOptions&);
-template void json_at(Json&, const atnet::AT3&, const PrintOptions&);
 
 }  // namespace atnet::cli

@@ -8,6 +8,7 @@
 #include "atnet/first_order_test.hpp"
 #include "atnet/gaussian.hpp"
 #include "atnet/io/json.hpp"
+#include "atnet/tasks/answer_json.hpp"
 #include "atnet/top_view.hpp"
 
 namespace atnet::cli {
@@ -20,19 +21,13 @@ using atnet::io::fmt;
 using atnet::io::Json;
 using atnet::io::mean_list;
 
-struct PrintOptions {
-  bool degrees = false;
-  double confidence = 0.9;
-};
+using atnet::tasks::PrintOptions;
+using atnet::tasks::json_at;  // "mean", "covariance", "sigma" and "ellipse" keys
 
 /// Text block for an AT: mean, standard deviations, covariance, ellipse.
 template <class Pose>
 std::string describe(const atnet::ApproxTransform<Pose>& a, const PrintOptions& o,
                      const std::string& indent = "  ");
-
-/// Adds "mean", "covariance", "sigma" and "ellipse" keys for an AT to an open JSON object.
-template <class Pose>
-void json_at(Json& j, const atnet::ApproxTransform<Pose>& a, const PrintOptions& o);
 
 /// Text of the full-dimensional first-order test (first_order_test.hpp): the verdict, the share
 /// of samples in the first-order regions, the mean NEES, and where it fails what failed with the

@@ -95,8 +95,6 @@ class FactorInverseOf final : public FactorInverse {
   FixedBlockCholesky<K> L_;
   const BlockPattern& p_;
   std::vector<Block> z_diag_, z_;  // Z = (P H Pᵀ)⁻¹ on L's pattern, once computed
-  mutable std::vector<char> mark_;
-  mutable std::vector<double> wide_;
 
   // The factor's columns as path_solve.hpp reads them.
   struct Columns {
@@ -110,19 +108,20 @@ class FactorInverseOf final : public FactorInverse {
   };
 
   const Solved& solved(int column, Cache& cache) const {
-    if (auto it = cache.find(column); it != cache.end()) return it->second;
+    if (auto it = cache.solved.find(column); it != cache.solved.end()) return it->second;
     const Columns L{p_.blocks, this};
     const std::vector<int> starts = {column};
     Solved out;
-    out.path = etree_paths(L, starts, mark_);
-    forward_block_paths<K>(L, starts, out.path, wide_);
+    out.path = etree_paths(L, starts, cache.mark);
+    std::vector<double>& wide = cache.wide;
+    forward_block_paths<K>(L, starts, out.path, wide);
     out.w.resize(static_cast<std::size_t>(K) * K * out.path.size());
     for (std::size_t t = 0; t < out.path.size(); ++t) {
-      double* wj = &wide_[static_cast<std::size_t>(K) * K * out.path[t]];
+      double* wj = &wide[static_cast<std::size_t>(K) * K * out.path[t]];
       std::copy(wj, wj + K * K, &out.w[K * K * t]);
       std::fill(wj, wj + K * K, 0.0);
     }
-    return cache.emplace(column, std::move(out)).first->second;
+    return cache.solved.emplace(column, std::move(out)).first->second;
   }
 };
 

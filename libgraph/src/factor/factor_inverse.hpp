@@ -26,7 +26,13 @@ class FactorInverse {
     std::vector<int> path;
     std::vector<double> w;
   };
-  using Cache = std::unordered_map<int, Solved>;
+  /// A caller's: the blocks' solves, and the scratch they are computed in (so that callers
+  /// with caches of their own may ask for blocks at the same time).
+  struct Cache {
+    std::unordered_map<int, Solved> solved;
+    std::vector<char> mark;
+    std::vector<double> wide;
+  };
 
   /// Takes over a factored matrix.
   template <int K>
@@ -37,7 +43,7 @@ class FactorInverse {
   /// (H⁻¹)_uv for H's blocks u and v (block_size() square): from the inverse subset when it has
   /// been computed and holds the pair, else from solves (cached in `cache`).
   virtual Eigen::MatrixXd block(int u, int v, Cache& cache) const = 0;
-  /// Runs Takahashi's recursion (once).
+  /// Runs Takahashi's recursion (once; not while blocks are being asked for).
   virtual void compute_subset() = 0;
   virtual bool has_subset() const = 0;
   virtual double factor_nonzeros() const = 0;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <mutex>
+#include <shared_mutex>
 #include <stdexcept>
 
 #include "atnet/covariance.hpp"
@@ -21,8 +23,11 @@ struct Marginals<Pose>::Impl {
   // or only the translations' (2 or 3) in a network without angular error, where the rotations
   // are exact and their covariance is zero.
   std::unique_ptr<detail::FactorInverse> inverse;
+  // Filled on first use by all_covariances(), under `subset` held exclusively; the queries
+  // hold it shared (they read the inverse subset once it is there).
   mutable std::vector<Covariance> frame_cov;
   mutable Timings timings;
+  mutable std::shared_mutex subset;
 
   // E[δu δvᵀ], the translations' block alone (the rest zero) in a network without angular error.
   Cross block_cov(FrameId u, FrameId v, detail::FactorInverse::Cache& cache) const {
@@ -112,17 +117,24 @@ Expected<Marginals<Pose>> Marginals<Pose>::compute(const Network<Pose>& net,
 
 template <class Pose>
 typename Marginals<Pose>::Timings Marginals<Pose>::timings() const {
+  std::shared_lock lock(impl_->subset);
   return impl_->timings;
 }
 
 template <class Pose>
 bool Marginals<Pose>::has_inverse_subset() const {
+  std::shared_lock lock(impl_->subset);
   return !impl_->inverse || impl_->inverse->has_subset();
 }
 
 template <class Pose>
 const std::vector<typename Marginals<Pose>::Covariance>& Marginals<Pose>::all_covariances() const {
   Impl& m = *impl_;
+  {
+    std::shared_lock lock(m.subset);
+    if (!m.frame_cov.empty()) return m.frame_cov;
+  }
+  std::unique_lock lock(m.subset);
   if (m.frame_cov.empty()) {
     m.frame_cov.assign(m.block.size(), Covariance::Zero());
     if (m.inverse) {
@@ -151,6 +163,7 @@ typename Marginals<Pose>::Cross Marginals<Pose>::cross_covariance(FrameId a, Fra
                             " out of range (" + std::to_string(nf) + " frames)");
   }
   detail::FactorInverse::Cache cache;
+  std::shared_lock lock(impl_->subset);
   return impl_->block_cov(a, b, cache);
 }
 
@@ -166,6 +179,7 @@ std::vector<Expected<ApproxTransform<Pose>>> Marginals<Pose>::relative(
   const Impl& m = *impl_;
   const int nf = static_cast<int>(m.block.size());
   detail::FactorInverse::Cache cache;  // each frame's solves, shared by all pairs
+  std::shared_lock lock(m.subset);
   std::vector<Expected<ApproxTransform<Pose>>> out;
   out.reserve(pairs.size());
   for (auto [a, b] : pairs) {

@@ -1,7 +1,7 @@
 /// @file
 /// @brief The umbrella header: every public header — the AT algebra, networks of ATs, the
 /// estimators, uncertainty (marginals, calibration, trust, Monte Carlo), the readers and writers,
-/// and the tools' tasks (the solve request, a file solved as `atnet solve` solves it).
+/// and the tools' tasks (the solve request, a file solved as `atnet solve` solves it, the answers' JSON).
 ///
 /// `#include <atnet/atnet.hpp>` and link `atnet::atnet`. Everything is in namespace `atnet`
 /// (`atnet::Pose2`, `atnet::compound`, `atnet::graph::estimate`, `atnet::io::read_network`,
@@ -47,5 +47,6 @@
 #include <atnet/io/json.hpp>
 #include <atnet/io/network_io.hpp>
 
+#include <atnet/tasks/answer_json.hpp>
 #include <atnet/tasks/solve_file.hpp>
 #include <atnet/tasks/solve_request.hpp>

@@ -12,6 +12,8 @@
 /// `relative(a, b)` is the AT of frame b relative to frame a: mean Xa⁻¹ Xb, covariance
 /// J [[Σaa, Σab], [Σba, Σbb]] Jᵀ with J the Jacobian of `between` — the paper's parent-frame
 /// convention, cross-covariance included, and independent of the reference (gauge) frame.
+/// Its const members may be called from several threads at once (each call keeps its solves in
+/// a cache of its own; the recursion runs once, under a lock).
 #pragma once
 
 #include <memory>
