@@ -51,6 +51,7 @@ add_executable(graph_tests
   graph/uncertainty/network_monte_carlo_test.cpp
   graph/uncertainty/trust_test.cpp
   graph/io/network_io_test.cpp
+  graph/io/json_test.cpp
   graph/chain_test.cpp
   graph/compare_test.cpp
   graph/options_test.cpp

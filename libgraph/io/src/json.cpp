@@ -94,6 +94,11 @@ Json& Json::value(double d) {
   out_.append(buf, p);
   return *this;
 }
+Json& Json::integer(const std::string& digits) {
+  comma();
+  out_ += digits;
+  return *this;
+}
 Json& Json::value(bool b) {
   comma();
   out_ += b ? "true" : "false";

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -14,7 +15,7 @@
 namespace atnet::io {
 
 /// A minimal JSON writer: objects, arrays, strings, numbers (non-finite numbers become null, the
-/// shortest text that reads back to the same double otherwise).
+/// shortest text that reads back to the same double otherwise; integers as integers).
 class Json {
  public:
   Json& begin_object();
@@ -25,7 +26,11 @@ class Json {
   Json& value(const std::string& s);
   Json& value(const char* s) { return value(std::string(s)); }
   Json& value(double d);
-  Json& value(int i) { return value(static_cast<double>(i)); }
+  /// An integer, written as one (digits, never an exponent: 1000000, not 1e+06).
+  template <class I, std::enable_if_t<std::is_integral_v<I> && !std::is_same_v<I, bool>, int> = 0>
+  Json& value(I i) {
+    return integer(std::to_string(i));
+  }
   Json& value(bool b);
   Json& null();
   Json& numbers(const std::vector<double>& v);
@@ -36,6 +41,7 @@ class Json {
   const std::string& str() const { return out_; }
 
  private:
+  Json& integer(const std::string& digits);
   void comma();
   void write_string(const std::string& s);
   std::string out_;
