@@ -11,6 +11,7 @@ add_library(atnet_cli STATIC
   atnet/cmd_plan.cpp
   atnet/cmd_replay.cpp
   atnet/cmd_calibrate.cpp
+  atnet/serve_exec.cpp
   atnet/svg.cpp
   atnet/report.cpp
   atnet/reduction_report.cpp
@@ -90,3 +91,11 @@ else()
   target_link_libraries(atnet PRIVATE atnet_cli)
 endif()
 install(TARGETS atnet RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# atnet-serve: the map service's program, which `atnet serve` runs (cmd_serve.cpp says why it is
+# separate). Linked with the shared libraries, the HTTP library's among them.
+add_executable(atnet-serve atnet/serve_program.cpp atnet/cmd_serve.cpp)
+target_link_libraries(atnet-serve PRIVATE atnet_cli atnet::service_http)
+target_compile_options(atnet-serve PRIVATE ${ATNET_WARNINGS})
+add_dependencies(atnet atnet-serve)  # (built together: atnet serve needs it beside atnet)
+install(TARGETS atnet-serve RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -95,6 +95,31 @@ if(ATNET_HAVE_CERES)
 endif()
 target_compile_options(graph_tasks PRIVATE ${ATNET_WARNINGS})
 
+# libgraph/service: the map service (atnet serve): maps kept solved between requests, answered
+# in the command line's JSON keys, with a journal on disk and the viewer's page; request bodies
+# read with nlohmann-json. service_http puts it behind HTTP (cpp-httplib, Debian's shared
+# library, whose compile definitions come with it from pkg-config).
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+set(ATNET_VIEWER_SOURCE ${CMAKE_CURRENT_BINARY_DIR}/service/viewer_page.cpp)
+add_custom_command(OUTPUT ${ATNET_VIEWER_SOURCE}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/service/viewer/index.html
+          -DOUTPUT=${ATNET_VIEWER_SOURCE} -P ${CMAKE_CURRENT_SOURCE_DIR}/service/embed.cmake
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/viewer/index.html ${CMAKE_CURRENT_SOURCE_DIR}/service/embed.cmake
+  COMMENT "Embedding the viewer's page")
+add_library(graph_service service/src/map_service.cpp service/src/served_map.cpp
+                          service/src/at_record.cpp service/src/journal.cpp ${ATNET_VIEWER_SOURCE})
+add_library(atnet::service ALIAS graph_service)
+target_include_directories(graph_service PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/service/include>
+                                         PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/service/src)
+target_link_libraries(graph_service PUBLIC atnet::graph_tasks PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(graph_service PRIVATE ${ATNET_WARNINGS})
+add_library(graph_service_http service/src/http.cpp)
+add_library(atnet::service_http ALIAS graph_service_http)
+target_link_libraries(graph_service_http PUBLIC atnet::service PRIVATE PkgConfig::CPPHTTPLIB Threads::Threads)
+target_compile_options(graph_service_http PRIVATE ${ATNET_WARNINGS})
+
 # atnet::atnet: everything (<atnet/atnet.hpp>, and the Ceres backend when built) for programs
 # built on atnet.
 add_library(atnet_all INTERFACE)

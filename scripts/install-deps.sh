@@ -10,6 +10,8 @@ packages=(
   libceres-dev
   libgtest-dev
   libbenchmark-dev
+  # The map service (atnet serve): HTTP and the JSON of its requests.
+  libcpp-httplib-dev nlohmann-json3-dev pkg-config
   # The Python package (python/): bindings, numpy arrays, its tests, batch solving on Dask.
   python3-dev pybind11-dev python3-numpy python3-pytest python3-distributed
 )

@@ -36,6 +36,7 @@ const Command kCommands[] = {
      run_mc},
     {"reduce", "the series-parallel reducer's AT between two frames, with its expression",
      run_reduce},
+    {"serve", "keep maps solved and answer HTTP (queries, additions, the viewer)", run_serve},
     {"plot", "the network drawn to scale with each frame's ellipse (SVG)", run_plot},
     {"simulate", "a synthetic Manhattan-world log with its ground truth", run_simulate},
     {"info", "what a network file holds: counts, dimension, components, skipped records",

@@ -21,6 +21,7 @@ int run_plot(const std::vector<std::string>& args);
 int run_simulate(const std::vector<std::string>& args);
 int run_plan(const std::vector<std::string>& args);
 int run_replay(const std::vector<std::string>& args);
+int run_serve(const std::vector<std::string>& args);
 int run_calibrate(const std::vector<std::string>& args);
 
 }  // namespace atnet::cli

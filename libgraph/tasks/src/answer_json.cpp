@@ -76,13 +76,26 @@ void json_query_answer(io::Json& j, const std::string& file, const std::string& 
   j.end_object();
 }
 
+template <class Pose>
+void json_frame_marginals(io::Json& j, const std::vector<graph::FrameMarginal<Pose>>& frames) {
+  j.begin_array();
+  for (const auto& f : frames) {
+    j.begin_object().key("frame").value(f.frame);
+    j.key("pose").numbers(io::mean_list(f.pose, false));
+    j.key("covariance").rows(f.covariance);
+    j.end_object();
+  }
+  j.end_array();
+}
+
 #define ATNET_INSTANTIATE(Pose)                                                                  \
   template void json_at(io::Json&, const ApproxTransform<Pose>&, const PrintOptions&);          \
   template void json_query_answer(io::Json&, const std::string&, const std::string&,            \
                                   const std::string&, const std::string&,                       \
                                   const ApproxTransform<Pose>&, const std::string&,             \
                                   const std::vector<std::string>&, const PrintOptions&,         \
-                                  const graph::ReplayReport*, const OutlierReport*);
+                                  const graph::ReplayReport*, const OutlierReport*);        \
+  template void json_frame_marginals(io::Json&, const std::vector<graph::FrameMarginal<Pose>>&);
 ATNET_INSTANTIATE(Pose2)
 ATNET_INSTANTIATE(Pose3)
 #undef ATNET_INSTANTIATE

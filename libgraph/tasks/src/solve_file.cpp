@@ -6,6 +6,7 @@
 
 #include "atnet/graph/options.hpp"
 #include "atnet/graph/uncertainty/marginals.hpp"
+#include "atnet/tasks/answer_json.hpp"
 #include "atnet/graph/uncertainty/trust.hpp"
 #include "atnet/io/network_io.hpp"
 
@@ -61,14 +62,7 @@ atnet::Expected<std::string> frames_json(const Network<Pose>& net,
   auto fm = atnet::graph::frame_marginals(net, e, eo);
   if (!fm) return fm.error();
   io::Json j;
-  j.begin_array();
-  for (const auto& f : fm.value()) {
-    j.begin_object().key("frame").value(f.frame);
-    j.key("pose").numbers(io::mean_list(f.pose, false));
-    j.key("covariance").rows(f.covariance);
-    j.end_object();
-  }
-  j.end_array();
+  json_frame_marginals(j, fm.value());
   return j.str();
 }
 

@@ -9,6 +9,7 @@
 
 #include "atnet/approx_transform.hpp"
 #include "atnet/graph/recursive/recursive.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 #include "atnet/io/json.hpp"
 #include "atnet/tasks/solve_request.hpp"
 
@@ -40,5 +41,10 @@ void json_query_answer(io::Json& j, const std::string& file, const std::string& 
                        const ApproxTransform<Pose>& at, const std::string& expression,
                        const std::vector<std::string>& warnings, const PrintOptions& print,
                        const graph::ReplayReport* replayed, const OutlierReport* rejected);
+
+/// Every frame's marginal as `solve --json --covariances` lists them (key "marginals"):
+/// [{"frame", "pose" (as a query's mean, radians), "covariance"}, ...].
+template <class Pose>
+void json_frame_marginals(io::Json& j, const std::vector<graph::FrameMarginal<Pose>>& frames);
 
 }  // namespace atnet::tasks

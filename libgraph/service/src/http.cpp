@@ -1,0 +1,75 @@
+#include "atnet/service/http.hpp"
+
+#include <httplib.h>
+
+#include <algorithm>
+
+namespace atnet::service {
+
+struct HttpServer::Impl {
+  const MapService* service = nullptr;
+  httplib::Server server;
+  int port = 0;
+};
+
+HttpServer::HttpServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+HttpServer::~HttpServer() = default;
+int HttpServer::bound_port() const { return impl_->port; }
+void HttpServer::stop() { impl_->server.stop(); }
+
+Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service,
+                                                       const HttpOptions& options) {
+  auto impl = std::make_unique<Impl>();
+  impl->service = &service;
+  const int threads = std::max(1, options.threads);
+  impl->server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  auto answer = [svc = &service](const httplib::Request& req, httplib::Response& res) {
+    Request r;
+    r.method = req.method;
+    r.path = req.path;
+    for (const auto& [k, v] : req.params) r.query.emplace(k, v);  // (the first of a repeated key)
+    r.body = req.body;
+    if (req.has_header("Authorization")) {
+      const std::string a = req.get_header_value("Authorization");
+      const std::string bearer = "Bearer ";
+      if (a.compare(0, bearer.size(), bearer) == 0) r.token = a.substr(bearer.size());
+    }
+    const Reply reply = svc->handle(r);
+    res.status = reply.status;
+    res.set_content(reply.body, reply.content_type.c_str());
+  };
+  // Every path and method goes to the service, which routes (and refuses) them itself.
+  const char* all = R"(/.*)";
+  impl->server.Get(all, answer);
+  impl->server.Post(all, answer);
+  impl->server.Put(all, answer);
+  impl->server.Delete(all, answer);
+  impl->server.Patch(all, answer);
+  impl->server.Options(all, answer);
+  impl->server.set_payload_max_length(service.max_body());
+  // httplib's own refusals (a body past the limit, a malformed request line) in the service's
+  // form.
+  impl->server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    std::string msg = res.status == 413 ? "the body is larger than the service takes"
+                                        : "the request was refused (HTTP " + std::to_string(res.status) + ")";
+    res.set_content("{\"error\":\"" + msg + "\"}", "application/json");
+  });
+  if (options.port == 0) {
+    impl->port = impl->server.bind_to_any_port(options.host);
+    if (impl->port < 0) return Error{"cannot listen on " + options.host + " (any port)"};
+  } else {
+    if (!impl->server.bind_to_port(options.host, options.port))
+      return Error{"cannot listen on " + options.host + ":" + std::to_string(options.port) +
+                   " (in use, or not an address of this machine)"};
+    impl->port = options.port;
+  }
+  return std::unique_ptr<HttpServer>(new HttpServer(std::move(impl)));
+}
+
+Status HttpServer::run() {
+  if (!impl_->server.listen_after_bind()) return Error{"the server stopped listening"};
+  return {};
+}
+
+}  // namespace atnet::service

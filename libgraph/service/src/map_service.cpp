@@ -1,0 +1,253 @@
+#include "atnet/service/map_service.hpp"
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "atnet/io/network_io.hpp"
+#include "atnet/version.hpp"
+#include "reply.hpp"
+#include "served_map.hpp"
+#include "viewer.hpp"
+
+namespace atnet::service {
+
+using detail::AnyMap;
+using detail::error_reply;
+using detail::json_reply;
+
+struct MapService::Impl {
+  ServiceOptions options;
+  std::vector<std::unique_ptr<AnyMap>> maps;  // fixed once open
+  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+
+  const AnyMap* find(const std::string& name) const {
+    for (const auto& m : maps)
+      if (m->name() == name) return m.get();
+    return nullptr;
+  }
+  AnyMap* find(const std::string& name) {
+    return const_cast<AnyMap*>(static_cast<const Impl*>(this)->find(name));
+  }
+  Reply route(const Request& r);
+};
+
+MapService::MapService(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+MapService::~MapService() = default;
+
+std::size_t MapService::max_body() const { return impl_->options.max_body; }
+
+std::vector<std::string> MapService::names() const {
+  std::vector<std::string> out;
+  for (const auto& m : impl_->maps) out.push_back(m->name());
+  return out;
+}
+
+Expected<std::unique_ptr<MapService>> MapService::open(
+    const std::vector<std::string>& files, const ServiceOptions& options,
+    const std::function<void(const std::string&)>& note, bool* usage) {
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  auto said = [usage](bool u) {
+    if (usage) *usage = u;
+  };
+  said(true);
+  if (files.empty()) return Error{"no maps to serve"};
+  if (options.state_dir) {
+    std::error_code ec;
+    std::filesystem::create_directories(*options.state_dir, ec);
+    if (ec) return Error{*options.state_dir + ": cannot create the state folder: " + ec.message()};
+  }
+  for (const auto& file : files) {
+    const std::string name = std::filesystem::path(file).stem().string();
+    if (impl->find(name)) {
+      return Error{file + ": a second map named '" + name +
+                   "' (a map's name is its file's name without the extension)"};
+    }
+    io::ReadOptions ro;
+    ro.skip_bad_ats = options.skip_bad;
+    auto loaded = io::read_network(file, ro);
+    if (!loaded) return Error{loaded.error().message};
+    std::optional<Journal::Opened> journal;
+    if (options.state_dir) {
+      // The journal belongs to this file's content: its header names the map and the file's
+      // fingerprint.
+      std::string text;
+      {
+        std::ifstream in(file, std::ios::binary);
+        std::stringstream ss;
+        ss << in.rdbuf();
+        text = ss.str();
+      }
+      char fp[17];
+      std::snprintf(fp, sizeof fp, "%016llx", static_cast<unsigned long long>(fnv1a(text)));
+      const std::string header = "{\"atnet_journal\":1,\"map\":\"" + name + "\",\"file_bytes\":" +
+                                 std::to_string(text.size()) + ",\"file_fnv1a\":\"" + fp + "\"}";
+      auto j = Journal::open((std::filesystem::path(*options.state_dir) / (name + ".journal")).string(),
+                             header);
+      if (!j) return Error{j.error().message};
+      journal.emplace(std::move(j).value());
+    }
+    auto m = std::visit(
+        [&](auto& l) {
+          for (const auto& n : io::read_notes(l.report))
+            if (note) note(n);
+          return detail::open_map(name, file, std::move(l.network), impl->options, std::move(journal),
+                                  note, usage);
+        },
+        *loaded);
+    if (!m) return Error{m.error().message};
+    impl->maps.push_back(std::move(m).value());
+  }
+  said(false);
+  return std::unique_ptr<MapService>(new MapService(std::move(impl)));
+}
+
+namespace {
+
+std::vector<std::string> split_path(const std::string& path) {
+  std::vector<std::string> out;
+  std::size_t at = 0;
+  while (at < path.size()) {
+    std::size_t next = path.find('/', at);
+    if (next == std::string::npos) next = path.size();
+    if (next > at) out.push_back(path.substr(at, next - at));
+    at = next + 1;
+  }
+  return out;
+}
+
+Expected<nlohmann::json> parse_body(const std::string& body) {
+  try {
+    return nlohmann::json::parse(body);
+  } catch (const nlohmann::json::parse_error& e) {
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    return Error{"the body is not JSON: " + what};
+  }
+}
+
+std::optional<std::string> param(const Request& r, const std::string& key) {
+  auto it = r.query.find(key);
+  if (it == r.query.end()) return std::nullopt;
+  return it->second;
+}
+
+}  // namespace
+
+Reply MapService::handle(const Request& request) const {
+  try {
+    return impl_->route(request);
+  } catch (const std::bad_alloc&) {
+    return error_reply(503, "out of memory answering the request");
+  } catch (const std::exception& e) {
+    // (a bug: the request handler's errors are values; the map is unchanged by a throw before
+    // it was changed, and the reply says what happened)
+    return error_reply(500, std::string("internal error: ") + e.what());
+  }
+}
+
+Reply MapService::Impl::route(const Request& r) {
+  if (r.body.size() > options.max_body) {
+    return error_reply(413, "the body has " + std::to_string(r.body.size()) + " bytes; at most " +
+                                std::to_string(options.max_body) + " are taken");
+  }
+  const auto parts = split_path(r.path);
+  const bool get = r.method == "GET" || r.method == "HEAD", post = r.method == "POST";
+  auto only = [&](bool ok, const char* allowed) -> std::optional<Reply> {
+    if (ok) return std::nullopt;
+    return error_reply(405, r.path + " takes " + allowed + ", not " + r.method);
+  };
+  if (parts.empty()) {
+    if (auto e = only(get, "GET")) return *e;
+    return Reply{200, detail::viewer_html(), "text/html; charset=utf-8"};
+  }
+  if (parts.size() == 1 && parts[0] == "health") {
+    if (auto e = only(get, "GET")) return *e;
+    io::Json j;
+    j.begin_object().key("status").value("ok").key("maps").value(maps.size());
+    j.key("uptime_seconds")
+        .value(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
+    return json_reply(j.end_object().str());
+  }
+  if (parts.size() == 1 && parts[0] == "version") {
+    if (auto e = only(get, "GET")) return *e;
+    io::Json j;
+    j.begin_object().key("name").value("atnet").key("version").value(atnet::version());
+    return json_reply(j.end_object().str());
+  }
+  if (parts[0] != "maps" || parts.size() > 3) return error_reply(404, "no such path: " + r.path);
+  if (parts.size() == 1) {
+    if (auto e = only(get, "GET")) return *e;
+    io::Json j;
+    j.begin_array();
+    for (const auto& m : maps) j.value(m->name());
+    return json_reply(j.end_array().str());
+  }
+  AnyMap* map = find(parts[1]);
+  if (!map) return error_reply(404, "no map named '" + parts[1] + "'");
+  if (parts.size() == 2) {
+    if (auto e = only(get, "GET")) return *e;
+    return map->summary();
+  }
+  const std::string& what = parts[2];
+  if (post && !options.token.empty() && r.token != options.token)
+    return error_reply(401, "writes need the service's token (Authorization: Bearer TOKEN)");
+  if (what == "relative") {
+    if (auto e = only(get || post, "GET or POST")) return *e;
+    tasks::PrintOptions print;
+    if (auto d = param(r, "degrees")) {
+      if (*d != "0" && *d != "1" && *d != "true" && *d != "false")
+        return error_reply(400, "degrees must be 1 or 0 (true or false), not '" + *d + "'");
+      print.degrees = *d == "1" || *d == "true";
+    }
+    if (auto c = param(r, "confidence")) {
+      auto v = graph::parse_number_option("confidence", *c);
+      if (!v || !(*v > 0.0 && *v < 1.0))
+        return error_reply(400, "confidence must be a number in (0, 1), not '" + *c + "'");
+      print.confidence = *v;
+    }
+    auto method = graph::parse_option<graph::QueryMethod>("method", param(r, "method").value_or("global"));
+    if (!method) return error_reply(400, method.error().message);
+    detail::FramePairs pairs;
+    if (get) {
+      auto from = param(r, "from"), to = param(r, "to");
+      if (!from || !to) return error_reply(400, "relative needs from=FRAME and to=FRAME");
+      pairs.push_back({*from, *to});
+      return map->relative(pairs, false, *method, print);
+    }
+    auto body = parse_body(r.body);
+    if (!body) return error_reply(400, body.error().message);
+    if (!body->is_array() || body->empty())
+      return error_reply(400, "POST relative takes a list of [from, to] pairs");
+    for (std::size_t k = 0; k < body->size(); ++k) {
+      const auto& p = (*body)[k];
+      if (!p.is_array() || p.size() != 2 || !p[0].is_string() || !p[1].is_string())
+        return error_reply(400, "pair " + std::to_string(k + 1) + " is not [\"from\", \"to\"]");
+      pairs.push_back({p[0].get<std::string>(), p[1].get<std::string>()});
+    }
+    return map->relative(pairs, true, *method, print);
+  }
+  if (what == "frames") {
+    if (auto e = only(get, "GET")) return *e;
+    return map->frames();
+  }
+  if (what == "view") {
+    if (auto e = only(get, "GET")) return *e;
+    return map->view();
+  }
+  if (what == "solve") {
+    if (auto e = only(post, "POST")) return *e;
+    return map->solve();
+  }
+  if (what == "ats") {
+    if (auto e = only(post, "POST")) return *e;
+    auto body = parse_body(r.body);
+    if (!body) return error_reply(400, body.error().message);
+    return map->add(*body);
+  }
+  return error_reply(404, "no such path: " + r.path);
+}
+
+}  // namespace atnet::service
