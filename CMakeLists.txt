@@ -34,6 +34,11 @@ if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
 endif()
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+# The map service (atnet serve): request bodies in JSON, HTTP from Debian's cpp-httplib (a shared
+# library; pkg-config gives the definitions it was built with).
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
 set(ATNET_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wno-restrict)
 # CI builds with the project's warnings as errors (a fresh build is warning-free: keep it so).

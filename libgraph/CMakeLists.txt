@@ -98,10 +98,7 @@ target_compile_options(graph_tasks PRIVATE ${ATNET_WARNINGS})
 # libgraph/service: the map service (atnet serve): maps kept solved between requests, answered
 # in the command line's JSON keys, with a journal on disk and the viewer's page; request bodies
 # read with nlohmann-json. service_http puts it behind HTTP (cpp-httplib, Debian's shared
-# library, whose compile definitions come with it from pkg-config).
-find_package(nlohmann_json 3 REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPPHTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# library, whose compile definitions come with it from pkg-config; both found at the top).
 set(ATNET_VIEWER_SOURCE ${CMAKE_CURRENT_BINARY_DIR}/service/viewer_page.cpp)
 add_custom_command(OUTPUT ${ATNET_VIEWER_SOURCE}
   COMMAND ${CMAKE_COMMAND} -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/service/viewer/index.html

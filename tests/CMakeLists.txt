@@ -69,6 +69,12 @@ target_link_libraries(tasks_tests PRIVATE atnet::graph_tasks atnet_test_support 
 target_compile_definitions(tasks_tests PRIVATE ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 gtest_discover_tests(tasks_tests DISCOVERY_TIMEOUT 60)
 
+# The map service's request handler and journal (libgraph/service), in-process.
+add_executable(service_tests service/map_service_test.cpp)
+target_link_libraries(service_tests PRIVATE atnet::service atnet_test_support nlohmann_json::nlohmann_json
+                                            GTest::gtest_main Threads::Threads)
+gtest_discover_tests(service_tests DISCOVERY_TIMEOUT 60)
+
 if(ATNET_HAVE_CERES)
   add_executable(ceres_tests graph/ceres/ceres_backend_test.cpp)
   target_link_libraries(ceres_tests PRIVATE atnet::graph_ceres atnet::graph_io atnet_test_support GTest::gtest_main)

@@ -121,7 +121,7 @@ std::vector<std::string> split_path(const std::string& path) {
 Expected<nlohmann::json> parse_body(const std::string& body) {
   try {
     return nlohmann::json::parse(body);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // (a syntax error, a number out of range)
     std::string what = e.what();
     if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
     return Error{"the body is not JSON: " + what};
