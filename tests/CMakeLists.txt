@@ -130,6 +130,19 @@ if(ATNET_PYTHON_BUILT)
   endforeach()
 endif()
 
+# atnet serve as a process over HTTP (tests/service/test_serve.py): answers against the CLI's,
+# a SIGKILL in the middle of a stream of additions, many clients beside a writer.
+if(ATNET_BUILD_APPS AND NOT ATNET_FUZZ)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_FOUND)
+    add_test(NAME service.serve
+      COMMAND Python3::Interpreter -m pytest -q -rs -p no:cacheprovider
+              ${CMAKE_CURRENT_SOURCE_DIR}/service/test_serve.py)
+    set_tests_properties(service.serve PROPERTIES
+      ENVIRONMENT "ATNET_CLI=$<TARGET_FILE:atnet>;ATNET_DATA=${PROJECT_SOURCE_DIR}/data" TIMEOUT 600)
+  endif()
+endif()
+
 # The command line's answers against the record made before the library redesign (scripts/golden:
 # behaviour unchanged while code moves; not a correctness test). Not under the sanitizers, whose
 # -O1 build may round differently.

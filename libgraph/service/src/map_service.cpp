@@ -60,6 +60,7 @@ Expected<std::unique_ptr<MapService>> MapService::open(
     if (ec) return Error{*options.state_dir + ": cannot create the state folder: " + ec.message()};
   }
   for (const auto& file : files) {
+    said(true);  // (the file's problems are the caller's; open_map says otherwise for its own)
     const std::string name = std::filesystem::path(file).stem().string();
     if (impl->find(name)) {
       return Error{file + ": a second map named '" + name +
