@@ -9,7 +9,9 @@
 // The merging kernels are cloned by the compiler for x86-64-v3 (AVX2, FMA) and the baseline, and
 // the loader's resolver picks one per process (GNU ifunc); elsewhere one plain version. The
 // reversal has a hand-vectorised AVX2 version, chosen at run time.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// (Not under ThreadSanitizer: the resolvers, instrumented, would run before its runtime is up.)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(__SANITIZE_THREAD__)
 #define ATNET_CLONED __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define ATNET_CLONED

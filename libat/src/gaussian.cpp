@@ -13,6 +13,17 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+// ln Γ(a) for a > 0. std::lgamma also writes the sign of Γ to the global signgam, a data race
+// when several threads test χ² at once (the map service's readers): glibc's lgamma_r keeps it.
+double log_gamma(double a) {
+#if defined(__GLIBC__)
+  int sign = 0;
+  return ::lgamma_r(a, &sign);
+#else
+  return std::lgamma(a);
+#endif
+}
+
 // Series Σ xⁿ/(a(a+1)…(a+n)) for P(a, x), good for x < a + 1.
 double gamma_p_series(double a, double x) {
   double term = 1.0 / a, sum = term;
@@ -21,7 +32,7 @@ double gamma_p_series(double a, double x) {
     sum += term;
     if (std::abs(term) < std::abs(sum) * 1e-17) break;
   }
-  return sum * std::exp(-x + a * std::log(x) - std::lgamma(a));
+  return sum * std::exp(-x + a * std::log(x) - log_gamma(a));
 }
 
 // Continued fraction for Q(a, x) = 1 − P(a, x) (modified Lentz), good for x ≥ a + 1.
@@ -40,13 +51,13 @@ double gamma_q_fraction(double a, double x) {
     h *= del;
     if (std::abs(del - 1.0) < 1e-16) break;
   }
-  return std::exp(-x + a * std::log(x) - std::lgamma(a)) * h;
+  return std::exp(-x + a * std::log(x) - log_gamma(a)) * h;
 }
 
 double chi2_pdf(double x, double n) {
   if (x <= 0.0) return n == 2 ? 0.5 : 0.0;
   const double a = 0.5 * n;
-  return std::exp((a - 1.0) * std::log(x) - 0.5 * x - a * std::numbers::ln2 - std::lgamma(a));
+  return std::exp((a - 1.0) * std::log(x) - 0.5 * x - a * std::numbers::ln2 - log_gamma(a));
 }
 
 double normal_cdf(double x) { return 0.5 * std::erfc(-x / std::numbers::sqrt2); }

@@ -8,7 +8,9 @@
 // Every loop has a fixed length (the block size and the update's rank are template
 // parameters), and the compiler unrolls and vectorises them. Blocks of 3 and 6 also have
 // versions written by hand for AVX2 and FMA, chosen at run time.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// (Not under ThreadSanitizer: the resolvers, instrumented, would run before its runtime is up.)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(__SANITIZE_THREAD__)
 #define ATNET_CLONED __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define ATNET_CLONED
