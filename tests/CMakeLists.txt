@@ -57,7 +57,8 @@ add_executable(graph_tests
   graph/options_test.cpp
   graph/query_test.cpp
 )
-target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet::graph_internals atnet_test_support GTest::gtest_main)
+target_link_libraries(graph_tests PRIVATE atnet::graph_io atnet::graph_internals atnet_test_support
+                                          nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(graph_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

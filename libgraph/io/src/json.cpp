@@ -52,9 +52,42 @@ Json& Json::value(const std::string& s) {
   write_string(s);
   return *this;
 }
+namespace {
+
+// The length of the well-formed UTF-8 sequence at s[i] (1 to 4), or 0 when it is not one
+// (a stray continuation byte, an overlong form, a surrogate, past U+10FFFF, cut short).
+std::size_t utf8_sequence(const std::string& s, std::size_t i) {
+  const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = b(i);
+  std::size_t n;
+  unsigned lo = 0x80, hi = 0xBF;  // the second byte's range
+  if (c < 0x80) return 1;
+  if (c >= 0xC2 && c <= 0xDF) {
+    n = 2;
+  } else if (c >= 0xE0 && c <= 0xEF) {
+    n = 3;
+    if (c == 0xE0) lo = 0xA0;
+    if (c == 0xED) hi = 0x9F;
+  } else if (c >= 0xF0 && c <= 0xF4) {
+    n = 4;
+    if (c == 0xF0) lo = 0x90;
+    if (c == 0xF4) hi = 0x8F;
+  } else {
+    return 0;
+  }
+  if (i + n > s.size()) return 0;
+  if (b(i + 1) < lo || b(i + 1) > hi) return 0;
+  for (std::size_t k = 2; k < n; ++k)
+    if (b(i + k) < 0x80 || b(i + k) > 0xBF) return 0;
+  return n;
+}
+
+}  // namespace
+
 void Json::write_string(const std::string& s) {
   out_ += "\"";
-  for (unsigned char c : s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
     switch (c) {
       case '"':
         out_ += "\\\"";
@@ -76,10 +109,23 @@ void Json::write_string(const std::string& s) {
           char buf[8];
           std::snprintf(buf, sizeof buf, "\\u%04x", c);
           out_ += buf;
+        } else if (c >= 0x80) {
+          // JSON is UTF-8: a byte that does not begin a well-formed sequence (a file's Latin-1
+          // name, a request's stray bytes) becomes U+FFFD, the replacement character.
+          const std::size_t n = utf8_sequence(s, i);
+          if (n == 0) {
+            out_ += "\xEF\xBF\xBD";
+            ++i;
+          } else {
+            out_.append(s, i, n);
+            i += n;
+          }
+          continue;
         } else {
           out_ += static_cast<char>(c);
         }
     }
+    ++i;
   }
   out_ += "\"";
 }

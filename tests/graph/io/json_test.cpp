@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <nlohmann/json.hpp>
 
 namespace {
 
@@ -29,6 +30,20 @@ TEST(Json, StringsAreEscaped) {
   Json j;
   j.value(std::string("q\"b\\n\n\x01"));
   EXPECT_EQ(j.str(), "\"q\\\"b\\\\n\\n\\u0001\"");
+}
+
+TEST(Json, TextIsAlwaysValidUtf8) {
+  // Well-formed sequences pass unchanged (θ, ⊕, an emoji); bytes that are not UTF-8 (Latin-1 é,
+  // a stray continuation, an overlong '/', a surrogate, a sequence cut short) become U+FFFD.
+  Json j;
+  j.begin_array().value(std::string("\xCE\xB8 \xE2\x8A\x95 \xF0\x9F\x99\x82"));
+  j.value(std::string("caf\xE9")).value(std::string("\x80")).value(std::string("\xC0\xAF"));
+  j.value(std::string("\xED\xA0\x80")).value(std::string("\xE2\x8A")).end_array();
+  EXPECT_EQ(j.str(),
+            "[\"\xCE\xB8 \xE2\x8A\x95 \xF0\x9F\x99\x82\",\"caf\xEF\xBF\xBD\",\"\xEF\xBF\xBD\","
+            "\"\xEF\xBF\xBD\xEF\xBF\xBD\",\"\xEF\xBF\xBD\xEF\xBF\xBD\xEF\xBF\xBD\",\"\xEF\xBF\xBD\xEF\xBF\xBD\"]");
+  // and a strict parser takes it
+  EXPECT_FALSE(nlohmann::json::parse(j.str(), nullptr, false).is_discarded());
 }
 
 }  // namespace
