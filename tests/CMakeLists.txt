@@ -94,6 +94,7 @@ add_executable(cli_tests
   apps/cli_compare_mc_test.cpp
   apps/cli_recursive_test.cpp
   apps/cli_calibrate_test.cpp
+  apps/cli_plot_test.cpp
 )
 target_link_libraries(cli_tests PRIVATE atnet::graph_io atnet_test_support GTest::gtest_main)
 target_compile_definitions(cli_tests PRIVATE

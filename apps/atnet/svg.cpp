@@ -97,6 +97,32 @@ void Svg::scale_bar() {
   label(x1 + 6, y0 + 4, buf, 11);
 }
 
+std::string Svg::colour(double t) {
+  static const double stops[5][3] = {{44, 123, 182}, {171, 217, 233}, {255, 255, 191}, {253, 174, 97}, {215, 25, 28}};
+  t = std::clamp(std::isfinite(t) ? t : 0.0, 0.0, 1.0) * 4.0;
+  const int i = std::min(3, static_cast<int>(t));
+  const double f = t - i;
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x",
+                static_cast<int>(std::lround(stops[i][0] + f * (stops[i + 1][0] - stops[i][0]))),
+                static_cast<int>(std::lround(stops[i][1] + f * (stops[i + 1][1] - stops[i][1]))),
+                static_cast<int>(std::lround(stops[i][2] + f * (stops[i + 1][2] - stops[i][2]))));
+  return buf;
+}
+
+void Svg::colour_bar(const std::string& low, const std::string& high, const std::string& caption) {
+  const double w = 160, h = 10, x0 = width_ - margin_ - w - 50.0, y0 = height_ - 22.0;
+  body_ += "<defs><linearGradient id=\"atnet-scale\">";
+  for (int k = 0; k <= 4; ++k)
+    body_ += "<stop offset=\"" + num(k / 4.0) + "\" stop-color=\"" + colour(k / 4.0) + "\"/>";
+  body_ += "</linearGradient></defs>\n";
+  body_ += "<rect x=\"" + num(x0) + "\" y=\"" + num(y0) + "\" width=\"" + num(w) + "\" height=\"" +
+           num(h) + "\" fill=\"url(#atnet-scale)\" stroke=\"#666\" stroke-width=\"0.5\"/>\n";
+  label(x0, y0 - 4, caption, 11);
+  label(x0 - 6 - 6.5 * static_cast<double>(low.size()), y0 + 9, low, 11);
+  label(x0 + w + 4, y0 + 9, high, 11);
+}
+
 std::string Svg::str() const {
   return "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + num(width_) + "\" height=\"" +
          num(height_) + "\" viewBox=\"0 0 " + num(width_) + " " + num(height_) + "\">\n" +

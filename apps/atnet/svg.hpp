@@ -23,6 +23,12 @@ class Svg {
   void label(double x_px, double y_px, const std::string& s, double size_px = 13.0);
   /// A scale bar of a round length in the lower left.
   void scale_bar();
+  /// A colour bar in the lower right: colour(0) … colour(1), its ends labelled.
+  void colour_bar(const std::string& low, const std::string& high, const std::string& caption);
+  /// The world width the page shows.
+  double world_width() const { return (width_ - 2 * margin_) / scale_; }
+  /// The colour scale of colour_bar: blue (0) through yellow to red (1).
+  static std::string colour(double t);
   std::string str() const;
 
  private:
