@@ -12,6 +12,8 @@ packages=(
   libbenchmark-dev
   # The map service (atnet serve): HTTP and the JSON of its requests.
   libcpp-httplib-dev nlohmann-json3-dev pkg-config
+  # The viewer's test in a real browser: headless Chromium driven through Selenium.
+  chromium chromium-driver python3-selenium
   # The Python package (python/): bindings, numpy arrays, its tests, batch solving on Dask.
   python3-dev pybind11-dev python3-numpy python3-pytest python3-distributed
 )

@@ -142,6 +142,13 @@ if(ATNET_BUILD_APPS AND NOT ATNET_FUZZ)
               ${CMAKE_CURRENT_SOURCE_DIR}/service/test_serve.py)
     set_tests_properties(service.serve PROPERTIES
       ENVIRONMENT "ATNET_CLI=$<TARGET_FILE:atnet>;ATNET_DATA=${PROJECT_SOURCE_DIR}/data" TIMEOUT 600)
+    # The viewer in headless Chromium (tests/service/test_viewer.py; skips without Chromium,
+    # chromedriver or Selenium).
+    add_test(NAME service.viewer
+      COMMAND Python3::Interpreter -m pytest -q -rs -p no:cacheprovider
+              ${CMAKE_CURRENT_SOURCE_DIR}/service/test_viewer.py)
+    set_tests_properties(service.viewer PROPERTIES
+      ENVIRONMENT "ATNET_CLI=$<TARGET_FILE:atnet>;ATNET_DATA=${PROJECT_SOURCE_DIR}/data" TIMEOUT 600)
   endif()
 endif()
 
