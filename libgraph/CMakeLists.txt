@@ -84,7 +84,8 @@ endif()
 # libgraph/tasks: what the tools do, as library calls: the solve request (the options of solve,
 # query, compare, ... read once, with the backend chosen: Ceres when built) and one file solved
 # and reported as `atnet solve` does it. Prints nothing; touches files through graph_io.
-add_library(graph_tasks tasks/src/solve_request.cpp tasks/src/solve_file.cpp tasks/src/answer_json.cpp)
+add_library(graph_tasks tasks/src/solve_request.cpp tasks/src/solve_file.cpp tasks/src/answer_json.cpp
+                        tasks/src/study_json.cpp)
 add_library(atnet::graph_tasks ALIAS graph_tasks)
 target_include_directories(graph_tasks PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/tasks/include>
                                               $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

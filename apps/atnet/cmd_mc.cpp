@@ -242,7 +242,7 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
         .value(in90)
         .key("non_gaussian")
         .value(non_gaussian);
-    json_first_order_test(j, full);
+    atnet::tasks::json_first_order_test(j, full);
     j.end_object();
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
@@ -285,14 +285,6 @@ int mc(const Network<Pose>& net, const std::string& file, const std::string& fro
   return kExitOk;
 }
 
-// A row's note for people: the reducer's rows say their expression and steps.
-template <class Pose>
-std::string note_of(const atnet::graph::CompareRow<Pose>& row) {
-  if (!row.reduction) return row.note;
-  const auto& r = *row.reduction;
-  return shown_expression(r.expression, false) + " [" + atnet::graph::word(r.kind) + "; " +
-         reduction_summary(r, false) + "]";
-}
 
 template <class Pose>
 int compare(const Network<Pose>& net, const std::string& file, const std::string& from,
@@ -325,41 +317,17 @@ int compare(const Network<Pose>& net, const std::string& file, const std::string
   mc_progress.reset();  // (its line cleared before anything is printed)
   if (!study) return say(file + ": " + study.error().message), kExitFailed;
   const auto& rows = study->rows;
-  const auto& mc_run = study->monte_carlo;
   const auto& full = study->first_order_test;
   say_warnings(study->warnings);
   if (c.json) {
     Json j;
-    j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
-    json_warnings(j, study->warnings);
-    if (rejected) json_outliers(j, *rejected);
-    j.key("methods").begin_array();
-    for (const auto& e : rows) {
-      const std::string note = note_of(e);
-      j.begin_object().key("method").value(e.method);
-      if (e.at) {
-        json_at(j, *e.at, c.print);
-        j.key("mahalanobis_to_global").value(e.mahalanobis_to_global);
-        j.key("covariance_relative_difference").value(e.covariance_relative_difference);
-      } else {
-        j.key("error").value(note);
-      }
-      if (e.at && !note.empty()) j.key("note").value(note);
-      if (e.method == "monte carlo" && mc_run) {
-        j.key("draws").value(static_cast<int>(mc_run->draws));
-        j.key("failed_draws").value(static_cast<int>(mc_run->failed));
-        j.key("seconds").value(mc_run->seconds);
-        if (full) json_first_order_test(j, *full);
-      }
-      j.end_object();
-    }
-    j.end_array().end_object();
+    atnet::tasks::json_comparison(j, file, from, to, study.value(), c.print, rejected);
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
   }
   std::string out = to + " relative to " + from + "\n";
   for (const auto& e : rows) {
-    const std::string note = note_of(e);
+    const std::string note = atnet::tasks::compare_note(e);
     out += "\n" + e.method + (note.empty() ? "" : ": " + note) + "\n";
     if (!e.at) continue;
     out += describe(*e.at, c.print);

@@ -137,19 +137,8 @@ int reduce(const Network<Pose>& net, const std::string& file, const std::string&
   say_warnings(warnings);
   if (c.json) {
     Json j;
-    j.begin_object().key("file").value(file).key("from").value(from).key("to").value(to);
-    j.key("method").value("reduce");
-    json_warnings(j, warnings);
-    json_at(j, red.at, c.print);
-    j.key("expression").value(red.expression);
-    j.key("expression_ascii").value(red.expression_ascii);
-    json_reduction(j, red, ra.strategy, ra.consistent_delta_y);
-    if (ra.verbose) {
-      j.key("step_log").begin_array();
-      for (const auto& st : red.steps) j.value(st);
-      j.end_array();
-    }
-    j.end_object();
+    json_reduce_answer(j, file, from, to, red, warnings, c.print, ra.strategy, ra.consistent_delta_y,
+                       ra.verbose);
     std::printf("%s\n", j.str().c_str());
     return kExitOk;
   }

@@ -9,6 +9,7 @@
 
 #include "args.hpp"
 #include "atnet/graph/reduce/reduce.hpp"
+#include "atnet/tasks/study_json.hpp"
 #include "report.hpp"
 
 namespace atnet::cli {
@@ -28,18 +29,10 @@ bool read_reduce_args(Args& a, ReduceArgs& r, std::string& error);
 template <class Pose>
 atnet::Expected<atnet::graph::ReduceOptions> reduce_options(const ReduceArgs& r);
 
-/// The expression for people: whole when `verbose`, else the first 300 characters and a count.
-std::string shown_expression(const std::string& expression, bool verbose);
-
-/// "12 series, 3 parallel, 1 Delta-Y and 2 deletion steps; deleted 2 ATs: D; E^R" (the first 10
-/// deleted unless `all`).
-template <class Pose>
-std::string reduction_summary(const atnet::graph::Reduction<Pose>& red, bool all);
-
-/// Keys kind, strategy, delta_y_means, steps {series parallel delta_y deletions deletion_rounds
-/// clipped delta_y_one_pass}, deleted, used, pruned.
-template <class Pose>
-void json_reduction(Json& j, const atnet::graph::Reduction<Pose>& red,
-                    atnet::graph::ReduceStrategy strategy, bool consistent_delta_y);
+// The expression shown, the summary line and the JSON of a reduction are the library's.
+using atnet::tasks::json_reduce_answer;
+using atnet::tasks::json_reduction;
+using atnet::tasks::reduction_summary;
+using atnet::tasks::shown_expression;
 
 }  // namespace atnet::cli

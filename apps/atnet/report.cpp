@@ -90,28 +90,9 @@ std::string describe_first_order_test(const atnet::FirstOrderTest<Pose>& t) {
   return out;
 }
 
-template <class Pose>
-void json_first_order_test(Json& j, const atnet::FirstOrderTest<Pose>& t) {
-  j.key("first_order_test").begin_object().key("passed").value(t.passed());
-  j.key("failures").begin_array();
-  for (const auto& f : t.failures) j.value(f);
-  j.end_array();
-  j.key("coverage").begin_object();
-  for (size_t k = 0; k < t.coverage.size(); ++k) {
-    j.key(fmt(100 * t.probabilities[k], 3)).value(t.coverage[k]);
-  }
-  j.end_object();
-  j.key("mean_nees").value(t.mean_nees).key("ks_distance").value(t.ks_distance);
-  std::vector<double> ratio(t.variance_ratio.data(), t.variance_ratio.data() + Pose::kDof);
-  j.key("variance_ratio").numbers(ratio);
-  j.key("sampled_covariance").rows(t.sampled_covariance);
-  j.end_object();
-}
 
 template std::string describe_first_order_test(const atnet::FirstOrderTest<atnet::Pose2>&);
 template std::string describe_first_order_test(const atnet::FirstOrderTest<atnet::Pose3>&);
-template void json_first_order_test(Json&, const atnet::FirstOrderTest<atnet::Pose2>&);
-template void json_first_order_test(Json&, const atnet::FirstOrderTest<atnet::Pose3>&);
 template std::string describe(const atnet::AT2&, const PrintOptions&, const std::string&);
 template std::string describe(const atnet::AT3&, const PrintOptions&, const std::string&);
 

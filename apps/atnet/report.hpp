@@ -34,9 +34,5 @@ std::string describe(const atnet::ApproxTransform<Pose>& a, const PrintOptions& 
 /// sampled covariance (the better answer).
 template <class Pose>
 std::string describe_first_order_test(const atnet::FirstOrderTest<Pose>& t);
-/// A "first_order_test" key: {passed failures coverage{50 90 95 99} mean_nees ks_distance
-/// variance_ratio sampled_covariance}.
-template <class Pose>
-void json_first_order_test(Json& j, const atnet::FirstOrderTest<Pose>& t);
 
 }  // namespace atnet::cli

@@ -48,5 +48,6 @@
 #include <atnet/io/network_io.hpp>
 
 #include <atnet/tasks/answer_json.hpp>
+#include <atnet/tasks/study_json.hpp>
 #include <atnet/tasks/solve_file.hpp>
 #include <atnet/tasks/solve_request.hpp>
