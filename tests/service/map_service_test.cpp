@@ -160,6 +160,19 @@ TEST(MapService, EveryMethodAnswersATreeByCompounding) {
     // (the unscented transform is not first order: its mean and covariance differ at second order)
     expect_at(a, want, std::string(method) == "unscented" ? 2e-3 : 1e-10, method);
   }
+  // The reducer's whole answer, and the compared methods (every row's answer compounding).
+  const json red = body_of(svc->handle(get("/maps/chain/reduce", {{"from", "W"}, {"to", "R3"}})));
+  expect_at(red, want, 1e-10, "reduce endpoint");
+  EXPECT_EQ(red["kind"], "series-parallel");
+  const json cmp = body_of(svc->handle(get("/maps/chain/compare", {{"from", "W"}, {"to", "R3"}, {"samples", "50"}})));
+  ASSERT_TRUE(cmp.contains("methods")) << cmp.dump();
+  int rows = 0;
+  for (const auto& m : cmp["methods"]) {
+    if (!m.contains("mean") || m["method"] == "monte carlo") continue;
+    expect_at(m, want, 1e-8, m["method"].get<std::string>());
+    ++rows;
+  }
+  EXPECT_GE(rows, 3);
   // Many pairs in one request, in the order asked; the reverse pair is the reversal.
   const Reply r = svc->handle(post("/maps/chain/relative", R"([["W","R3"],["R3","W"],["R1","R2"]])"));
   ASSERT_EQ(r.status, 200) << r.body;
@@ -300,6 +313,13 @@ TEST(MapService, BadRequestsAreRefusedAndChangeNothing) {
       {get("/maps/chain/relative", {{"from", "W"}, {"to", "R1"}, {"method", "magic"}}), 400, "method"},
       {get("/maps/chain/relative", {{"from", "W"}, {"to", "R1"}, {"confidence", "2"}}), 400, "confidence"},
       {get("/maps/nothere/relative", {{"from", "W"}, {"to", "R1"}}), 404, "no map named"},
+      {get("/maps/chain/reduce", {{"from", "W"}}), 400, "reduce needs from=FRAME and to=FRAME"},
+      {get("/maps/chain/reduce", {{"from", "W"}, {"to", "R1"}, {"strategy", "guess"}}), 400, "strategy"},
+      {get("/maps/chain/reduce", {{"from", "W"}, {"to", "Q"}}), 404, "no frame named 'Q'"},
+      {get("/maps/chain/compare", {{"from", "W"}, {"to", "R1"}, {"samples", "1e9"}}), 400, "samples"},
+      {get("/maps/chain/compare", {{"from", "W"}, {"to", "R1"}, {"seconds", "600"}}), 400, "seconds"},
+      {get("/maps/chain/compare", {{"from", "W"}, {"to", "R1"}, {"seed", "-1"}}), 400, "seed"},
+      {post("/maps/chain/compare", ""), 405, "GET"},
       {get("/maps/chain/ats"), 405, "POST"},
       {post("/maps", ""), 405, "GET"},
       {get("/nowhere"), 404, "no such path"},

@@ -158,9 +158,31 @@ def test_answers_are_the_command_lines(scratch):
         status, text = s.request("POST", "/maps/manhattan400/relative", pairs)
         assert status == 200, text
         assert text == cli("query", path, "--pairs", pairs_file, "--json")
+        # the reducer's whole answer, as reduce gives it
+        status, text = s.request("GET", "/maps/manhattan400/reduce?from=0&to=399&strategy=auto")
+        assert status == 200, text
+        assert json.loads(text) == json.loads(cli("reduce", path, "0", "399", "--json"))
         frames = s.get("/maps/manhattan400/frames")
         solved = json.loads(cli("solve", path, "--covariances", "--json"))
         assert frames == solved["marginals"]
+    finally:
+        s.stop()
+
+
+def test_reduce_and_compare_are_the_command_lines(scratch):
+    fig3 = os.path.join(DATA, "fig3.atn")
+    s = Server(fig3)
+    try:
+        for a, b in (("w", "u"), ("t", "v")):
+            assert s.get("/maps/fig3/reduce?from=%s&to=%s&steps=1" % (a, b)) == \
+                json.loads(cli("reduce", fig3, a, b, "--verbose", "--json"))
+            served = s.get("/maps/fig3/compare?from=%s&to=%s&samples=300&seed=7" % (a, b))
+            want = json.loads(cli("compare", fig3, a, b, "--samples", "300", "--seed", "7", "--json"))
+            for row in served["methods"] + want["methods"]:
+                if row["method"] == "monte carlo":  # (its running time, and the note saying it)
+                    row.pop("seconds")
+                    row["note"] = re.sub(r" in [0-9.e-]+ s", "", row["note"])
+            assert served == want
     finally:
         s.stop()
 

@@ -1,6 +1,7 @@
 #include "atnet/service/map_service.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -195,27 +196,71 @@ Reply MapService::Impl::route(const Request& r) {
   const std::string& what = parts[2];
   if (post && !options.token.empty() && r.token != options.token)
     return error_reply(401, "writes need the service's token (Authorization: Bearer TOKEN)");
+  // degrees= and confidence=, as the command line's --degrees and --confidence
+  tasks::PrintOptions print;
+  if (auto d = param(r, "degrees")) {
+    if (*d != "0" && *d != "1" && *d != "true" && *d != "false")
+      return error_reply(400, "degrees must be 1 or 0 (true or false), not '" + *d + "'");
+    print.degrees = *d == "1" || *d == "true";
+  }
+  if (auto c = param(r, "confidence")) {
+    auto v = graph::parse_number_option("confidence", *c);
+    if (!v || !(*v > 0.0 && *v < 1.0))
+      return error_reply(400, "confidence must be a number in (0, 1), not '" + *c + "'");
+    print.confidence = *v;
+  }
+  auto pair_of = [&](detail::FramePairs& pairs) -> std::optional<Reply> {
+    auto from = param(r, "from"), to = param(r, "to");
+    if (!from || !to) return error_reply(400, what + " needs from=FRAME and to=FRAME");
+    pairs.push_back({*from, *to});
+    return std::nullopt;
+  };
+  if (what == "reduce") {
+    if (auto e = only(get, "GET")) return *e;
+    detail::FramePairs pairs;
+    if (auto e = pair_of(pairs)) return *e;
+    auto strategy = graph::parse_option<graph::ReduceStrategy>("strategy", param(r, "strategy").value_or("auto"));
+    if (!strategy) return error_reply(400, strategy.error().message);
+    const auto steps = param(r, "steps").value_or("0");
+    if (steps != "0" && steps != "1") return error_reply(400, "steps must be 1 or 0, not '" + steps + "'");
+    return map->reduce(pairs[0].first, pairs[0].second, *strategy, steps == "1", print);
+  }
+  if (what == "compare") {
+    if (auto e = only(get, "GET")) return *e;
+    detail::FramePairs pairs;
+    if (auto e = pair_of(pairs)) return *e;
+    // The Monte Carlo row: as compare's default (2000 draws or 3 s), within limits a service
+    // keeps (100000 draws, 60 s).
+    std::size_t samples = 2000;
+    double seconds = 3.0;
+    std::uint64_t seed = 1;
+    if (auto t = param(r, "samples")) {
+      auto v = graph::parse_number_option("samples", *t);
+      if (!v || !(*v >= 0 && *v <= 100000) || *v != std::floor(*v))
+        return error_reply(400, "samples must be a whole number from 0 to 100000, not '" + *t + "'");
+      samples = static_cast<std::size_t>(*v);
+    }
+    if (auto t = param(r, "seconds")) {
+      auto v = graph::parse_number_option("seconds", *t);
+      if (!v || !(*v > 0 && *v <= 60))
+        return error_reply(400, "seconds must be a number in (0, 60], not '" + *t + "'");
+      seconds = *v;
+    }
+    if (auto t = param(r, "seed")) {
+      auto v = graph::parse_number_option("seed", *t);
+      if (!v || !(*v >= 0 && *v < 9e15) || *v != std::floor(*v))
+        return error_reply(400, "seed must be a non-negative whole number, not '" + *t + "'");
+      seed = static_cast<std::uint64_t>(*v);
+    }
+    return map->compare(pairs[0].first, pairs[0].second, samples, seconds, seed, print);
+  }
   if (what == "relative") {
     if (auto e = only(get || post, "GET or POST")) return *e;
-    tasks::PrintOptions print;
-    if (auto d = param(r, "degrees")) {
-      if (*d != "0" && *d != "1" && *d != "true" && *d != "false")
-        return error_reply(400, "degrees must be 1 or 0 (true or false), not '" + *d + "'");
-      print.degrees = *d == "1" || *d == "true";
-    }
-    if (auto c = param(r, "confidence")) {
-      auto v = graph::parse_number_option("confidence", *c);
-      if (!v || !(*v > 0.0 && *v < 1.0))
-        return error_reply(400, "confidence must be a number in (0, 1), not '" + *c + "'");
-      print.confidence = *v;
-    }
     auto method = graph::parse_option<graph::QueryMethod>("method", param(r, "method").value_or("global"));
     if (!method) return error_reply(400, method.error().message);
     detail::FramePairs pairs;
     if (get) {
-      auto from = param(r, "from"), to = param(r, "to");
-      if (!from || !to) return error_reply(400, "relative needs from=FRAME and to=FRAME");
-      pairs.push_back({*from, *to});
+      if (auto e = pair_of(pairs)) return *e;
       return map->relative(pairs, false, *method, print);
     }
     auto body = parse_body(r.body);

@@ -7,11 +7,13 @@
 
 #include "at_record.hpp"
 #include "atnet/graph/batch/outliers.hpp"
+#include "atnet/graph/compare.hpp"
 #include "atnet/graph/query.hpp"
 #include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/graph/uncertainty/marginals.hpp"
 #include "atnet/graph/uncertainty/trust.hpp"
 #include "atnet/tasks/solve_file.hpp"
+#include "atnet/tasks/study_json.hpp"
 #include "atnet/top_view.hpp"
 #include "reply.hpp"
 
@@ -52,6 +54,10 @@ class ServedMap final : public AnyMap {
   Reply relative(const FramePairs& pairs, bool as_list, QueryMethod method,
                  const tasks::PrintOptions& print) const override;
   Reply frames() const override;
+  Reply reduce(const std::string& from, const std::string& to, graph::ReduceStrategy strategy,
+               bool steps, const tasks::PrintOptions& print) const override;
+  Reply compare(const std::string& from, const std::string& to, std::size_t samples, double seconds,
+                std::uint64_t seed, const tasks::PrintOptions& print) const override;
   Reply add(const nlohmann::json& body) override;
   Reply solve() const override;
   Reply view() const override;
@@ -397,6 +403,52 @@ Reply ServedMap<Pose>::relative(const FramePairs& pairs, bool as_list, QueryMeth
                              warnings[k], print, nullptr, outliers_ ? &*outliers_ : nullptr);
   }
   if (as_list) j.end_array();
+  return json_reply(j.str());
+}
+
+template <class Pose>
+Reply ServedMap<Pose>::reduce(const std::string& from, const std::string& to,
+                              graph::ReduceStrategy strategy, bool steps,
+                              const tasks::PrintOptions& print) const {
+  auto snap = current();
+  const auto& net = snap->network;
+  const auto a = net.find_frame(from), b = net.find_frame(to);
+  if (!a || !b) return error_reply(404, file_ + " has no frame named '" + (a ? to : from) + "'");
+  graph::ReduceOptions ro;
+  ro.strategy = strategy;
+  ro.record_steps = steps;
+  auto r = graph::reduce(net, *a, *b, ro);
+  if (!r) return error_reply(422, file_ + ": " + r.error().message);
+  const auto warnings = graph::answer_warnings(r->at, to + " relative to " + from, trust_);
+  io::Json j;
+  tasks::json_reduce_answer(j, file_, from, to, r.value(), warnings, print, strategy, false, steps);
+  return json_reply(j.str());
+}
+
+template <class Pose>
+Reply ServedMap<Pose>::compare(const std::string& from, const std::string& to, std::size_t samples,
+                               double seconds, std::uint64_t seed,
+                               const tasks::PrintOptions& print) const {
+  auto snap = current();
+  const auto& net = snap->network;
+  const auto a = net.find_frame(from), b = net.find_frame(to);
+  if (!a || !b) return error_reply(404, file_ + " has no frame named '" + (a ? to : from) + "'");
+  auto eo = tasks::estimate_options(net, options_.solve);
+  if (!eo) return error_reply(422, file_ + ": " + eo.error().message);
+  graph::CompareOptions<Pose> co;
+  co.estimate = eo.value();
+  co.recursive = options_.solve.recursive;
+  co.trust = trust_;
+  co.solve = [this](const graph::Network<Pose>& n, const graph::EstimateOptions&) {
+    return tasks::solve(n, options_.solve);
+  };
+  co.monte_carlo.max_draws = samples;
+  co.monte_carlo.seconds = seconds;
+  co.monte_carlo.seed = seed;
+  auto study = graph::compare(net, *a, *b, co);
+  if (!study) return error_reply(422, file_ + ": " + study.error().message);
+  io::Json j;
+  tasks::json_comparison(j, file_, from, to, study.value(), print, outliers_ ? &*outliers_ : nullptr);
   return json_reply(j.str());
 }
 

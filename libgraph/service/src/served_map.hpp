@@ -14,6 +14,7 @@
 #include "atnet/graph/options.hpp"
 #include "atnet/service/journal.hpp"
 #include "atnet/service/map_service.hpp"
+#include "atnet/graph/reduce/reduce.hpp"
 #include "atnet/tasks/answer_json.hpp"
 
 namespace atnet::service::detail {
@@ -29,6 +30,13 @@ class AnyMap {
   virtual Reply relative(const FramePairs& pairs, bool as_list, graph::QueryMethod method,
                          const tasks::PrintOptions& print) const = 0;
   virtual Reply frames() const = 0;
+  /// The reducer's AT of `to` relative to `from`, as `atnet reduce FILE FROM TO --json`.
+  virtual Reply reduce(const std::string& from, const std::string& to, graph::ReduceStrategy strategy,
+                       bool steps, const tasks::PrintOptions& print) const = 0;
+  /// The methods compared for the pair, as `atnet compare FILE FROM TO --json` (a Monte Carlo
+  /// run of at most `samples` draws and `seconds`).
+  virtual Reply compare(const std::string& from, const std::string& to, std::size_t samples,
+                        double seconds, std::uint64_t seed, const tasks::PrintOptions& print) const = 0;
   /// An AT (an object) or several (a list), added in order.
   virtual Reply add(const nlohmann::json& body) = 0;
   virtual Reply solve() const = 0;

@@ -22,6 +22,10 @@
 ///                                               the object `atnet query FILE A B --json` prints
 ///     POST /maps/NAME/relative   [[A,B], …]     the list `query --pairs` prints
 ///     GET  /maps/NAME/frames                    every frame's pose and marginal covariance
+///     GET  /maps/NAME/reduce?from=A&to=B[&strategy=S][&steps=1]
+///                                               the object `atnet reduce FILE A B --json` prints
+///     GET  /maps/NAME/compare?from=A&to=B[&samples=N][&seconds=S][&seed=K]
+///                                               the object `atnet compare FILE A B --json` prints
 ///     POST /maps/NAME/ats        {name from to mean covariance [gate]} or a list of them
 ///                                               each one's step (motion, measurement, sensing:
 ///                                               applied, d2, threshold)
