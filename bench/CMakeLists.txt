@@ -37,3 +37,10 @@ target_compile_definitions(scale_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_
 add_executable(outlier_bench outlier_bench.cpp)
 target_link_libraries(outlier_bench PRIVATE atnet::graph_io bench_child_process)
 target_compile_definitions(outlier_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+
+# The map service (atnet serve) under 16 concurrent clients, against one atnet query process per
+# pair; adding ATs to a served map against the recursive estimator's own step.
+add_executable(serve_bench serve_bench.cpp)
+target_link_libraries(serve_bench PRIVATE atnet::graph_io bench_child_process PkgConfig::CPPHTTPLIB Threads::Threads)
+target_compile_definitions(serve_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  ATNET_BINARY="$<TARGET_FILE:atnet>")

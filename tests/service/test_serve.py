@@ -342,6 +342,15 @@ def test_bad_starts_are_refused_with_the_reason(scratch):
     out = subprocess.run([CLI, "serve", os.path.join(DATA, "manhattan400.g2o"), "--port", "99999"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "--port" in out.stderr
+    # a port in use is refused, not shared
+    s = Server(os.path.join(DATA, "fig3.atn"))
+    try:
+        port = s.url.rsplit(":", 1)[1]
+        out = subprocess.run([CLI, "serve", os.path.join(DATA, "fig3.atn"), "--port", port],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 1 and "in use" in out.stderr
+    finally:
+        s.stop()
     a = os.path.join(scratch, "a")
     os.makedirs(a)
     for d in (scratch, a):

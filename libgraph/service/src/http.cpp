@@ -2,7 +2,10 @@
 
 #include <httplib.h>
 
+#include <sys/socket.h>
+
 #include <algorithm>
+#include <memory>
 
 namespace atnet::service {
 
@@ -47,6 +50,21 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service
   impl->server.Patch(all, answer);
   impl->server.Options(all, answer);
   impl->server.set_payload_max_length(service.max_body());
+  // Replies go out at once: with Nagle's algorithm a small reply waited for the client's delayed
+  // acknowledgement, 40 ms a request (measured: bench/serve_bench).
+  impl->server.set_tcp_nodelay(true);
+  // A connection serves many requests (the library's default closed it after 5, and clients
+  // reconnected all the time).
+  impl->server.set_keep_alive_max_count(100000);
+  // The listening socket: SO_REUSEADDR only (the library's default also set SO_REUSEPORT, so a
+  // second service on a port in use started and shared it silently), kept to widen its backlog
+  // below.
+  auto listening = std::make_shared<int>(-1);
+  impl->server.set_socket_options([listening](socket_t sock) {
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    *listening = sock;
+  });
   // httplib's own refusals (a body past the limit, a malformed request line) in the service's
   // form.
   impl->server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
@@ -64,6 +82,9 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service
                    " (in use, or not an address of this machine)"};
     impl->port = options.port;
   }
+  // The library listens with a backlog of 5: 16 clients connecting at once lost SYNs and waited
+  // a second for their retransmission. Listening again on a listening socket sets its backlog.
+  if (*listening >= 0) ::listen(*listening, 1024);
   return std::unique_ptr<HttpServer>(new HttpServer(std::move(impl)));
 }
 
