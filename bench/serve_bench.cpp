@@ -235,7 +235,7 @@ struct Row {
   int frames = 0, ats = 0;
   double ready_s = 0;
   Load single, batched;
-  double process_s = 0, process_pairs_per_s = 0;
+  double process_s = 0, process_pairs_per_s = 0, process_peak_mb = 0;
   Adding served, journaled, in_process;
   double rss_mb = 0, peak_mb = 0;
   std::string skipped;
@@ -317,7 +317,7 @@ int main(int argc, char** argv) {
     }
     std::visit([&](const auto& l) { row.in_process = recursive_steps(l.network, names.back(), additions); }, *loaded);
     std::fprintf(stderr, "serve_bench: %s: %d processes of atnet query\n", log.c_str(), processes);
-    std::vector<double> times;
+    std::vector<double> times, peaks;
     for (int k = 0; k < processes; ++k) {
       const auto r = atnet::bench::run({atnet, "query", path, pairs[k].first, pairs[k].second, "--json"});
       if (r.status != 0) {
@@ -325,9 +325,11 @@ int main(int argc, char** argv) {
         return 1;
       }
       times.push_back(r.seconds);
+      peaks.push_back(r.peak_kb / 1024.0);
     }
     row.process_s = atnet::bench::median(times);
     row.process_pairs_per_s = 2.0 / row.process_s;
+    row.process_peak_mb = atnet::bench::median(peaks);
     rows.push_back(row);
   }
   if (json) {
@@ -337,12 +339,12 @@ int main(int argc, char** argv) {
       std::printf("%s{\"log\":\"%s\",\"frames\":%d,\"ats\":%d,\"ready_s\":%.4f,"
                   "\"get\":{\"pairs_per_s\":%.1f,\"p50_ms\":%.4f,\"p99_ms\":%.4f,\"max_ms\":%.4f,\"failures\":%d},"
                   "\"post50\":{\"pairs_per_s\":%.1f,\"p50_ms\":%.4f,\"p99_ms\":%.4f,\"failures\":%d},"
-                  "\"process\":{\"seconds\":%.4f,\"pairs_per_s\":%.2f},"
+                  "\"process\":{\"seconds\":%.4f,\"pairs_per_s\":%.2f,\"peak_mb\":%.1f},"
                   "\"add\":{\"p50_ms\":%.4f,\"p99_ms\":%.4f,\"max_ms\":%.4f},\"add_journaled\":{\"p50_ms\":%.4f,\"p99_ms\":%.4f,\"max_ms\":%.4f},"
                   "\"step_in_process\":{\"p50_ms\":%.4f,\"p99_ms\":%.4f,\"max_ms\":%.4f},\"rss_mb\":%.1f,\"peak_mb\":%.1f}",
                   k ? "," : "", r.log.c_str(), r.frames, r.ats, r.ready_s, r.single.pairs_per_s, r.single.p50_ms,
                   r.single.p99_ms, r.single.max_ms, r.single.failures, r.batched.pairs_per_s, r.batched.p50_ms,
-                  r.batched.p99_ms, r.batched.failures, r.process_s, r.process_pairs_per_s, r.served.p50_ms,
+                  r.batched.p99_ms, r.batched.failures, r.process_s, r.process_pairs_per_s, r.process_peak_mb, r.served.p50_ms,
                   r.served.p99_ms, r.served.max_ms, r.journaled.p50_ms, r.journaled.p99_ms, r.journaled.max_ms,
                   r.in_process.p50_ms, r.in_process.p99_ms, r.in_process.max_ms, r.rss_mb, r.peak_mb);
     }
@@ -360,12 +362,13 @@ int main(int argc, char** argv) {
                 r.single.pairs_per_s / r.process_pairs_per_s, r.batched.pairs_per_s / r.process_pairs_per_s);
   }
   std::printf("\nadding an AT (a motion from the newest frame), %d in a row, ms:\n\n", additions);
-  std::printf("| log | served p50 | p99 | max | journaled (fdatasync) p50 | p99 | max | in-process step p50 | p99 | max | served memory: RSS MB | peak MB |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| log | served p50 | p99 | max | journaled (fdatasync) p50 | p99 | max | in-process step p50 | p99 | max | served memory: RSS MB | peak MB | one query process: peak MB |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& r : rows) {
-    std::printf("| %s | %.3f | %.3f | %.2f | %.3f | %.3f | %.2f | %.3f | %.3f | %.2f | %.1f | %.1f |\n", r.log.c_str(),
+    std::printf("| %s | %.3f | %.3f | %.2f | %.3f | %.3f | %.2f | %.3f | %.3f | %.2f | %.1f | %.1f | %.1f |\n", r.log.c_str(),
                 r.served.p50_ms, r.served.p99_ms, r.served.max_ms, r.journaled.p50_ms, r.journaled.p99_ms,
-                r.journaled.max_ms, r.in_process.p50_ms, r.in_process.p99_ms, r.in_process.max_ms, r.rss_mb, r.peak_mb);
+                r.journaled.max_ms, r.in_process.p50_ms, r.in_process.p99_ms, r.in_process.max_ms, r.rss_mb, r.peak_mb,
+                r.process_peak_mb);
   }
   for (const auto& r : rows) {
     if (r.single.failures || r.batched.failures || r.served.failures || r.journaled.failures)
