@@ -53,7 +53,7 @@ const char* kServeHelp =
     "                                       mean: x y θ (radians) or x y z qx qy qz qw;\n"
     "                                       covariance: rows, as --json prints them; \"gate\":\n"
     "                                       false takes an AT between known frames ungated\n"
-    "  POST /maps/NAME/solve                re-solve now: {frames ats version iterations\n"
+    "  POST /maps/NAME/solve                re-solve now (curl -d '' URL): {frames ats version iterations\n"
     "                                       chi2_initial chi2_final converged ... seconds}\n"
     "  GET  /maps/NAME/view                 what the viewer draws\n"
     "  GET  /                               the viewer\n"

@@ -69,8 +69,11 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service
   // form.
   impl->server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
     if (!res.body.empty()) return;
-    std::string msg = res.status == 413 ? "the body is larger than the service takes"
-                                        : "the request was refused (HTTP " + std::to_string(res.status) + ")";
+    std::string msg =
+        res.status == 413 ? "the body is larger than the service takes (--max-body)"
+        : res.status == 400
+            ? "a malformed HTTP request (a POST needs a Content-Length: curl -d '' sends an empty body)"
+            : "the request was refused (HTTP " + std::to_string(res.status) + ")";
     res.set_content("{\"error\":\"" + msg + "\"}", "application/json");
   });
   if (options.port == 0) {

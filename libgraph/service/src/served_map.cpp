@@ -72,7 +72,7 @@ class ServedMap final : public AnyMap {
   Expected<Applied> apply(AtRecord<Pose>& r);
   // The map's snapshot of the current version, solving it first when it is stale (one solve at
   // a time; readers of a fresh snapshot never wait for it).
-  std::shared_ptr<const Snapshot<Pose>> current() const;
+  std::shared_ptr<const Snapshot<Pose>> current(bool fresh = false) const;
   std::shared_ptr<const Snapshot<Pose>> make_snapshot(long version, graph::Network<Pose> net) const;
   long version() const {
     std::lock_guard lock(live_);
@@ -131,14 +131,14 @@ std::shared_ptr<const Snapshot<Pose>> ServedMap<Pose>::make_snapshot(long versio
 }
 
 template <class Pose>
-std::shared_ptr<const Snapshot<Pose>> ServedMap<Pose>::current() const {
+std::shared_ptr<const Snapshot<Pose>> ServedMap<Pose>::current(bool fresh) const {
   const long want = version();
-  {
+  if (!fresh) {
     std::lock_guard lock(snapshot_);
     if (snap_ && snap_->version == want) return snap_;
   }
   std::lock_guard solving(solving_);
-  {
+  if (!fresh) {
     std::lock_guard lock(snapshot_);
     if (snap_ && snap_->version >= want) return snap_;  // solved while this one waited
   }
@@ -465,7 +465,7 @@ Reply ServedMap<Pose>::frames() const {
 
 template <class Pose>
 Reply ServedMap<Pose>::solve() const {
-  auto snap = current();
+  auto snap = current(true);  // (solved now, whether or not the map changed)
   if (!snap->failure.empty()) return error_reply(422, file_ + ": " + snap->failure);
   const auto& e = *snap->estimate;
   io::Json j;
