@@ -273,6 +273,92 @@ TEST(MapService, ASensingPassesTheGateOrChangesNothing) {
   EXPECT_EQ(un["applied"], true);
 }
 
+// Several sensings of one relation in one request go through the gate together (Section 6.2):
+// each gated alone, those that pass merged; a glitch beside good ones is rejected alone, and the
+// good ones land as the batch optimum of the network with them; the group survives a reopen.
+TEST(MapService, SensingsOfOneRelationAreGatedEachThenMerged) {
+  Scratch s;
+  atnet::test::SyntheticOptions so;
+  so.frames = 40, so.loop_closures = 8;
+  auto syn = atnet::test::synthetic_network<Pose2>(so);
+  const std::string file = s.write("walk.g2o", file_of(syn.network, atnet::io::Format::kG2o));
+  ServiceOptions o;
+  o.state_dir = (s.dir / "state").string();
+  const AT2 good1{atnet::between(syn.truth[39], syn.truth[3]), cov3(0.03, 0.03, 0.01, 0.1)};
+  const AT2 good2{atnet::compose(good1.mean, Pose2(0.01, -0.01, 0.002)), cov3(0.04, 0.03, 0.012, 0.0)};
+  const AT2 glitch{atnet::compose(good1.mean, Pose2(6.0, -4.0, 1.0)), cov3(0.03, 0.03, 0.01, 0.0)};
+  std::string answer;
+  {
+    auto svc = open({file}, o);
+    ASSERT_TRUE(svc);
+    const json r = body_of(svc->handle(post("/maps/walk/ats", "[" + at_json("g1", "39", "3", good1) + "," +
+                                                             at_json("bad", "39", "3", glitch) + "," +
+                                                             at_json("g2", "39", "3", good2) + "]")));
+    ASSERT_TRUE(r.is_array()) << r.dump();
+    ASSERT_EQ(r.size(), 3u);
+    EXPECT_EQ(r[0]["applied"], true) << r.dump();
+    EXPECT_EQ(r[1]["applied"], false);
+    EXPECT_GT(r[1]["d2"].get<double>(), r[1]["threshold"].get<double>());
+    EXPECT_EQ(r[2]["applied"], true);
+    EXPECT_EQ(r[0]["merged"], 2);
+    EXPECT_EQ(r[2]["version"], 2);
+    auto net = syn.network;
+    ASSERT_TRUE(net.add_at("g1", 39, 3, good1));
+    ASSERT_TRUE(net.add_at("g2", 39, 3, good2));
+    auto e = atnet::graph::estimate(net);
+    ASSERT_TRUE(e);
+    auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
+    ASSERT_TRUE(m);
+    const Reply g = svc->handle(get("/maps/walk/relative", {{"from", "3"}, {"to", "39"}}));
+    expect_at(body_of(g), m->relative(3, 39).value(), 1e-7, "after the merged pair");
+    answer = g.body;
+  }
+  auto svc = open({file}, o);
+  ASSERT_TRUE(svc);
+  EXPECT_EQ(svc->handle(get("/maps/walk/relative", {{"from", "3"}, {"to", "39"}})).body, answer);
+}
+
+// A range-bearing sensing (Appendix B) through the recursive estimator's gate: the true range
+// and bearing is taken and narrows the recursive answer; a wrong one is rejected; one from a
+// frame not in the map, or of the wrong size, is refused.
+TEST(MapService, RangeBearingSensingsGoThroughTheGate) {
+  Scratch s;
+  atnet::test::SyntheticOptions so;
+  so.frames = 30, so.loop_closures = 0;
+  auto syn = atnet::test::synthetic_network<Pose2>(so);
+  auto svc = open({s.write("walk.g2o", file_of(syn.network, atnet::io::Format::kG2o))});
+  ASSERT_TRUE(svc);
+  const auto rel = [&] {
+    return body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "29"}, {"method", "recursive"}})));
+  };
+  const json before = rel();
+  const Eigen::Vector2d p = atnet::between(syn.truth[29], syn.truth[0]).translation();
+  const double range = p.norm(), bearing = std::atan2(p.y(), p.x());
+  auto sensing = [&](double r, double b, const char* name) {
+    return "{\"name\":\"" + std::string(name) + "\",\"from\":\"29\",\"to\":\"0\",\"range_bearing\":[" +
+           std::to_string(r) + "," + std::to_string(b) + "],\"covariance\":[[0.0004,0],[0,0.0001]]}";
+  };
+  const json wrong = body_of(svc->handle(post("/maps/walk/ats", sensing(range + 5.0, bearing + 1.0, "far"))));
+  EXPECT_EQ(wrong["kind"], "range-bearing sensing");
+  EXPECT_EQ(wrong["applied"], false) << wrong.dump();
+  const json right = body_of(svc->handle(post("/maps/walk/ats", sensing(range, bearing, "near"))));
+  EXPECT_EQ(right["applied"], true) << right.dump();
+  const json after = rel();
+  const double narrowed = cov_of(after).topLeftCorner(2, 2).trace(), was = cov_of(before).topLeftCorner(2, 2).trace();
+  EXPECT_LT(narrowed, 0.5 * was);
+  // the batch estimator does not use it, and says so
+  const json g = body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "29"}})));
+  bool said = false;
+  for (const auto& w : g["warnings"]) said |= w.get<std::string>().find("range-bearing") != std::string::npos;
+  EXPECT_TRUE(said) << g["warnings"].dump();
+  EXPECT_EQ(svc->handle(post("/maps/walk/ats", "{\"from\":\"29\",\"to\":\"new\",\"range_bearing\":[1,0],"
+                                               "\"covariance\":[[1,0],[0,1]]}")).status, 404);
+  EXPECT_EQ(svc->handle(post("/maps/walk/ats", "{\"from\":\"29\",\"to\":\"0\",\"range_bearing\":[1,0,0],"
+                                               "\"covariance\":[[1,0],[0,1]]}")).status, 400);
+  EXPECT_EQ(svc->handle(post("/maps/walk/ats", "{\"from\":\"29\",\"to\":\"0\",\"range_bearing\":[-1,0],"
+                                               "\"covariance\":[[1,0],[0,1]]}")).status, 400);
+}
+
 TEST(MapService, BadRequestsAreRefusedAndChangeNothing) {
   Scratch s;
   Chain c;

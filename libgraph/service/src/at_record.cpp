@@ -40,8 +40,11 @@ Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::stri
   constexpr int m = d == 3 ? 3 : 7;
   if (!j.is_object()) return Error{where + ": an AT is an object {name from to mean covariance}"};
   for (const auto& [k, v] : j.items()) {
-    if (k != "name" && k != "from" && k != "to" && k != "mean" && k != "covariance" && k != "gate")
-      return Error{where + ": unknown key \"" + k + "\" (an AT has name from to mean covariance gate)"};
+    if (k != "name" && k != "from" && k != "to" && k != "mean" && k != "covariance" && k != "gate" &&
+        k != "range_bearing")
+      return Error{where + ": unknown key \"" + k +
+                   "\" (an AT has name from to mean covariance gate; a range-bearing sensing "
+                   "range_bearing instead of mean)"};
   }
   AtRecord<Pose> r;
   auto name = text_field(j, "name", where, false);
@@ -56,8 +59,46 @@ Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::stri
     if (!g->is_boolean()) return Error{where + ": \"gate\" must be true or false"};
     r.gate = g->get<bool>();
   }
+  // (reads a covariance of n rows into C, checked)
+  auto covariance = [&](int n, Eigen::MatrixXd& C) -> Status {
+    auto cov = j.find("covariance");
+    if (cov == j.end()) return Error{where + ": no \"covariance\""};
+    const std::string shape = where + ": \"covariance\" must be " + std::to_string(n) + " rows of " +
+                              std::to_string(n) + " numbers";
+    if (!cov->is_array() || cov->size() != static_cast<std::size_t>(n)) return Error{shape};
+    C.resize(n, n);
+    for (int a = 0; a < n; ++a) {
+      const auto& row = (*cov)[a];
+      if (!row.is_array() || row.size() != static_cast<std::size_t>(n)) return Error{shape};
+      for (int b = 0; b < n; ++b) {
+        auto x = number(row[b], where + ": covariance[" + std::to_string(a) + "][" + std::to_string(b) + "]");
+        if (!x) return Error{x.error().message};
+        C(a, b) = *x;
+      }
+    }
+    if (Status s = check_positive_definite(C); !s) return Error{where + ": covariance: " + s.message()};
+    return {};
+  };
+  if (auto z = j.find("range_bearing"); z != j.end()) {
+    constexpr int p = d == 3 ? 2 : 3;
+    if (j.contains("mean")) return Error{where + ": a range-bearing sensing has no \"mean\""};
+    if (!z->is_array() || z->size() != p) {
+      return Error{where + ": \"range_bearing\" must be a list of " + std::to_string(p) + " numbers (" +
+                   (d == 3 ? "range, bearing" : "range, azimuth, elevation") + "; radians)"};
+    }
+    r.polar = true;
+    r.z.resize(p);
+    for (int k = 0; k < p; ++k) {
+      auto x = number((*z)[k], where + ": range_bearing[" + std::to_string(k) + "]");
+      if (!x) return x.error();
+      r.z(k) = *x;
+    }
+    if (!(r.z(0) > 0)) return Error{where + ": the range must be positive"};
+    if (Status s = covariance(p, r.z_cov); !s) return Error{s.message()};
+    return r;
+  }
   auto mean = j.find("mean");
-  if (mean == j.end()) return Error{where + ": no \"mean\""};
+  if (mean == j.end()) return Error{where + ": no \"mean\" (nor \"range_bearing\")"};
   if (!mean->is_array() || mean->size() != m) {
     return Error{where + ": \"mean\" must be a list of " + std::to_string(m) + " numbers (" +
                  (d == 3 ? "x y theta, radians" : "x y z qx qy qz qw") + ")"};
@@ -78,22 +119,8 @@ Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::stri
     }
     r.at.mean = Pose(Eigen::Vector3d(v[0], v[1], v[2]), q);
   }
-  auto cov = j.find("covariance");
-  if (cov == j.end()) return Error{where + ": no \"covariance\""};
-  const std::string shape = where + ": \"covariance\" must be " + std::to_string(d) + " rows of " +
-                            std::to_string(d) + " numbers";
-  if (!cov->is_array() || cov->size() != d) return Error{shape};
-  Eigen::MatrixXd C(d, d);
-  for (int a = 0; a < d; ++a) {
-    const auto& row = (*cov)[a];
-    if (!row.is_array() || row.size() != d) return Error{shape};
-    for (int b = 0; b < d; ++b) {
-      auto x = number(row[b], where + ": covariance[" + std::to_string(a) + "][" + std::to_string(b) + "]");
-      if (!x) return x.error();
-      C(a, b) = *x;
-    }
-  }
-  if (Status s = check_positive_definite(C); !s) return Error{where + ": covariance: " + s.message()};
+  Eigen::MatrixXd C;
+  if (Status s = covariance(d, C); !s) return Error{s.message()};
   r.at.cov = C;
   return r;
 }
@@ -102,6 +129,11 @@ template <class Pose>
 std::string at_record_json(const AtRecord<Pose>& r) {
   io::Json j;
   j.begin_object().key("name").value(r.name).key("from").value(r.from).key("to").value(r.to);
+  if (r.polar) {
+    j.key("range_bearing").numbers(std::vector<double>(r.z.data(), r.z.data() + r.z.size()));
+    j.key("covariance").rows(r.z_cov).key("gate").value(r.gate);
+    return j.end_object().str();
+  }
   std::vector<double> mean;
   if constexpr (Pose::kDof == 3) {
     mean = {r.at.mean.x, r.at.mean.y, r.at.mean.theta()};

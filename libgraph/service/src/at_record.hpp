@@ -1,5 +1,6 @@
 // Internal to the map service: an AT as a request (and the journal) gives it,
-// {"name", "from", "to", "mean", "covariance", "gate"}, read with its problems named.
+// {"name", "from", "to", "mean", "covariance", "gate"}, or a range-bearing sensing
+// {"name", "from", "to", "range_bearing", "covariance", "gate"}, read with its problems named.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -18,11 +19,18 @@ struct AtRecord {
   /// Between known frames: through the χ² gate (a sensing) when true, else a measurement taken
   /// as it is.
   bool gate = true;
+  /// A range-bearing sensing of `to`'s origin from `from` (atnet/polar.hpp: range, bearing in
+  /// 2-D; range, azimuth, elevation in 3-D) instead of an AT: `at` unused.
+  bool polar = false;
+  Eigen::VectorXd z;
+  Eigen::MatrixXd z_cov;
 };
 
 /// `where` names the record in messages ("AT 3 of the request"). The mean is x y θ (radians) in
-/// 2-D, x y z qx qy qz qw in 3-D (a unit quaternion, to 1e-6); the covariance a list of rows (3
-/// or 6), finite, symmetric and positive definite.
+/// 2-D, x y z qx qy qz qw in 3-D (a unit quaternion, to 1e-6); range_bearing is range, bearing
+/// (2-D) or range, azimuth, elevation (3-D), radians, with a positive range; the covariance a
+/// list of rows (3 or 6 for an AT, 2 or 3 for a range-bearing sensing), finite, symmetric and
+/// positive definite.
 template <class Pose>
 Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::string& where);
 

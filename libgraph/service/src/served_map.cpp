@@ -63,13 +63,16 @@ class ServedMap final : public AnyMap {
   Reply view() const override;
 
  private:
-  // One record applied to the live map (under live_): its step as JSON, or an Error (the map
-  // unchanged).
+  // A group of records applied to the live map (under live_): one AT, or several gated sensings
+  // of one relation (gated each, merged, gated again); each one's step as JSON, or an Error
+  // (the map unchanged).
   struct Applied {
     bool applied = false;
     std::string json;
   };
-  Expected<Applied> apply(AtRecord<Pose>& r);
+  Expected<std::vector<Applied>> apply(std::vector<AtRecord<Pose>*> group);
+  // The request's records in the groups apply() takes, in order.
+  std::vector<std::vector<std::size_t>> group_records(const std::vector<AtRecord<Pose>>& records) const;
   // The map's snapshot of the current version, solving it first when it is stale (one solve at
   // a time; readers of a fresh snapshot never wait for it).
   std::shared_ptr<const Snapshot<Pose>> current(bool fresh = false) const;
@@ -180,16 +183,25 @@ Status ServedMap<Pose>::start(graph::Network<Pose> network, std::optional<Journa
       const std::string where = journal->journal.path() + ":" + std::to_string(line);
       nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
       if (j.is_discarded()) return Error{where + ": not JSON"};
-      auto r = read_at_record<Pose>(j, where);
-      if (!r) return r.error();
-      auto a = apply(*r);
-      if (!a) return Error{where + ": " + a.error().message};
-      if (!a->applied) {
-        return Error{where + ": the AT '" + r->name +
-                     "' was accepted when it was journaled but its gate now rejects it (the "
-                     "map's file or the gate changed?)"};
+      // (a line is one AT, or the sensings of one relation gated together)
+      std::vector<AtRecord<Pose>> records;
+      for (const auto& item : j.is_array() ? j : nlohmann::json::array({j})) {
+        auto r = read_at_record<Pose>(item, where);
+        if (!r) return r.error();
+        records.push_back(std::move(r).value());
       }
-      ++replayed;
+      std::vector<AtRecord<Pose>*> group;
+      for (auto& r : records) group.push_back(&r);
+      auto a = apply(group);
+      if (!a) return Error{where + ": " + a.error().message};
+      for (std::size_t k = 0; k < a->size(); ++k) {
+        if (!(*a)[k].applied) {
+          return Error{where + ": the AT '" + records[k].name +
+                       "' was accepted when it was journaled but its gate now rejects it (the "
+                       "map's file or the gate changed?)"};
+        }
+      }
+      replayed += static_cast<int>(records.size());
     }
     if (journal->dropped && note) note(journal->journal.path() + ": " + *journal->dropped);
     if (note && replayed)
@@ -209,54 +221,100 @@ Status ServedMap<Pose>::start(graph::Network<Pose> network, std::optional<Journa
 }
 
 template <class Pose>
-Expected<typename ServedMap<Pose>::Applied> ServedMap<Pose>::apply(AtRecord<Pose>& r) {
+Expected<std::vector<typename ServedMap<Pose>::Applied>> ServedMap<Pose>::apply(
+    std::vector<AtRecord<Pose>*> group) {
   auto& rec = *recursive_;
-  const auto a = network_.find_frame(r.from), b = network_.find_frame(r.to);
+  for (auto* r : group) {
+    if (r->name.empty()) {
+      do r->name = "added" + std::to_string(++unnamed_);
+      while (network_.find_at(r->name));
+    } else if (network_.find_at(r->name)) {
+      return Error{"the map already has an AT named '" + r->name + "'"};
+    }
+  }
+  const AtRecord<Pose>& first = *group.front();
+  const auto a = network_.find_frame(first.from), b = network_.find_frame(first.to);
   if (!a && !b) {
-    return Error{"neither '" + r.from + "' nor '" + r.to +
+    return Error{"neither '" + first.from + "' nor '" + first.to +
                  "' is a frame of the map: an AT starts or ends at a known frame"};
   }
-  if (r.name.empty()) {
-    do r.name = "added" + std::to_string(++unnamed_);
-    while (network_.find_at(r.name));
-  } else if (network_.find_at(r.name)) {
-    return Error{"the map already has an AT named '" + r.name + "'"};
+  if (first.polar && !(a && b)) {
+    return Error{"a range-bearing sensing is between frames of the map ('" + (a ? first.to : first.from) +
+                 "' is not one): it fixes a position only, so it cannot bring a frame in"};
   }
-  io::Json j;
-  j.begin_object().key("name").value(r.name).key("from").value(r.from).key("to").value(r.to);
-  bool applied = true;
-  if (a && b && r.gate) {
-    auto ma = graph::map_frame(rec, r.from);
+  std::vector<io::Json> out(group.size());
+  std::vector<bool> applied(group.size(), true);
+  for (std::size_t k = 0; k < group.size(); ++k) {
+    out[k].begin_object().key("name").value(group[k]->name).key("from").value(group[k]->from);
+    out[k].key("to").value(group[k]->to);
+  }
+  const char* sensing_kind = first.polar ? "range-bearing sensing" : "sensing";
+  if (a && b && first.gate) {
+    // Section 6.2: each sensing of the relation gated against the prediction, those that pass
+    // merged, the merge gated again; the map is updated only if it passes.
+    auto ma = graph::map_frame(rec, first.from);
     if (!ma) return ma.error();
-    auto mb = graph::map_frame(rec, r.to);
+    auto mb = graph::map_frame(rec, first.to);
     if (!mb) return mb.error();
-    auto s = rec.sense(*ma, *mb, std::span<const ApproxTransform<Pose>>(&r.at, 1),
-                       options_.solve.recursive.gate_probability);
-    if (!s) return s.error();
-    const GateResult& g = s->merged > 0 ? s->gate : s->each.front();
-    applied = s->applied;
-    j.key("kind").value("sensing").key("applied").value(applied);
-    j.key("d2").value(g.distance_squared).key("threshold").value(g.threshold);
-    if (s->step.relinearisations) j.key("detail").value("re-linearised");
-    if (!applied) {
-      graph::SensingOutcome o;
-      o.name = r.name;
-      o.distance_squared = g.distance_squared, o.threshold = g.threshold;
-      o.note = "";
-      replayed_.sensings.push_back(o);
-      ++rejected_;
+    const double gate = options_.solve.recursive.gate_probability;
+    Expected<graph::SensingReport<Pose>> s = Error{""};
+    if (first.polar) {
+      std::vector<graph::PolarSensing> z;
+      for (auto* r : group) z.push_back({r->z, r->z_cov});
+      s = rec.sense_polar(*ma, *mb, z, gate);
+    } else {
+      std::vector<ApproxTransform<Pose>> z;
+      for (auto* r : group) z.push_back(r->at);
+      s = rec.sense(*ma, *mb, z, gate);
     }
-  } else {
-    auto s = rec.add(r.name, r.from, r.to, r.at);
     if (!s) return s.error();
-    const bool motion = s->kind == graph::StepKind::kMotion;
-    j.key("kind").value(motion ? "motion" : "measurement").key("applied").value(true);
+    for (std::size_t k = 0; k < group.size(); ++k) {
+      const GateResult& g = k < s->each.size() ? s->each[k] : s->gate;
+      applied[k] = s->applied && g.accepted;
+      out[k].key("kind").value(sensing_kind).key("applied").value(applied[k]);
+      out[k].key("d2").value(g.distance_squared).key("threshold").value(g.threshold);
+      if (group.size() > 1) out[k].key("merged").value(s->merged);
+      std::string note;
+      if (g.accepted && !s->applied) {
+        note = s->merged > 1 ? "the sensings of this relation disagree with each other (χ² " +
+                                   io::fmt(s->agreement.distance_squared, 4) + " above " +
+                                   io::fmt(s->agreement.threshold, 4) + "): all rejected"
+                             : "the merged sensing failed its gate";
+      }
+      if (!note.empty()) out[k].key("note").value(note);
+      if (applied[k] && s->step.relinearisations) out[k].key("detail").value("re-linearised");
+      if (!applied[k]) {
+        graph::SensingOutcome o;
+        o.name = group[k]->name;
+        o.polar = first.polar;
+        o.merged = std::max(1, s->merged);
+        o.distance_squared = g.distance_squared, o.threshold = g.threshold;
+        o.note = note;
+        replayed_.sensings.push_back(o);
+        ++rejected_;
+      }
+    }
+  } else if (first.polar) {
+    auto step = rec.add_polar(*graph::map_frame(rec, first.from), *graph::map_frame(rec, first.to),
+                              graph::PolarSensing{first.z, first.z_cov});
+    if (!step) return step.error();
+    out[0].key("kind").value(sensing_kind).key("applied").value(true);
+    out[0].key("detail").value(step->relinearisations ? "ungated; re-linearised" : "ungated");
+  } else {
+    auto step = rec.add(first.name, first.from, first.to, first.at);
+    if (!step) return step.error();
+    const bool motion = step->kind == graph::StepKind::kMotion;
+    out[0].key("kind").value(motion ? "motion" : "measurement").key("applied").value(true);
     std::string detail = motion ? "new frame" : "";
-    if (s->relinearisations) detail += (detail.empty() ? "" : "; ") + std::string("re-linearised");
-    j.key("detail").value(detail);
+    if (step->relinearisations) detail += (detail.empty() ? "" : "; ") + std::string("re-linearised");
+    out[0].key("detail").value(detail);
   }
-  if (applied) {
-    // The batch network: the new frame at the recursive estimate (a start for the next solve).
+  // The batch network: what was applied (a new frame at the recursive estimate, a start for the
+  // next solve; a range-bearing sensing among its polar records, which the batch estimator
+  // does not use and says so).
+  for (std::size_t k = 0; k < group.size(); ++k) {
+    if (!applied[k]) continue;
+    const AtRecord<Pose>& r = *group[k];
     if (!a || !b) {
       const std::string& fresh = a ? r.to : r.from;
       auto mf = graph::map_frame(rec, fresh);
@@ -264,13 +322,53 @@ Expected<typename ServedMap<Pose>::Applied> ServedMap<Pose>::apply(AtRecord<Pose
       auto f = network_.add_frame(fresh, rec.pose(*mf));
       if (!f) return f.error();
     }
-    auto e = network_.add_at(r.name, *network_.find_frame(r.from), *network_.find_frame(r.to), r.at);
-    if (!e) return e.error();
+    const graph::FrameId from = *network_.find_frame(r.from), to = *network_.find_frame(r.to);
+    if (r.polar) {
+      graph::PolarRecord p;
+      p.name = r.name, p.from = from, p.to = to, p.z = r.z, p.cov = r.z_cov;
+      p.after_ats = network_.at_count();
+      network_.polar_sensings().push_back(p);
+    } else {
+      auto e = network_.add_at(r.name, from, to, r.at);
+      if (!e) return e.error();
+    }
     ++version_;
   }
-  j.key("frames").value(network_.frame_count()).key("ats").value(network_.at_count());
-  j.key("version").value(version_);
-  return Applied{applied, j.end_object().str()};
+  std::vector<Applied> done;
+  for (std::size_t k = 0; k < group.size(); ++k) {
+    out[k].key("frames").value(network_.frame_count()).key("ats").value(network_.at_count());
+    out[k].key("version").value(version_);
+    done.push_back({applied[k], out[k].end_object().str()});
+  }
+  return done;
+}
+
+template <class Pose>
+std::vector<std::vector<std::size_t>> ServedMap<Pose>::group_records(
+    const std::vector<AtRecord<Pose>>& records) const {
+  // Consecutive gated sensings of one relation between frames already in the map (or brought in
+  // by the records before them) go through the gate together, as the paper merges them.
+  std::vector<std::vector<std::size_t>> out;
+  std::set<std::string> known;
+  auto is_known = [&](const std::string& f) {
+    return network_.find_frame(f).has_value() || known.count(f) > 0;
+  };
+  bool last_sensing = false;
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    const auto& r = records[k];
+    const bool sensing = r.gate && is_known(r.from) && is_known(r.to);
+    if (sensing && last_sensing) {
+      const auto& prev = records[out.back().back()];
+      if (prev.from == r.from && prev.to == r.to && prev.polar == r.polar) {
+        out.back().push_back(k);
+        continue;
+      }
+    }
+    out.push_back({k});
+    last_sensing = sensing;
+    known.insert(r.from), known.insert(r.to);
+  }
+  return out;
 }
 
 template <class Pose>
@@ -302,29 +400,46 @@ Reply ServedMap<Pose>::add(const nlohmann::json& body) {
         return error_reply(404, where + "neither '" + r.from + "' nor '" + r.to +
                                     "' is a frame of the map: an AT starts or ends at a known frame");
       }
+      if (r.polar && !(known(r.from) && known(r.to))) {
+        return error_reply(404, where + "a range-bearing sensing is between frames of the map ('" +
+                                    (known(r.from) ? r.to : r.from) + "' is not one)");
+      }
       if (!r.name.empty() && (network_.find_at(r.name) || !names.insert(r.name).second))
         return error_reply(400, where + "the map already has an AT named '" + r.name + "'");
       frames.insert(r.from), frames.insert(r.to);
     }
   }
   std::string out = list ? "[" : "";
-  for (std::size_t k = 0; k < records.size(); ++k) {
-    auto a = apply(records[k]);
+  std::size_t done = 0;
+  for (const auto& g : group_records(records)) {
+    std::vector<AtRecord<Pose>*> group;
+    for (std::size_t k : g) group.push_back(&records[k]);
+    auto a = apply(group);
     if (!a) {
-      // (A numerical failure: the estimator put the map back as it was before this AT.)
-      return error_reply(422, (list ? "AT " + std::to_string(k + 1) + " of the request: " : "") +
+      // (A numerical failure: the estimator put the map back as it was before this group.)
+      return error_reply(422, (list ? "AT " + std::to_string(g.front() + 1) + " of the request: " : "") +
                                   a.error().message +
-                                  (k ? "; the " + std::to_string(k) + " before it were added" : ""));
+                                  (done ? "; the " + std::to_string(done) + " before it were taken" : ""));
     }
-    if (a->applied && journal_) {
-      if (Status s = journal_->append(at_record_json(records[k])); !s) {
-        broken_ = "the map's journal cannot be written (" + s.message() +
+    // The journal: the group's accepted ones in one line (replayed together, as they were
+    // gated together).
+    std::vector<std::string> kept;
+    for (std::size_t i = 0; i < g.size(); ++i)
+      if ((*a)[i].applied) kept.push_back(at_record_json(records[g[i]]));
+    if (journal_ && !kept.empty()) {
+      std::string line = kept.size() == 1 ? kept[0] : "[";
+      if (kept.size() > 1) {
+        for (std::size_t i = 0; i < kept.size(); ++i) line += (i ? "," : "") + kept[i];
+        line += "]";
+      }
+      if (Status st = journal_->append(line); !st) {
+        broken_ = "the map's journal cannot be written (" + st.message() +
                   "): no more additions are taken";
-        return error_reply(500, "the AT '" + records[k].name + "' was added but not journaled: " +
+        return error_reply(500, "the AT '" + records[g.front()].name + "' was added but not journaled: " +
                                     broken_);
       }
     }
-    out += (k ? "," : "") + a->json;
+    for (const auto& x : *a) out += (done++ ? "," : "") + x.json;
   }
   if (list) out += "]";
   return json_reply(out);

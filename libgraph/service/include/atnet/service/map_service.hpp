@@ -27,6 +27,9 @@
 ///     GET  /maps/NAME/compare?from=A&to=B[&samples=N][&seconds=S][&seed=K]
 ///                                               the object `atnet compare FILE A B --json` prints
 ///     POST /maps/NAME/ats        {name from to mean covariance [gate]} or a list of them
+///                                               (range_bearing instead of mean: a range-bearing
+///                                               sensing; consecutive sensings of one relation
+///                                               gated each, merged, gated again)
 ///                                               each one's step (motion, measurement, sensing:
 ///                                               applied, d2, threshold)
 ///     POST /maps/NAME/solve                     re-solves now; the solve's summary
