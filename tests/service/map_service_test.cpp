@@ -359,6 +359,45 @@ TEST(MapService, RangeBearingSensingsGoThroughTheGate) {
                                                "\"covariance\":[[1,0],[0,1]]}")).status, 400);
 }
 
+// Served with the solve's --outliers: a planted false loop closure is left out of the map, named
+// in every batch answer (key "outliers", as the command line's) and drawn by the viewer as one.
+TEST(MapService, FalseATsLeftOutAreNamedAndDrawn) {
+  Scratch s;
+  atnet::test::SyntheticOptions so;
+  so.frames = 60, so.loop_closures = 15;
+  auto syn = atnet::test::synthetic_network<Pose2>(so);
+  ASSERT_TRUE(syn.network.add_at("false", 50, 10, AT2{Pose2(8.0, -6.0, 2.0), cov3(0.05, 0.05, 0.02, 0.0)}));
+  ServiceOptions o;
+  o.solve.outliers = true;
+  auto svc = open({s.write("walk.g2o", file_of(syn.network, atnet::io::Format::kG2o))}, o);
+  ASSERT_TRUE(svc);
+  const json a = body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "59"}})));
+  ASSERT_TRUE(a.contains("outliers")) << a.dump();
+  bool named = false;
+  for (const auto& x : a["outliers"]) named |= x["from"] == "50" && x["to"] == "10";
+  EXPECT_TRUE(named) << a["outliers"].dump();
+  const json v = body_of(svc->handle(get("/maps/walk/view")));
+  ASSERT_EQ(v["outliers"].size(), a["outliers"].size());
+  bool drawn = false;
+  for (const auto& x : v["outliers"]) drawn |= x[0] == "50" && x[1] == "10";
+  EXPECT_TRUE(drawn);
+  EXPECT_EQ(v["ats"].size(), syn.network.at_count() - a["outliers"].size()) << "the false ATs are not the map's";
+  // and the answer is that of the network without them (a second solve)
+  atnet::graph::Network<Pose2> net;
+  for (const auto& f : syn.network.frames()) net.add_frame(f.name, f.initial);
+  for (const auto& e : syn.network.ats()) {
+    bool left_out = false;
+    for (const auto& x : a["outliers"])
+      left_out |= x["from"] == syn.network.frame(e.from).name && x["to"] == syn.network.frame(e.to).name;
+    if (!left_out) ASSERT_TRUE(net.add_at(e.name, e.from, e.to, e.at));
+  }
+  auto e = atnet::graph::estimate(net);
+  ASSERT_TRUE(e);
+  auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
+  ASSERT_TRUE(m);
+  expect_at(a, m->relative(0, 59).value(), 1e-6, "without the false ATs");
+}
+
 TEST(MapService, BadRequestsAreRefusedAndChangeNothing) {
   Scratch s;
   Chain c;
