@@ -5,8 +5,11 @@
 // statically for a fast start.
 #include <pthread.h>
 
+#include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <fstream>
 #include <thread>
 
 #include "atnet/service/http.hpp"
@@ -19,7 +22,7 @@ namespace atnet::cli {
 namespace {
 
 const char* kServeHelp =
-    "usage: atnet serve FILE... [--host 127.0.0.1] [--port 8080] [--state DIR] [--token T]\n"
+    "usage: atnet serve FILE... [--host 127.0.0.1] [--port 8080] [--state DIR] [--token-file F]\n"
     "                           [solve options]\n"
     "\n"
     "Keeps each map solved (the batch estimator and its marginals, factored once) and as the\n"
@@ -77,6 +80,8 @@ const char* kServeHelp =
     "                        each on disk before its reply; a restart replays them. A journal\n"
     "                        written over another version of the file is refused\n"
     "  --token T             POST requests need the header 'Authorization: Bearer T'\n"
+    "  --token-file F        the same, the token read from the file's first line (a token on\n"
+    "                        the command line is visible to the machine's other users)\n"
     "  --threads N           requests answered at once (default 16)\n"
     "  --max-body BYTES      the largest request body taken (default 1048576)\n"
     "  --skip-bad            skip bad ATs of the files (each reported) instead of failing\n"
@@ -90,7 +95,7 @@ const char* kServeHelp =
 
 int serve_main(const std::vector<std::string>& argv) {
   Args a(argv, with_solve_flags({"help", "skip-bad", "calibrate"}),
-         with_outlier_options(with_solve_options({"host", "port", "state", "token", "threads", "max-body"})));
+         with_outlier_options(with_solve_options({"host", "port", "state", "token", "token-file", "threads", "max-body"})));
   if (a.flag("help")) return std::fputs(kServeHelp, stdout), kExitOk;
   SolveRequest so;
   std::string err;
@@ -101,6 +106,13 @@ int serve_main(const std::vector<std::string>& argv) {
   opt.skip_bad = a.flag("skip-bad");
   if (auto s = a.option("state")) opt.state_dir = *s;
   opt.token = a.option("token").value_or("");
+  if (auto f = a.option("token-file")) {
+    if (a.option("token")) return usage_error("--token and --token-file: one of them", kServeHelp);
+    std::ifstream in(*f);
+    if (!in || !std::getline(in, opt.token) || opt.token.empty())
+      return usage_error(*f + ": cannot read a token from its first line", kServeHelp);
+    if (!opt.token.empty() && opt.token.back() == '\r') opt.token.pop_back();
+  }
   atnet::service::HttpOptions http;
   http.host = a.option("host").value_or("127.0.0.1");
   auto integer = [&](const char* name, long lo, long hi, long fallback, long& out) {
@@ -123,30 +135,47 @@ int serve_main(const std::vector<std::string>& argv) {
   http.threads = static_cast<int>(threads);
   opt.max_body = static_cast<std::size_t>(max_body);
 
-  // SIGINT and SIGTERM are taken by one thread (sigwait), which stops the server: every other
-  // thread, the server's included, starts with them blocked.
+  // SIGINT and SIGTERM are taken by one thread (sigwait), started first: every other thread,
+  // the server's included, starts with them blocked. Before the server listens nothing has been
+  // acknowledged, so a stop then ends the process at once; after, the server is stopped (and
+  // asked again until it is: a server not yet listening ignores a stop).
   sigset_t stop_signals;
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGINT);
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  std::atomic<atnet::service::HttpServer*> live{nullptr};
+  std::atomic<bool> finished{false};
+  std::thread stopper([&] {
+    int sig = 0;
+    sigwait(&stop_signals, &sig);
+    if (finished) return;
+    atnet::service::HttpServer* s = live.load();
+    if (!s) {
+      say("stopped before serving (nothing was acknowledged)");
+      std::_Exit(128 + sig);
+    }
+    while (!finished) {
+      s->stop();
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  });
+  auto end_stopper = [&] {
+    finished = true;
+    pthread_kill(stopper.native_handle(), SIGTERM);  // (wakes it if it still waits)
+    stopper.join();
+  };
 
   bool usage = false;
   auto service = atnet::service::MapService::open(a.positional(), opt, [](const std::string& n) { say(n); }, &usage);
-  if (!service) return say(service.error().message), usage ? kExitUsage : kExitFailed;
+  if (!service) return end_stopper(), say(service.error().message), usage ? kExitUsage : kExitFailed;
   auto server = atnet::service::HttpServer::bind(**service, http);
-  if (!server) return say(server.error().message), kExitFailed;
+  if (!server) return end_stopper(), say(server.error().message), kExitFailed;
   say("serving " + std::to_string((*service)->names().size()) + " map(s) at http://" + http.host +
       ":" + std::to_string((*server)->bound_port()) + "/");
-  std::thread stopper([&stop_signals, s = server->get()] {
-    int sig = 0;
-    sigwait(&stop_signals, &sig);
-    s->stop();
-  });
+  live = server->get();
   const atnet::Status ran = (*server)->run();
-  // (run() returns on stop(); if it failed on its own, wake the stopper to end it)
-  if (!ran) pthread_kill(stopper.native_handle(), SIGTERM);
-  stopper.join();
+  end_stopper();
   if (!ran) return say(ran.message()), kExitFailed;
   say("stopped");
   return kExitOk;

@@ -5,7 +5,5 @@
 #include "serve.hpp"
 
 int main(int argc, char** argv) {
-  std::vector<std::string> args(argv + 1, argv + argc);
-  if (!args.empty() && args[0] == "serve") args.erase(args.begin());  // (atnet-serve serve ...)
-  return atnet::cli::serve_main(args);
+  return atnet::cli::serve_main(std::vector<std::string>(argv + 1, argv + argc));
 }

@@ -417,11 +417,13 @@ TEST(MapService, BadRequestsAreRefusedAndChangeNothing) {
   const std::string asym = R"({"from":"R3","to":"R4","mean":[1,0,0],"covariance":[[1,0.5,0],[0,1,0],[0,0,1]]})";
   const std::vector<Case> cases = {
       {post("/maps/chain/ats", "{\"from\": \"R3\", "), 400, "not JSON"},
-      {post("/maps/chain/ats", not_pd), 400, "covariance"},
-      {post("/maps/chain/ats", asym), 400, "covariance"},
+      {post("/maps/chain/ats", not_pd), 400, "not positive"},
+      {post("/maps/chain/ats", asym), 400, "not symmetric"},
+      {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1,0,0],"covariance":[[1e13,0,0],[0,1,0],[0,0,1]]})"), 400, "eigenvalues run from"},
+      {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1e12,0,0],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, "mean[0]"},
       {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1,0],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, "mean"},
       {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1,0,"x"],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, "mean[2]"},
-      {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1,0,1e999],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, ""},
+      {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1,0,1e999],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, "out of range"},
       {post("/maps/chain/ats", R"({"to":"R4","mean":[1,0,0],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, "from"},
       {post("/maps/chain/ats", R"({"from":"R3","to":"R3","mean":[1,0,0],"covariance":[[1,0,0],[0,1,0],[0,0,1]]})"), 400, "same frame"},
       {post("/maps/chain/ats", R"({"from":"R3","to":"R4","mean":[1,0,0],"covariance":[[1,0,0],[0,1,0],[0,0,1]],"extra":1})"), 400, "extra"},
@@ -459,6 +461,26 @@ TEST(MapService, BadRequestsAreRefusedAndChangeNothing) {
   }
   EXPECT_EQ(svc->handle(post("/maps/chain/relative", R"([["W","R3"],["R1","R2"]])")).body, before);
   EXPECT_EQ(svc->handle(get("/maps/chain")).body, summary) << "a refused request changed the map";
+}
+
+// Names the map gives never collide with the request's own, and a refused request does not move
+// them on.
+TEST(MapService, GivenNamesAreTheRequestsAndRefusalsDoNotUseThemUp) {
+  Scratch s;
+  Chain c;
+  auto svc = open({s.write("chain.atn", file_of(c.net))});
+  ASSERT_TRUE(svc);
+  const std::string bad = at_json("", "X", "Y", c.ats[0]);
+  EXPECT_EQ(svc->handle(post("/maps/chain/ats", "[" + at_json("", "R3", "R4", c.ats[0]) + "," + bad + "]")).status, 404);
+  const json r = body_of(svc->handle(post("/maps/chain/ats", "[" + at_json("", "R3", "R4", c.ats[0]) + "," +
+                                                           at_json("added1", "R4", "R5", c.ats[1]) + "]")));
+  ASSERT_TRUE(r.is_array()) << r.dump();
+  EXPECT_EQ(r[0]["name"], "added2") << "the given name skips the request's own";
+  EXPECT_EQ(r[1]["name"], "added1");
+  EXPECT_EQ(r[1]["applied"], true);
+  EXPECT_EQ(body_of(svc->handle(get("/maps/chain")))["ats"], 5);
+  const json next = body_of(svc->handle(post("/maps/chain/ats", at_json("", "R5", "R6", c.ats[2]))));
+  EXPECT_EQ(next["name"], "added3");
 }
 
 TEST(MapService, WritesNeedTheTokenWhenThereIsOne) {
@@ -519,6 +541,19 @@ TEST(MapService, TheJournalRebuildsTheMapAndRefusesWhatIsNotItsOwn) {
   bool said = false;
   for (const auto& n : notes) said |= n.find("dropped") != std::string::npos;
   EXPECT_TRUE(said);
+  // what is added after the drop is not glued to the torn bytes: it survives the next reopen
+  {
+    auto svc = open({file}, o);
+    ASSERT_TRUE(svc);
+    ASSERT_EQ(svc->handle(post("/maps/chain/ats", at_json("after", "R4", "R5", step))).status, 200);
+    answers = svc->handle(post("/maps/chain/relative", pairs)).body;
+  }
+  {
+    auto svc = open({file}, o);
+    ASSERT_TRUE(svc);
+    EXPECT_EQ(body_of(svc->handle(get("/maps/chain")))["ats"], 6);
+    EXPECT_EQ(svc->handle(post("/maps/chain/relative", pairs)).body, answers);
+  }
   // Damage before the end is not a crash: refused, the journal left as it is.
   std::string text;
   {
@@ -526,7 +561,7 @@ TEST(MapService, TheJournalRebuildsTheMapAndRefusesWhatIsNotItsOwn) {
     text.assign(std::istreambuf_iterator<char>(in), {});
   }
   std::string damaged = text;
-  damaged[damaged.find("\"M\"") + 1] = 'N';
+  damaged[damaged.find("\"M\"") + 1] = 'N';  // (in the first record's line)
   { std::ofstream(journal, std::ios::trunc) << damaged; }
   auto refused = MapService::open({file}, o);
   ASSERT_FALSE(refused);
@@ -608,10 +643,13 @@ TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) {
   std::mt19937 rng(99);
   Pose2 last = syn.truth.back();
   int added = 0;
+  auto net = syn.network;  // (the same ATs, for a second solve at the end)
   for (int k = 0; k < 40; ++k) {
     const std::string from = std::to_string(59 + k), to = std::to_string(60 + k);
     const Pose2 step(0.5, 0.0, 0.05 * ((k % 5) - 2));
-    ASSERT_EQ(svc->handle(post("/maps/walk/ats", at_json("", from, to, AT2{step, cov3(0.02, 0.02, 0.01, 0.0)}))).status, 200);
+    const AT2 motion{step, cov3(0.02, 0.02, 0.01, 0.0)};
+    ASSERT_EQ(svc->handle(post("/maps/walk/ats", at_json("", from, to, motion))).status, 200);
+    ASSERT_TRUE(net.add_at("m" + to, net.frame_id(from), net.frame_id(to), motion));
     const Pose2 next = atnet::compose(last, step);
     syn.truth.push_back(next);
     last = next;
@@ -619,6 +657,8 @@ TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) {
     const AT2 closure{atnet::between(next, syn.truth[back]), cov3(0.05, 0.05, 0.02, 0.0)};
     const Reply r = svc->handle(post("/maps/walk/ats", at_json("", to, std::to_string(back), closure)));
     ASSERT_EQ(r.status, 200) << r.body;
+    if (json::parse(r.body)["applied"] == true)
+      ASSERT_TRUE(net.add_at("c" + to, net.frame_id(to), back, closure));
     added += 2;
     // (readers answer between additions: the replies interleave with the writes)
     for (const int seen = answered; answered < seen + 3 && failures == 0;) std::this_thread::yield();
@@ -628,6 +668,13 @@ TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) {
   EXPECT_EQ(failures, 0);
   EXPECT_GE(answered, 120);
   EXPECT_EQ(body_of(svc->handle(get("/maps/walk")))["frames"], 100);
+  // and the answers followed the additions: the last is the batch optimum of all of them
+  auto e = atnet::graph::estimate(net);
+  ASSERT_TRUE(e);
+  auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
+  ASSERT_TRUE(m);
+  expect_at(body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "99"}}))),
+            m->relative(0, *net.find_frame("99")).value(), 1e-7, "after the additions");
 }
 
 }  // namespace

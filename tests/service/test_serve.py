@@ -42,11 +42,13 @@ class Server:
                 return
         raise AssertionError("atnet serve did not start: " + "".join(self.notes))
 
-    def request(self, method, path, body=None, token=None):
+    def request(self, method, path, body=None, token=None, headers=None):
         data = None if body is None else (body if isinstance(body, bytes) else json.dumps(body).encode())
         req = urllib.request.Request(self.url + path, data=data, method=method)
         if token:
             req.add_header("Authorization", "Bearer " + token)
+        for k, v in (headers or {}).items():
+            req.add_header(k, v)
         try:
             with urllib.request.urlopen(req, timeout=60) as r:
                 return r.status, r.read().decode()
@@ -317,8 +319,20 @@ def test_many_clients_while_a_writer_adds(scratch):
 
 def test_the_http_layer_refuses_in_the_services_words(scratch):
     path = os.path.join(DATA, "manhattan400.g2o")
-    s = Server(path, "--token", "sesame", "--max-body", "2000")
+    token_file = os.path.join(scratch, "token")
+    with open(token_file, "w") as f:
+        f.write("sesame\n")
+    s = Server(path, "--token-file", token_file, "--max-body", "2000")
     try:
+        # what a browser could be tricked into: another site's page writing, a rebound name reading
+        body = at_json("", "399", "401", (1.0, 0.0, 0.0), [0.01, 0, 0, 0.01, 0, 0.001])
+        status, text = s.request("POST", "/maps/manhattan400/ats", body, token="sesame",
+                                 headers={"Origin": "http://evil.example"})
+        assert status == 403 and "another origin" in json.loads(text)["error"]
+        status, text = s.request("GET", "/maps/manhattan400", headers={"Host": "evil.example:8080"})
+        assert status == 403 and "not this machine" in json.loads(text)["error"]
+        assert s.request("GET", "/maps/manhattan400", headers={"Host": "localhost"})[0] == 200
+        assert s.get("/maps/manhattan400")["ats"] == 424
         body = at_json("", "399", "400", (1.0, 0.0, 0.0), [0.01, 0, 0, 0.01, 0, 0.001])
         status, text = s.request("POST", "/maps/manhattan400/ats", body)
         assert status == 401 and "token" in json.loads(text)["error"]
@@ -329,6 +343,10 @@ def test_the_http_layer_refuses_in_the_services_words(scratch):
         assert s.get("/maps/manhattan400")["ats"] == 424
         reply = s.post("/maps/manhattan400/ats", body, token="sesame")
         assert reply["kind"] == "motion" and reply["applied"]
+        # the service's own page may write (same origin)
+        status, _ = s.request("POST", "/maps/manhattan400/solve", b"", token="sesame",
+                              headers={"Origin": s.url})
+        assert status == 200
         status, text = s.request("GET", "/")
         assert status == 200 and "<canvas" in text
     finally:

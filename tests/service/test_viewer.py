@@ -4,6 +4,7 @@ shows their relative AT — the numbers compared with `atnet query FILE A B --js
 zooming and panning, and for a 3-D map's top view. Skips (saying why) without Chromium,
 chromedriver or Selenium."""
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -107,6 +108,18 @@ def test_clicking_two_frames_shows_their_relative_at(browser, tmp_path):
         click_frame(d, "0")
         click_frame(d, "399")
         check_against_cli(shown(d), path, "0", "399")
+        # The drawn ellipse: the answer's, turned from frame 0's axes into the world's (2-D: its
+        # angle plus frame 0's heading; the canvas's y points down), at the view's scale.
+        want = json.loads(subprocess.run([CLI, "query", path, "0", "399", "--json"], capture_output=True,
+                                         text=True, check=True).stdout)["ellipse"]
+        solved = json.loads(subprocess.run([CLI, "solve", path, "--covariances", "--json"],
+                                           capture_output=True, text=True, check=True).stdout)
+        yaw0 = solved["marginals"][0]["pose"][2]
+        drawn = d.execute_script("return window.atnetDrawnEllipse")
+        assert drawn["rx"] == pytest.approx(want["half_major"] * drawn["scale"], rel=1e-9)
+        assert drawn["ry"] == pytest.approx(want["half_minor"] * drawn["scale"], rel=1e-9)
+        turn = math.remainder(drawn["rotation"] + (want["angle"] + yaw0), math.pi)
+        assert abs(turn) < 1e-9, (drawn, want, yaw0)
         d.save_screenshot(str(tmp_path / "viewer.png"))
         if os.environ.get("ATNET_VIEWER_SCREENSHOT"):
             shutil.copy(tmp_path / "viewer.png", os.environ["ATNET_VIEWER_SCREENSHOT"])

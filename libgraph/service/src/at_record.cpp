@@ -1,6 +1,8 @@
 #include "at_record.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
 
 #include "atnet/covariance.hpp"
 #include "atnet/io/json.hpp"
@@ -25,11 +27,30 @@ Expected<std::string> text_field(const nlohmann::json& j, const char* key, const
   return s;
 }
 
-Expected<double> number(const nlohmann::json& v, const std::string& what) {
+Expected<double> number(const nlohmann::json& v, const std::string& what, double limit = 1e9) {
   if (!v.is_number()) return Error{what + " is not a number"};
   const double d = v.get<double>();
   if (!std::isfinite(d)) return Error{what + " is not finite"};
+  if (std::abs(d) > limit) return Error{what + " is " + io::fmt(d) + ", past ±" + io::fmt(limit)};
   return d;
+}
+
+// A request's covariance: finite, symmetric, positive definite, and of a scale the estimators
+// can take (eigenvalues up to 1e12, a condition number up to 1e15: past them the information
+// overflows or the factor loses every digit, and every later solve of the map would fail).
+Status checked_covariance(const Eigen::MatrixXd& C, const std::string& where) {
+  if (Status s = check_covariance(C); !s) return Error{where + ": " + s.message()};
+  const Eigen::VectorXd ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(C, Eigen::EigenvaluesOnly).eigenvalues();
+  const double lo = ev.minCoeff(), hi = ev.maxCoeff();
+  if (!(lo > 0)) {
+    return Error{where + ": the covariance is not positive definite (its smallest eigenvalue is " +
+                 io::fmt(lo) + ")"};
+  }
+  if (hi > 1e12 || lo < 1e-15 * hi) {
+    return Error{where + ": the covariance's eigenvalues run from " + io::fmt(lo) + " to " + io::fmt(hi) +
+                 ": at most 1e12, and a condition number of at most 1e15"};
+  }
+  return {};
 }
 
 }  // namespace
@@ -71,13 +92,13 @@ Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::stri
       const auto& row = (*cov)[a];
       if (!row.is_array() || row.size() != static_cast<std::size_t>(n)) return Error{shape};
       for (int b = 0; b < n; ++b) {
-        auto x = number(row[b], where + ": covariance[" + std::to_string(a) + "][" + std::to_string(b) + "]");
+        auto x = number(row[b], where + ": covariance[" + std::to_string(a) + "][" + std::to_string(b) + "]",
+                        std::numeric_limits<double>::max());  // (its scale is judged whole, below)
         if (!x) return Error{x.error().message};
         C(a, b) = *x;
       }
     }
-    if (Status s = check_positive_definite(C); !s) return Error{where + ": covariance: " + s.message()};
-    return {};
+    return checked_covariance(C, where);
   };
   if (auto z = j.find("range_bearing"); z != j.end()) {
     constexpr int p = d == 3 ? 2 : 3;
@@ -89,7 +110,7 @@ Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::stri
     r.polar = true;
     r.z.resize(p);
     for (int k = 0; k < p; ++k) {
-      auto x = number((*z)[k], where + ": range_bearing[" + std::to_string(k) + "]");
+      auto x = number((*z)[k], where + ": range_bearing[" + std::to_string(k) + "]", k ? 1e6 : 1e9);
       if (!x) return x.error();
       r.z(k) = *x;
     }
@@ -105,7 +126,8 @@ Expected<AtRecord<Pose>> read_at_record(const nlohmann::json& j, const std::stri
   }
   double v[7];
   for (int k = 0; k < m; ++k) {
-    auto x = number((*mean)[k], where + ": mean[" + std::to_string(k) + "]");
+    // (angles past a million radians have lost their digits to wrapping)
+    auto x = number((*mean)[k], where + ": mean[" + std::to_string(k) + "]", d == 3 && k == 2 ? 1e6 : 1e9);
     if (!x) return x.error();
     v[k] = *x;
   }

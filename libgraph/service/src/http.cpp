@@ -2,6 +2,8 @@
 
 #include <httplib.h>
 
+#include "atnet/io/json.hpp"
+
 #include <sys/socket.h>
 
 #include <algorithm>
@@ -26,7 +28,35 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service
   impl->service = &service;
   const int threads = std::max(1, options.threads);
   impl->server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
-  auto answer = [svc = &service](const httplib::Request& req, httplib::Response& res) {
+  // On a loopback address, the requests a browser could be tricked into sending are refused: a
+  // Host that is not this machine's (a DNS-rebinding page reading the maps), and a write whose
+  // Origin is another site (a page posting ATs; curl and scripts send no Origin).
+  const bool loopback = options.host == "127.0.0.1" || options.host == "localhost" || options.host == "::1";
+  auto answer = [svc = &service, loopback](const httplib::Request& req, httplib::Response& res) {
+    const std::string host = req.get_header_value("Host");
+    auto refuse = [&res](const std::string& msg) {
+      io::Json j;
+      j.begin_object().key("error").value(msg).end_object();
+      res.status = 403;
+      res.set_content(j.str(), "application/json");
+    };
+    if (loopback) {
+      std::string name = host;
+      if (!name.empty() && name.front() == '[') {
+        name = name.substr(0, name.find(']') + 1);
+      } else if (auto colon = name.find(':'); colon != std::string::npos) {
+        name = name.substr(0, colon);
+      }
+      if (name != "127.0.0.1" && name != "localhost" && name != "[::1]") {
+        return refuse("the Host '" + host + "' is not this machine (a page rebinding its name to it?): "
+                      "a service on a loopback address answers requests to 127.0.0.1, localhost or [::1]");
+      }
+    }
+    if (req.method != "GET" && req.method != "HEAD" && req.has_header("Origin") &&
+        req.get_header_value("Origin") != "http://" + host) {
+      return refuse("a write from another origin (" + req.get_header_value("Origin") +
+                    ") is refused: a web page elsewhere cannot change the maps");
+    }
     Request r;
     r.method = req.method;
     r.path = req.path;
@@ -53,9 +83,10 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service
   // Replies go out at once: with Nagle's algorithm a small reply waited for the client's delayed
   // acknowledgement, 40 ms a request (measured: bench/serve_bench).
   impl->server.set_tcp_nodelay(true);
-  // A connection serves many requests (the library's default closed it after 5, and clients
-  // reconnected all the time).
-  impl->server.set_keep_alive_max_count(100000);
+  // A connection serves 100 requests (the library's default closed it after 5, and clients
+  // reconnected all the time) and then makes room: each holds one of the pool's threads while it
+  // lives, so more clients than threads take turns.
+  impl->server.set_keep_alive_max_count(100);
   // The listening socket: SO_REUSEADDR only (the library's default also set SO_REUSEPORT, so a
   // second service on a port in use started and shared it silently), kept to widen its backlog
   // below.
@@ -72,7 +103,8 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::bind(const MapService& service
     std::string msg =
         res.status == 413 ? "the body is larger than the service takes (--max-body)"
         : res.status == 400
-            ? "a malformed HTTP request (a POST needs a Content-Length: curl -d '' sends an empty body)"
+            ? "the HTTP request could not be read (malformed, or a POST without a Content-Length: "
+              "curl -d '' sends an empty body)"
             : "the request was refused (HTTP " + std::to_string(res.status) + ")";
     res.set_content("{\"error\":\"" + msg + "\"}", "application/json");
   });

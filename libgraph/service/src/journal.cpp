@@ -96,8 +96,6 @@ Expected<Journal::Opened> Journal::open(const std::string& path, const std::stri
       text.append(buf, static_cast<std::size_t>(n));
     }
   }
-  // (An empty file is a journal whose creation was cut short before its header: a new one.)
-  const bool fresh = text.empty();
   std::vector<std::string> records;
   std::optional<std::string> dropped;
   off_t good_end = 0;
@@ -110,6 +108,12 @@ Expected<Journal::Opened> Journal::open(const std::string& path, const std::stri
     const std::string raw = text.substr(at, nl == std::string::npos ? std::string::npos : nl - at);
     auto r = nl == std::string::npos ? std::nullopt : record_of(raw);
     if (!r) {
+      if (line == 1 && nl == std::string::npos) {
+        // (its creation cut short in the middle of the header: a new journal, nothing in it)
+        dropped = "its header was cut short when it was created (" + std::to_string(text.size()) +
+                  " bytes): started afresh";
+        break;
+      }
       if (!last || line == 1) {
         return Error{path + ":" + std::to_string(line) +
                      (line == 1 ? ": not an atnet journal (its first line is not a header record)"
@@ -132,6 +136,9 @@ Expected<Journal::Opened> Journal::open(const std::string& path, const std::stri
     at = nl + 1;
     good_end = static_cast<off_t>(at);
   }
+  // (An empty file, or one cut short in its header, is a journal whose creation was
+  // interrupted: a new one.)
+  const bool fresh = good_end == 0;
   if (dropped && ::ftruncate(fd, good_end) != 0) return Error{system_error("cannot truncate", path)};
   if (::lseek(fd, 0, SEEK_END) < 0) return Error{system_error("cannot seek", path)};
   if (fresh) {

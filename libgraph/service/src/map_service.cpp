@@ -1,5 +1,8 @@
 #include "atnet/service/map_service.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -45,6 +48,18 @@ std::vector<std::string> MapService::names() const {
   return out;
 }
 
+namespace {
+std::string preparation(const ServiceOptions& o);
+void sync_parent(const std::string& path) {
+  const auto parent = std::filesystem::absolute(path).parent_path();
+  const int fd = ::open(parent.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
+}  // namespace
+
 Expected<std::unique_ptr<MapService>> MapService::open(
     const std::vector<std::string>& files, const ServiceOptions& options,
     const std::function<void(const std::string&)>& note, bool* usage) {
@@ -57,8 +72,9 @@ Expected<std::unique_ptr<MapService>> MapService::open(
   if (files.empty()) return Error{"no maps to serve"};
   if (options.state_dir) {
     std::error_code ec;
-    std::filesystem::create_directories(*options.state_dir, ec);
+    const bool made = std::filesystem::create_directories(*options.state_dir, ec);
     if (ec) return Error{*options.state_dir + ": cannot create the state folder: " + ec.message()};
+    if (made) sync_parent(*options.state_dir);  // (the new folder's name on disk too)
   }
   for (const auto& file : files) {
     said(true);  // (the file's problems are the caller's; open_map says otherwise for its own)
@@ -69,23 +85,21 @@ Expected<std::unique_ptr<MapService>> MapService::open(
     }
     io::ReadOptions ro;
     ro.skip_bad_ats = options.skip_bad;
-    auto loaded = io::read_network(file, ro);
+    auto text = io::read_file(file);  // (once: the bytes parsed are the bytes fingerprinted)
+    if (!text) return Error{text.error().message};
+    auto loaded = io::parse_network(text.value(), file, ro);
     if (!loaded) return Error{loaded.error().message};
     std::optional<Journal::Opened> journal;
     if (options.state_dir) {
-      // The journal belongs to this file's content: its header names the map and the file's
-      // fingerprint.
-      std::string text;
-      {
-        std::ifstream in(file, std::ios::binary);
-        std::stringstream ss;
-        ss << in.rdbuf();
-        text = ss.str();
-      }
+      // The journal belongs to this file's content and to how the map was prepared from it:
+      // its header names the map, the file's fingerprint and the preparing options.
       char fp[17];
-      std::snprintf(fp, sizeof fp, "%016llx", static_cast<unsigned long long>(fnv1a(text)));
-      const std::string header = "{\"atnet_journal\":1,\"map\":\"" + name + "\",\"file_bytes\":" +
-                                 std::to_string(text.size()) + ",\"file_fnv1a\":\"" + fp + "\"}";
+      std::snprintf(fp, sizeof fp, "%016llx", static_cast<unsigned long long>(fnv1a(text.value())));
+      io::Json h;
+      h.begin_object().key("atnet_journal").value(1).key("map").value(name);
+      h.key("file_bytes").value(text->size()).key("file_fnv1a").value(std::string(fp));
+      h.key("prepared").value(preparation(options));
+      const std::string header = h.end_object().str();
       auto j = Journal::open((std::filesystem::path(*options.state_dir) / (name + ".journal")).string(),
                              header);
       if (!j) return Error{j.error().message};
@@ -108,6 +122,21 @@ Expected<std::unique_ptr<MapService>> MapService::open(
 
 namespace {
 
+// What shapes the map a journal's ATs are replayed onto, beside the file: the reader's and the
+// preparation's options, and the gate the additions passed.
+std::string preparation(const ServiceOptions& o) {
+  const auto& s = o.solve;
+  std::string p = std::string("skip_bad=") + (o.skip_bad ? "1" : "0");
+  p += " calibrate=" + std::string(s.calibrate ? s.groups : "no");
+  p += " outliers=" + std::string(s.outliers ? io::fmt(s.outlier.probability, 17) +
+                                                   (s.outlier.trust_odometry ? "" : ",suspect-odometry")
+                                             : "no");
+  p += " gate=" + io::fmt(s.recursive.gate_probability, 17);
+  p += " gate_loop_closures=" + std::string(s.recursive.gate_loop_closures ? "1" : "0");
+  p += " reference=" + s.reference;
+  return p;
+}
+
 std::vector<std::string> split_path(const std::string& path) {
   std::vector<std::string> out;
   std::size_t at = 0;
@@ -123,10 +152,14 @@ std::vector<std::string> split_path(const std::string& path) {
 Expected<nlohmann::json> parse_body(const std::string& body) {
   try {
     return nlohmann::json::parse(body);
-  } catch (const nlohmann::json::exception& e) {  // (a syntax error, a number out of range)
+  } catch (const nlohmann::json::parse_error& e) {
     std::string what = e.what();
     if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
     return Error{"the body is not JSON: " + what};
+  } catch (const nlohmann::json::exception& e) {  // (a number past a double's range)
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    return Error{"a number in the body is out of range: " + what};
   }
 }
 
@@ -189,6 +222,7 @@ Reply MapService::Impl::route(const Request& r) {
   }
   AnyMap* map = find(parts[1]);
   if (!map) return error_reply(404, "no map named '" + parts[1] + "'");
+  if (auto broken = map->refused_if_broken()) return *broken;
   if (parts.size() == 2) {
     if (auto e = only(get, "GET")) return *e;
     return map->summary();

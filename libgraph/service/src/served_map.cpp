@@ -1,5 +1,6 @@
 #include "served_map.hpp"
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -77,9 +78,21 @@ class ServedMap final : public AnyMap {
   // a time; readers of a fresh snapshot never wait for it).
   std::shared_ptr<const Snapshot<Pose>> current(bool fresh = false) const;
   std::shared_ptr<const Snapshot<Pose>> make_snapshot(long version, graph::Network<Pose> net) const;
-  long version() const {
+  // The version readers see: published once a request's additions are all applied and
+  // journaled, read without live_ (a reader of a fresh snapshot never waits for a writer).
+  long version() const { return published_.load(std::memory_order_acquire); }
+  // A map whose journal failed answers nothing more (memory would no longer equal the disk).
+  std::optional<Reply> refused_if_broken() const override {
+    if (!broken_flag_.load(std::memory_order_acquire)) return std::nullopt;
     std::lock_guard lock(live_);
-    return version_;
+    return error_reply(503, broken_);
+  }
+  // Whether an AT or range-bearing sensing of the map has this name.
+  bool name_taken(const std::string& name) const {
+    if (network_.find_at(name)) return true;
+    for (const auto& p : network_.polar_sensings())
+      if (p.name == name) return true;
+    return false;
   }
 
   const std::string name_, file_;
@@ -94,8 +107,10 @@ class ServedMap final : public AnyMap {
   graph::ReplayReport replayed_;
   std::optional<tasks::OutlierReport> outliers_;
   std::optional<Journal> journal_;
-  std::string broken_;  // set when an AT was applied but could not be journaled: writes refused
+  std::string broken_;  // set when an AT was applied but could not be journaled: all refused
+  std::atomic<bool> broken_flag_{false};
   long version_ = 0;    // accepted additions so far
+  std::atomic<long> published_{0};
   int rejected_ = 0;    // additions the gate kept out
   int unnamed_ = 0;
 
@@ -183,25 +198,39 @@ Status ServedMap<Pose>::start(graph::Network<Pose> network, std::optional<Journa
       const std::string where = journal->journal.path() + ":" + std::to_string(line);
       nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
       if (j.is_discarded()) return Error{where + ": not JSON"};
-      // (a line is one AT, or the sensings of one relation gated together)
-      std::vector<AtRecord<Pose>> records;
-      for (const auto& item : j.is_array() ? j : nlohmann::json::array({j})) {
-        auto r = read_at_record<Pose>(item, where);
-        if (!r) return r.error();
-        records.push_back(std::move(r).value());
-      }
-      std::vector<AtRecord<Pose>*> group;
-      for (auto& r : records) group.push_back(&r);
-      auto a = apply(group);
-      if (!a) return Error{where + ": " + a.error().message};
-      for (std::size_t k = 0; k < a->size(); ++k) {
-        if (!(*a)[k].applied) {
-          return Error{where + ": the AT '" + records[k].name +
-                       "' was accepted when it was journaled but its gate now rejects it (the "
-                       "map's file or the gate changed?)"};
+      // (a line is one request: a list of groups, each a list of the ATs accepted together)
+      if (!j.is_array() || j.empty()) return Error{where + ": not a list of groups of ATs"};
+      for (const auto& g : j) {
+        if (!g.is_array() || g.empty()) return Error{where + ": not a list of groups of ATs"};
+        std::vector<AtRecord<Pose>> records;
+        for (const auto& item : g) {
+          auto r = read_at_record<Pose>(item, where);
+          if (!r) return r.error();
+          if (r->name.empty()) return Error{where + ": a journaled AT without a name"};
+          records.push_back(std::move(r).value());
+        }
+        std::vector<AtRecord<Pose>*> group;
+        for (auto& r : records) group.push_back(&r);
+        auto a = apply(group);
+        if (!a) return Error{where + ": " + a.error().message};
+        for (std::size_t k = 0; k < a->size(); ++k) {
+          if (!(*a)[k].applied) {
+            return Error{where + ": the AT '" + records[k].name +
+                         "' was accepted when it was journaled but its gate now rejects it (the "
+                         "map's file or the gate changed?)"};
+          }
+        }
+        replayed += static_cast<int>(records.size());
+        // (names the service gave keep the next ones from repeating them)
+        for (const auto& r : records) {
+          if (r.name.rfind("added", 0) == 0) {
+            const std::string digits = r.name.substr(5);
+            if (!digits.empty() && digits.size() < 9 &&
+                digits.find_first_not_of("0123456789") == std::string::npos)
+              unnamed_ = std::max(unnamed_, std::stoi(digits));
+          }
         }
       }
-      replayed += static_cast<int>(records.size());
     }
     if (journal->dropped && note) note(journal->journal.path() + ": " + *journal->dropped);
     if (note && replayed)
@@ -209,6 +238,7 @@ Status ServedMap<Pose>::start(graph::Network<Pose> network, std::optional<Journa
     journal_.emplace(std::move(journal->journal));
   }
   // Solved now, so the first question does not wait.
+  published_.store(version_, std::memory_order_release);
   std::lock_guard lock(snapshot_);
   snap_ = make_snapshot(version_, network_);
   if (note) {
@@ -224,13 +254,10 @@ template <class Pose>
 Expected<std::vector<typename ServedMap<Pose>::Applied>> ServedMap<Pose>::apply(
     std::vector<AtRecord<Pose>*> group) {
   auto& rec = *recursive_;
+  if (group.empty()) return std::vector<Applied>{};
   for (auto* r : group) {
-    if (r->name.empty()) {
-      do r->name = "added" + std::to_string(++unnamed_);
-      while (network_.find_at(r->name));
-    } else if (network_.find_at(r->name)) {
+    if (r->name.empty() || name_taken(r->name))  // (add() names them and checks beforehand)
       return Error{"the map already has an AT named '" + r->name + "'"};
-    }
   }
   const AtRecord<Pose>& first = *group.front();
   const auto a = network_.find_frame(first.from), b = network_.find_frame(first.to);
@@ -295,8 +322,11 @@ Expected<std::vector<typename ServedMap<Pose>::Applied>> ServedMap<Pose>::apply(
       }
     }
   } else if (first.polar) {
-    auto step = rec.add_polar(*graph::map_frame(rec, first.from), *graph::map_frame(rec, first.to),
-                              graph::PolarSensing{first.z, first.z_cov});
+    auto ma = graph::map_frame(rec, first.from);
+    if (!ma) return ma.error();
+    auto mb = graph::map_frame(rec, first.to);
+    if (!mb) return mb.error();
+    auto step = rec.add_polar(*ma, *mb, graph::PolarSensing{first.z, first.z_cov});
     if (!step) return step.error();
     out[0].key("kind").value(sensing_kind).key("applied").value(true);
     out[0].key("detail").value(step->relinearisations ? "ungated; re-linearised" : "ungated");
@@ -389,11 +419,21 @@ Reply ServedMap<Pose>::add(const nlohmann::json& body) {
   }
   std::lock_guard lock(live_);
   if (!broken_.empty()) return error_reply(503, broken_);
-  // Every record is checked against the map (and the ones before it) before any is applied.
+  // Every record is checked against the map (and the ones before it), and the unnamed ones
+  // named, before any is applied: a refused request changes nothing, not even the names the
+  // next ones get.
+  int unnamed = unnamed_;
   {
     std::set<std::string> frames, names;
     for (std::size_t k = 0; k < records.size(); ++k) {
       const auto& r = records[k];
+      if (!r.name.empty() && (name_taken(r.name) || !names.insert(r.name).second)) {
+        return error_reply(400, (list ? "AT " + std::to_string(k + 1) + " of the request: " : "") +
+                                    "the map already has an AT named '" + r.name + "'");
+      }
+    }
+    for (std::size_t k = 0; k < records.size(); ++k) {
+      auto& r = records[k];
       const std::string where = list ? "AT " + std::to_string(k + 1) + " of the request: " : "";
       auto known = [&](const std::string& f) { return network_.find_frame(f) || frames.count(f); };
       if (!known(r.from) && !known(r.to)) {
@@ -404,43 +444,58 @@ Reply ServedMap<Pose>::add(const nlohmann::json& body) {
         return error_reply(404, where + "a range-bearing sensing is between frames of the map ('" +
                                     (known(r.from) ? r.to : r.from) + "' is not one)");
       }
-      if (!r.name.empty() && (network_.find_at(r.name) || !names.insert(r.name).second))
-        return error_reply(400, where + "the map already has an AT named '" + r.name + "'");
+      if (recursive_->linear()) {
+        return error_reply(400, where + "this map has no angular error (its rotations are exactly "
+                                        "known): it takes no AT with a rotation's variance, nor a "
+                                        "range-bearing sensing");
+      }
+      if (r.name.empty()) {
+        do r.name = "added" + std::to_string(++unnamed);
+        while (name_taken(r.name) || names.count(r.name));
+        names.insert(r.name);
+      }
       frames.insert(r.from), frames.insert(r.to);
     }
   }
+  unnamed_ = unnamed;
   std::string out = list ? "[" : "";
   std::size_t done = 0;
+  std::vector<std::string> journaled;  // the request's applied groups, one line for all
+  std::optional<Reply> failure;
   for (const auto& g : group_records(records)) {
     std::vector<AtRecord<Pose>*> group;
     for (std::size_t k : g) group.push_back(&records[k]);
     auto a = apply(group);
     if (!a) {
-      // (A numerical failure: the estimator put the map back as it was before this group.)
-      return error_reply(422, (list ? "AT " + std::to_string(g.front() + 1) + " of the request: " : "") +
-                                  a.error().message +
-                                  (done ? "; the " + std::to_string(done) + " before it were taken" : ""));
+      // (A numerical failure: the estimator put the map back as it was before this group; the
+      // groups before it stay, and are journaled below.)
+      failure = error_reply(422, (list ? "AT " + std::to_string(g.front() + 1) + " of the request: " : "") +
+                                     a.error().message +
+                                     (done ? "; the " + std::to_string(done) + " before it were taken" : ""));
+      break;
     }
-    // The journal: the group's accepted ones in one line (replayed together, as they were
-    // gated together).
-    std::vector<std::string> kept;
+    std::string kept;
     for (std::size_t i = 0; i < g.size(); ++i)
-      if ((*a)[i].applied) kept.push_back(at_record_json(records[g[i]]));
-    if (journal_ && !kept.empty()) {
-      std::string line = kept.size() == 1 ? kept[0] : "[";
-      if (kept.size() > 1) {
-        for (std::size_t i = 0; i < kept.size(); ++i) line += (i ? "," : "") + kept[i];
-        line += "]";
-      }
-      if (Status st = journal_->append(line); !st) {
-        broken_ = "the map's journal cannot be written (" + st.message() +
-                  "): no more additions are taken";
-        return error_reply(500, "the AT '" + records[g.front()].name + "' was added but not journaled: " +
-                                    broken_);
-      }
-    }
+      if ((*a)[i].applied) kept += (kept.empty() ? "" : ",") + at_record_json(records[g[i]]);
+    if (!kept.empty()) journaled.push_back("[" + kept + "]");
     for (const auto& x : *a) out += (done++ ? "," : "") + x.json;
   }
+  // The journal: one line per request (a list of its groups, each a list of the ATs accepted
+  // together), on disk before the reply; a crash before it leaves none of the request.
+  if (journal_ && !journaled.empty()) {
+    std::string line = "[";
+    for (std::size_t i = 0; i < journaled.size(); ++i) line += (i ? "," : "") + journaled[i];
+    line += "]";
+    if (Status st = journal_->append(line); !st) {
+      broken_ = "the map's journal cannot be written (" + st.message() +
+                "): the map answers nothing more, as what it holds would not survive a restart; "
+                "restart the service once the disk is fixed";
+      broken_flag_.store(true, std::memory_order_release);
+      return error_reply(500, "the request's ATs were applied but not journaled: " + broken_);
+    }
+  }
+  published_.store(version_, std::memory_order_release);
+  if (failure) return *failure;
   if (list) out += "]";
   return json_reply(out);
 }
@@ -619,7 +674,8 @@ Reply ServedMap<Pose>::view() const {
   j.begin_object().key("name").value(name_).key("file").value(file_);
   j.key("dimension").value(graph::Network<Pose>::kDimension).key("version").value(snap->version);
   // Each frame: [name, x, y (top view), the position's uncertainty (the half major axis of its
-  // 90% ellipse relative to the reference frame), heading (3-D: the yaw)].
+  // 90% ellipse relative to the reference frame), heading (3-D: the yaw, then the rotation's
+  // quaternion qx qy qz qw)].
   j.key("frames").begin_array();
   for (FrameId f = 0; f < net.frame_count(); ++f) {
     const Pose& p = snap->estimate->poses[f];
@@ -632,7 +688,9 @@ Reply ServedMap<Pose>::view() const {
       const Eigen::Matrix3d R = p.q.toRotationMatrix();
       yaw = std::atan2(R(1, 0), R(0, 0));
     }
-    j.begin_array().value(net.frame(f).name).value(xy.x()).value(xy.y()).value(r).value(yaw).end_array();
+    j.begin_array().value(net.frame(f).name).value(xy.x()).value(xy.y()).value(r).value(yaw);
+    if constexpr (Pose::kDof == 6) j.value(p.q.x()).value(p.q.y()).value(p.q.z()).value(p.q.w());
+    j.end_array();
   }
   j.end_array();
   j.key("ats").begin_array();  // [from, to, odometry?]

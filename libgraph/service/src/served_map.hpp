@@ -25,6 +25,8 @@ class AnyMap {
  public:
   virtual ~AnyMap() = default;
   virtual const std::string& name() const = 0;
+  /// A 503 for every request once the map's journal could not be written, else nothing.
+  virtual std::optional<Reply> refused_if_broken() const = 0;
   virtual Reply summary() const = 0;
   /// The pairs' ATs: one object (`as_list` false, one pair) or a list, as `atnet query --json`.
   virtual Reply relative(const FramePairs& pairs, bool as_list, graph::QueryMethod method,

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 #include <mutex>
+#include <pthread.h>
+
 #include <shared_mutex>
 #include <stdexcept>
 
@@ -11,6 +13,38 @@
 #include "batch/problem.hpp"
 
 namespace atnet::graph {
+
+namespace {
+
+// A reader-writer lock that lets a waiting writer in before new readers (glibc's default, which
+// std::shared_mutex uses, lets a stream of overlapping readers hold a writer off for ever: the
+// map service's first whole-map question under a load of pair queries never came back).
+class WriterFirstLock {
+ public:
+  WriterFirstLock() {
+#if defined(__GLIBC__)
+    pthread_rwlockattr_t a;
+    pthread_rwlockattr_init(&a);
+    pthread_rwlockattr_setkind_np(&a, PTHREAD_RWLOCK_PREFER_WRITER_NONRECURSIVE_NP);
+    pthread_rwlock_init(&lock_, &a);
+    pthread_rwlockattr_destroy(&a);
+#else
+    pthread_rwlock_init(&lock_, nullptr);
+#endif
+  }
+  ~WriterFirstLock() { pthread_rwlock_destroy(&lock_); }
+  WriterFirstLock(const WriterFirstLock&) = delete;
+  WriterFirstLock& operator=(const WriterFirstLock&) = delete;
+  void lock() { pthread_rwlock_wrlock(&lock_); }
+  void unlock() { pthread_rwlock_unlock(&lock_); }
+  void lock_shared() { pthread_rwlock_rdlock(&lock_); }
+  void unlock_shared() { pthread_rwlock_unlock(&lock_); }
+
+ private:
+  pthread_rwlock_t lock_;
+};
+
+}  // namespace
 
 template <class Pose>
 struct Marginals<Pose>::Impl {
@@ -27,7 +61,7 @@ struct Marginals<Pose>::Impl {
   // hold it shared (they read the inverse subset once it is there).
   mutable std::vector<Covariance> frame_cov;
   mutable Timings timings;
-  mutable std::shared_mutex subset;
+  mutable WriterFirstLock subset;
   // Caches of solves whose scratch (a block row per frame, zero between solves) is kept for the
   // next call rather than allocated and zeroed per call (720 KB on city10000, fresh pages each
   // time; measured, bench/serve_bench: 8,250 → 8,940 pairs/s served on city10000). One per
@@ -155,16 +189,18 @@ const std::vector<typename Marginals<Pose>::Covariance>& Marginals<Pose>::all_co
   }
   std::unique_lock lock(m.subset);
   if (m.frame_cov.empty()) {
-    m.frame_cov.assign(m.block.size(), Covariance::Zero());
+    // (computed aside and assigned at the end: a throw on the way leaves none, not zeros)
+    std::vector<Covariance> covs(m.block.size(), Covariance::Zero());
     if (m.inverse) {
       const auto t0 = std::chrono::steady_clock::now();
       m.inverse->compute_subset();
       detail::FactorInverse::Cache unused;  // (every diagonal block is in the subset)
       for (FrameId f = 0; f < static_cast<FrameId>(m.block.size()); ++f)
-        m.frame_cov[f] = m.block_cov(f, f, unused);
+        covs[f] = m.block_cov(f, f, unused);
       m.timings.inverse_subset =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
+    m.frame_cov = std::move(covs);
   }
   return impl_->frame_cov;
 }
