@@ -19,6 +19,15 @@ option(ATNET_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies ASan and
 option(ATNET_BUILD_APPS "Build the atnet command line" ON)
 option(ATNET_BUILD_PYTHON "Build the Python package (python/) when pybind11 is found" ON)
 
+# Under AddressSanitizer Eigen stops trusting glibc's malloc to align to 16 bytes and allocates
+# with a header of its own; the prebuilt static Ceres archive, compiled without the sanitizer,
+# carries Eigen's other allocator, and the linker keeps one copy of each inline function for the
+# whole program: memory allocated one way was freed the other (heap-buffer-overflow in
+# handmade_aligned_free, in every test reaching both). glibc's malloc on 64-bit aligns to 16, as
+# ASan's does: both builds say so, as Ceres's did.
+if(ATNET_FUZZ OR ATNET_SANITIZE)
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
 if(ATNET_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)

@@ -73,14 +73,17 @@ def shown(d):
     return cells
 
 
+# The page's numbers against the command line's: equal to 1e-9 relative (not bitwise: once the
+# viewer has asked for every frame's marginal, the service answers a pair's diagonal blocks from
+# the inverse subset rather than from solves, two exact routes that round differently, at 1e-13).
 def check_against_cli(cells, path, a, b):
     want = json.loads(subprocess.run([CLI, "query", path, a, b, "--json"], capture_output=True,
                                      text=True, check=True).stdout)
     assert (cells["from"], cells["to"]) == (a, b)
-    assert [v for v, _ in cells["mean"]] == pytest.approx(want["mean"], rel=1e-12, abs=1e-15)
-    assert [v for v, _ in cells["sigma"]] == pytest.approx(want["sigma"], rel=1e-12, abs=1e-15)
+    assert [v for v, _ in cells["mean"]] == pytest.approx(want["mean"], rel=1e-9, abs=1e-12)
+    assert [v for v, _ in cells["sigma"]] == pytest.approx(want["sigma"], rel=1e-9, abs=1e-12)
     e = want["ellipse"]
-    assert cells["ellipse"] == pytest.approx([e["half_major"], e["half_minor"], e["angle"]], rel=1e-12, abs=1e-15)
+    assert cells["ellipse"] == pytest.approx([e["half_major"], e["half_minor"], e["angle"]], rel=1e-9, abs=1e-12)
     for (v, text), w in zip(cells["mean"], want["mean"]):  # what a person reads: 6 digits
         assert float(text) == pytest.approx(w, rel=1e-5, abs=1e-9)
 
@@ -116,10 +119,10 @@ def test_clicking_two_frames_shows_their_relative_at(browser, tmp_path):
                                            capture_output=True, text=True, check=True).stdout)
         yaw0 = solved["marginals"][0]["pose"][2]
         drawn = d.execute_script("return window.atnetDrawnEllipse")
-        assert drawn["rx"] == pytest.approx(want["half_major"] * drawn["scale"], rel=1e-9)
-        assert drawn["ry"] == pytest.approx(want["half_minor"] * drawn["scale"], rel=1e-9)
+        assert drawn["rx"] == pytest.approx(want["half_major"] * drawn["scale"], rel=1e-8)
+        assert drawn["ry"] == pytest.approx(want["half_minor"] * drawn["scale"], rel=1e-8)
         turn = math.remainder(drawn["rotation"] + (want["angle"] + yaw0), math.pi)
-        assert abs(turn) < 1e-9, (drawn, want, yaw0)
+        assert abs(turn) < 1e-8, (drawn, want, yaw0)
         d.save_screenshot(str(tmp_path / "viewer.png"))
         if os.environ.get("ATNET_VIEWER_SCREENSHOT"):
             shutil.copy(tmp_path / "viewer.png", os.environ["ATNET_VIEWER_SCREENSHOT"])
@@ -147,6 +150,6 @@ def test_clicking_two_frames_shows_their_relative_at(browser, tmp_path):
         cells = shown(d)
         want = json.loads(subprocess.run([CLI, "query", os.path.join(FUZZ_DATA, "cube.g2o"), "0", "2", "--json"],
                                          capture_output=True, text=True, check=True).stdout)
-        assert [v for v, _ in cells["mean"]] == pytest.approx(want["mean"], rel=1e-12, abs=1e-12)
+        assert [v for v, _ in cells["mean"]] == pytest.approx(want["mean"], rel=1e-9, abs=1e-12)
     finally:
         s.stop()
