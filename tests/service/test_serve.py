@@ -308,13 +308,17 @@ def test_many_clients_while_a_writer_adds(scratch):
             i = rng.randrange(100)
             s.post("/maps/walk/ats", at_json("", "f%d" % last, "f%d" % i, between(poses[-1], poses[i]),
                                              [0.0025, 0, 0, 0.0025, 0, 0.0004], gate=False))
+            # (readers answer between additions, however slow the build: the replies interleave)
+            seen, t0 = answered[0], time.time()
+            while answered[0] < seen + 2 and time.time() - t0 < 30 and not errors:
+                time.sleep(0.001)
     finally:
         done.set()
         for t in readers:
             t.join()
         s.stop()
     assert not errors, errors[:3]
-    assert answered[0] > 30
+    assert answered[0] >= 60
 
 
 def test_the_http_layer_refuses_in_the_services_words(scratch):
