@@ -104,6 +104,20 @@ void expect_at(const json& answer, const AT2& want, double tol, const std::strin
   EXPECT_LT((cov_of(answer) - want.cov).cwiseAbs().maxCoeff(), tol) << what;
 }
 
+// The batch optimum's AT of b relative to a in `net`, by the library directly: the second solve
+// the service's answers are checked against (a failure fails the test and gives a null AT).
+AT2 second_solve(const atnet::graph::Network<Pose2>& net, atnet::graph::FrameId a, atnet::graph::FrameId b) {
+  auto e = atnet::graph::estimate(net);
+  EXPECT_TRUE(e) << (e ? "" : e.error().message);
+  if (!e) return {};
+  auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
+  EXPECT_TRUE(m) << (m ? "" : m.error().message);
+  if (!m) return {};
+  auto r = m->relative(a, b);
+  EXPECT_TRUE(r) << (r ? "" : r.error().message);
+  return r ? r.value() : AT2{};
+}
+
 std::unique_ptr<MapService> open(const std::vector<std::string>& files, const ServiceOptions& o = {}) {
   auto s = MapService::open(files, o);
   EXPECT_TRUE(s) << (s ? "" : s.error().message);
@@ -253,18 +267,13 @@ TEST(MapService, ASensingPassesTheGateOrChangesNothing) {
   EXPECT_LE(acc["d2"].get<double>(), acc["threshold"].get<double>());
   auto net = syn.network;
   ASSERT_TRUE(net.add_at("closure", 39, 0, right));
-  auto e = atnet::graph::estimate(net);
-  ASSERT_TRUE(e);
-  auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
-  ASSERT_TRUE(m);
-  const auto want = m->relative(0, 39);
-  ASSERT_TRUE(want);
+  const AT2 want = second_solve(net, 0, 39);
   const json g = body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "39"}})));
-  expect_at(g, want.value(), 1e-7, "global after the closure");
+  expect_at(g, want, 1e-7, "global after the closure");
   // The recursive map after the closure: the same optimum to the accuracy of one
   // re-linearisation's threshold (its mean), and the closure shrank the uncertainty.
   const json r = body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "39"}, {"method", "recursive"}})));
-  EXPECT_LT((mean3(r) - want->mean.vector()).norm(), 1e-2);
+  EXPECT_LT((mean3(r) - want.mean.vector()).norm(), 1e-2);
   const json before = json::parse(recursive0)[0];
   EXPECT_LT(cov_of(r).trace(), cov_of(before).trace());
   // An ungated AT between known frames is taken as it is.
@@ -305,12 +314,8 @@ TEST(MapService, SensingsOfOneRelationAreGatedEachThenMerged) {
     auto net = syn.network;
     ASSERT_TRUE(net.add_at("g1", 39, 3, good1));
     ASSERT_TRUE(net.add_at("g2", 39, 3, good2));
-    auto e = atnet::graph::estimate(net);
-    ASSERT_TRUE(e);
-    auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
-    ASSERT_TRUE(m);
     const Reply g = svc->handle(get("/maps/walk/relative", {{"from", "3"}, {"to", "39"}}));
-    expect_at(body_of(g), m->relative(3, 39).value(), 1e-7, "after the merged pair");
+    expect_at(body_of(g), second_solve(net, 3, 39), 1e-7, "after the merged pair");
     answer = g.body;
   }
   auto svc = open({file}, o);
@@ -391,11 +396,7 @@ TEST(MapService, FalseATsLeftOutAreNamedAndDrawn) {
       left_out |= x["from"] == syn.network.frame(e.from).name && x["to"] == syn.network.frame(e.to).name;
     if (!left_out) ASSERT_TRUE(net.add_at(e.name, e.from, e.to, e.at));
   }
-  auto e = atnet::graph::estimate(net);
-  ASSERT_TRUE(e);
-  auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
-  ASSERT_TRUE(m);
-  expect_at(a, m->relative(0, 59).value(), 1e-6, "without the false ATs");
+  expect_at(a, second_solve(net, 0, 59), 1e-6, "without the false ATs");
 }
 
 TEST(MapService, BadRequestsAreRefusedAndChangeNothing) {
@@ -669,12 +670,8 @@ TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) {
   EXPECT_GE(answered, 120);
   EXPECT_EQ(body_of(svc->handle(get("/maps/walk")))["frames"], 100);
   // and the answers followed the additions: the last is the batch optimum of all of them
-  auto e = atnet::graph::estimate(net);
-  ASSERT_TRUE(e);
-  auto m = atnet::graph::Marginals<Pose2>::compute(net, e.value());
-  ASSERT_TRUE(m);
   expect_at(body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "99"}}))),
-            m->relative(0, *net.find_frame("99")).value(), 1e-7, "after the additions");
+            second_solve(net, 0, *net.find_frame("99")), 1e-7, "after the additions");
 }
 
 }  // namespace

@@ -6,8 +6,6 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "atnet/io/network_io.hpp"
 #include "atnet/version.hpp"
