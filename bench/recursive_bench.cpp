@@ -14,15 +14,20 @@
 //
 // usage: recursive_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--threshold T] [--interval N]
 //                        [--max-relinearisations N] [--reorder-fill-ratio R] [--json]
+//                        [--aside-nonzeros N] [--aside-wait MS] [--slowest N]
 //                        [--isam2 PATH] [--order file|frame]
 // --order frame: every AT where its later frame comes (a loop closure when the robot reaches its
 // newer end; frames numbered along the trajectory, as in the standard g2o logs, which list most
 // loop closures after all the odometry), for both estimators; default: the file's order.
 // --json prints a JSON list instead, one object per log: log, frames, ats, online_s, batch_s,
 // chi2_online, chi2_final, chi2_batch, step_median_ms, step_p99_ms, step_max_ms,
-// relinearisations (and reorders, final_relinearisation_s, final_iterations), and with iSAM2 an
+// relinearisations (and reorders, final_relinearisation_s, final_iterations, peak_mb), and with
+// iSAM2 an
 // "isam2" object: seconds, chi2_last_step, chi2_settled, step_median_ms, step_p99_ms,
-// step_max_ms, peak_mb.
+// step_max_ms, peak_mb. atnet's peak_mb is the replay alone (with its queries) in a child
+// process, as iSAM2's driver is measured. --slowest N lists each log's N slowest steps and what
+// they did; --aside-nonzeros N and --aside-wait MS set RecursiveOptions::refactor_aside_nonzeros
+// (−1: never aside) and refactor_aside_wait_ms.
 #include <unistd.h>
 
 #include <algorithm>
@@ -66,8 +71,19 @@ struct Result {
   double step_median_ms = 0, step_p99_ms = 0, step_max_ms = 0;
   graph::RecursiveStatistics stats;
   double query_s = 0;
+  long peak_kb = 0;  // the replay alone in a child process (with the peer: its peak beside iSAM2's)
+  // The slowest steps (--slowest N): milliseconds, the AT's place in the order, what it did.
+  struct Slow {
+    double ms;
+    int at;
+    graph::StepReport report;
+  };
+  std::vector<Slow> slowest;
+  double slow_s = 0, slow_solve_s = 0, slow_modify_s = 0;  // their time, and where it went
   std::string error;
 };
+
+int slowest_wanted = 0;
 
 // iSAM2 on the same log (bench/peers/gtsam_isam2.cpp), as a child process.
 struct Isam2 {
@@ -79,7 +95,7 @@ struct Isam2 {
 
 template <class Pose>
 Result run(const std::string& name, const graph::Network<Pose>& net,
-           const graph::RecursiveOptions& o) {
+           const graph::RecursiveOptions& o, bool with_batch = true) {
   Result out;
   out.log = name;
   out.frames = net.frame_count();
@@ -89,8 +105,13 @@ Result run(const std::string& name, const graph::Network<Pose>& net,
   double query_sink = 0.0;
   auto last = Clock::now();
   const auto t0 = last;
+  // (--slowest: each step's report and its solves' and modifications' time)
+  std::vector<graph::StepReport> reports;
+  std::vector<double> step_solve, step_modify;
+  double solve_before = 0, modify_before = 0;
   auto rec = graph::replay<Pose>(
-      net, o, [&](graph::AtId, const graph::StepReport&, const graph::RecursiveEstimator<Pose>& r) {
+      net, o,
+      [&](graph::AtId, const graph::StepReport& rep, const graph::RecursiveEstimator<Pose>& r) {
         const graph::FrameId newest = r.network().frame_count() - 1;
         const auto tq = Clock::now();
         auto q = r.relative(r.reference(), newest);
@@ -98,6 +119,14 @@ Result run(const std::string& name, const graph::Network<Pose>& net,
         if (q) query_sink += q->cov.trace();
         const auto now = Clock::now();
         steps.push_back(std::chrono::duration<double>(now - last).count());
+        if (slowest_wanted > 0) {
+          reports.push_back(rep);
+          const auto st = r.statistics();
+          step_solve.push_back(st.seconds_solve - solve_before);
+          step_modify.push_back(st.seconds_modify - modify_before);
+          solve_before = st.seconds_solve;
+          modify_before = st.seconds_modify;
+        }
         last = now;
       });
   out.online_s = since(t0);
@@ -106,6 +135,7 @@ Result run(const std::string& name, const graph::Network<Pose>& net,
     return out;
   }
   out.chi2_online = rec->chi2();
+  if (!with_batch) return out;
   const auto t1 = Clock::now();
   auto fin = rec->relinearise();
   out.final_s = since(t1);
@@ -122,6 +152,20 @@ Result run(const std::string& name, const graph::Network<Pose>& net,
   out.step_median_ms = 1e3 * percentile(steps, 0.5);
   out.step_p99_ms = 1e3 * percentile(steps, 0.99);
   out.step_max_ms = steps.empty() ? 0.0 : 1e3 * *std::max_element(steps.begin(), steps.end());
+  if (slowest_wanted > 0 && reports.size() == steps.size()) {
+    std::vector<int> idx(steps.size());
+    for (std::size_t k = 0; k < idx.size(); ++k) idx[k] = static_cast<int>(k);
+    const std::size_t n = std::min<std::size_t>(slowest_wanted, idx.size());
+    std::partial_sort(idx.begin(), idx.begin() + n, idx.end(),
+                      [&](int a, int b) { return steps[a] > steps[b]; });
+    for (std::size_t k = 0; k < n; ++k)
+      out.slowest.push_back({1e3 * steps[idx[k]], idx[k], reports[idx[k]]});
+    for (std::size_t k = 0; k < n; ++k) {
+      out.slow_s += steps[idx[k]];
+      out.slow_solve_s += step_solve[idx[k]];
+      out.slow_modify_s += step_modify[idx[k]];
+    }
+  }
   if (query_sink < 0) std::printf("(unreachable)\n");
   return out;
 }
@@ -139,10 +183,22 @@ void print_row(const Result& r) {
       r.chi2_batch, std::abs(r.chi2_final - r.chi2_batch) / r.chi2_batch, r.batch_s,
       r.online_s / r.batch_s);
   std::printf(
-      "|   | time split: refactor %.3f s, modify %.3f s, solve %.3f s, queries %.3f s; factor "
-      "%.0f nonzeros |\n",
+      "|   | time split: refactor %.3f s, modify %.3f s, solve %.3f s, queries %.3f s; aside (second "
+      "thread) %.3f s; factor %.0f nonzeros |\n",
       r.stats.seconds_refactor, r.stats.seconds_modify, r.stats.seconds_solve, r.query_s,
-      r.stats.factor_nonzeros);
+      r.stats.seconds_aside, r.stats.factor_nonzeros);
+  if (!r.slowest.empty())
+    std::printf("|   | the %zu slowest steps: %.3f s, of which solves %.3f s, modifications %.3f s |\n",
+                r.slowest.size(), r.slow_s, r.slow_solve_s, r.slow_modify_s);
+  for (std::size_t k = 0; k < r.slowest.size() && k < 12; ++k) {
+    const auto& w = r.slowest[k];
+    const char* adopted = w.report.adopted == graph::AdoptedFactor::kRelinearised ? ", adopted a re-linearisation"
+                          : w.report.adopted == graph::AdoptedFactor::kReordered ? ", adopted a reordering"
+                                                                                 : "";
+    std::printf("|   | slow step: %.3f ms at AT %d (%s, %d re-linearisations%s%s) |\n", w.ms, w.at,
+                w.report.kind == graph::StepKind::kMotion ? "motion" : "measurement",
+                w.report.relinearisations, w.report.reordered ? ", reordered" : "", adopted);
+  }
 }
 
 std::string json_of(const Result& r) {
@@ -157,10 +213,11 @@ std::string json_of(const Result& r) {
                 "\"batch_s\": %.6f, \"chi2_online\": %.9g, \"chi2_final\": %.12g, "
                 "\"chi2_batch\": %.12g, \"step_median_ms\": %.6f, \"step_p99_ms\": %.6f, "
                 "\"step_max_ms\": %.6f, \"relinearisations\": %d, \"reorders\": %d, "
-                "\"final_relinearisation_s\": %.6f, \"final_iterations\": %d}",
+                "\"final_relinearisation_s\": %.6f, \"final_iterations\": %d, \"peak_mb\": %.1f}",
                 r.log.c_str(), r.frames, r.ats, r.online_s, r.batch_s, r.chi2_online,
                 r.chi2_final, r.chi2_batch, r.step_median_ms, r.step_p99_ms, r.step_max_ms,
-                r.relinearisations, r.reorders, r.final_s, r.final_iterations);
+                r.relinearisations, r.reorders, r.final_s, r.final_iterations,
+                r.peak_kb / 1024.0);
   return buf;
 }
 
@@ -251,6 +308,7 @@ int main(int argc, char** argv) {
   bool json = false;
   std::string isam2 = std::getenv("ATNET_ISAM2") ? std::getenv("ATNET_ISAM2") : "";
   bool frame_order = false;
+  std::string memory_of;  // (the child that measures the replay's peak memory)
   for (int k = 1; k < argc; ++k) {
     if (!std::strcmp(argv[k], "--isam2") && k + 1 < argc) {
       isam2 = argv[++k];
@@ -276,14 +334,49 @@ int main(int argc, char** argv) {
       o.max_relinearisations = std::atoi(argv[++k]);
     } else if (!std::strcmp(argv[k], "--interval") && k + 1 < argc) {
       o.relinearise_interval = std::atoi(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--aside-nonzeros") && k + 1 < argc) {
+      o.refactor_aside_nonzeros = std::atof(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--aside-wait") && k + 1 < argc) {
+      o.refactor_aside_wait_ms = std::atof(argv[++k]);
     } else if (!std::strcmp(argv[k], "--reorder-fill-ratio") && k + 1 < argc) {
       o.reorder_fill_ratio = std::atof(argv[++k]);
     } else if (!std::strcmp(argv[k], "--json")) {
       json = true;
+    } else if (!std::strcmp(argv[k], "--slowest") && k + 1 < argc) {
+      slowest_wanted = std::atoi(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--memory-of") && k + 1 < argc) {
+      memory_of = argv[++k];
     } else {
       dir = argv[k];
     }
   }
+  if (!memory_of.empty()) {  // the replay alone, with the query after every step
+    auto any = io::read_network(memory_of);
+    if (!any) return 1;
+    int status = 0;
+    std::visit(
+        [&](const auto& l) {
+          const auto net = frame_order ? in_frame_order(l.network) : l.network;
+          if (!run(memory_of, net, o, /*batch=*/false).error.empty()) status = 1;
+        },
+        any.value());
+    return status;
+  }
+  // The replay's peak memory, in a child process as iSAM2's is measured.
+  auto peak_of = [&](const std::string& path) -> long {
+    char t[64], iv[32], a[64], m[32], f[64], w[64];
+    std::snprintf(w, sizeof w, "%.17g", o.refactor_aside_wait_ms);
+    std::snprintf(t, sizeof t, "%.17g", o.relinearise_threshold);
+    std::snprintf(iv, sizeof iv, "%d", o.relinearise_interval);
+    std::snprintf(a, sizeof a, "%.17g", o.refactor_aside_nonzeros);
+    std::snprintf(m, sizeof m, "%d", o.max_relinearisations);
+    std::snprintf(f, sizeof f, "%.17g", o.reorder_fill_ratio);
+    const bench::Run r = bench::run({"/proc/self/exe", "--memory-of", path, "--order",
+                                     frame_order ? "frame" : "file", "--threshold", t,
+                                     "--interval", iv, "--aside-nonzeros", a, "--aside-wait", w,
+                                     "--max-relinearisations", m, "--reorder-fill-ratio", f});
+    return r.status == 0 ? r.peak_kb : 0;
+  };
   if (!std::filesystem::exists(dir)) {
     if (json) {
       std::printf("[]\n");
@@ -319,6 +412,7 @@ int main(int argc, char** argv) {
           [&](const auto& l) {
             const auto net = frame_order ? in_frame_order(l.network) : l.network;
             r = run(r.log, net, o);
+            r.peak_kb = peak_of(path.string());
             if (!isam2.empty())
               side_by_side.push_back(
                   {r, run_isam2(isam2, path.string(), net, o.relinearise_threshold, frame_order)});
@@ -354,17 +448,18 @@ int main(int argc, char** argv) {
         "marginal query of the newest pose after each) in the same run:\n\n"
         "| log | iSAM2 s | atnet s | iSAM2 / atnet | χ² last step iSAM2 | χ² iSAM2 settled | χ² "
         "online atnet | step median ms iSAM2 / atnet | p99 ms iSAM2 / atnet | worst ms iSAM2 / "
-        "atnet | iSAM2 peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "atnet | peak MB iSAM2 / atnet |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         o.relinearise_threshold);
     for (const auto& [r, i] : side_by_side) {
       if (!i.error.empty() || !r.error.empty()) {
         std::printf("| %s | failed: %s |\n", r.log.c_str(), (i.error + r.error).c_str());
         continue;
       }
-      std::printf("| %s | %.3f | %.3f | %.2f | %.6g | %.6g | %.6g | %.3f / %.3f | %.3f / %.3f | %.2f / %.2f | %.1f |\n",
+      std::printf("| %s | %.3f | %.3f | %.2f | %.6g | %.6g | %.6g | %.3f / %.3f | %.3f / %.3f | %.2f / %.2f | %.1f / %.1f |\n",
                   r.log.c_str(), i.seconds, r.online_s, i.seconds / r.online_s, i.chi2,
                   i.chi2_settled, r.chi2_online, i.step_median_ms, r.step_median_ms, i.step_p99_ms,
-                  r.step_p99_ms, i.step_max_ms, r.step_max_ms, i.peak_kb / 1024.0);
+                  r.step_p99_ms, i.step_max_ms, r.step_max_ms, i.peak_kb / 1024.0,
+                  r.peak_kb / 1024.0);
     }
   }
   if (json) {

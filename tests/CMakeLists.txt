@@ -44,6 +44,7 @@ add_executable(graph_tests
   graph/factor/fixed_block_cholesky_test.cpp
   graph/factor/incremental_cholesky_test.cpp
   graph/factor/ordering_test.cpp
+  graph/recursive/aside_test.cpp
   graph/recursive/recursive_test.cpp
   graph/recursive/sensing_test.cpp
   graph/uncertainty/calibrate_test.cpp

@@ -88,6 +88,9 @@ void bind_recursive(py::module_& m) {
                   d["kind"] = graph::word(s.kind);
                   d["relinearisations"] = s.relinearisations;
                   d["reordered"] = s.reordered;
+                  d["adopted"] = s.adopted == graph::AdoptedFactor::kRelinearised ? "relinearised"
+                                 : s.adopted == graph::AdoptedFactor::kReordered  ? "reordered"
+                                                                                 : "";
                   return d;
                 },
                 self.r);

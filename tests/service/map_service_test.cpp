@@ -608,13 +608,21 @@ TEST(MapService, ThreeDimensionalMapsAnswerAndGrow) {
 
 // Readers hammer the map while a writer adds motions and loop closures: every reply is of one
 // version of the map — within one reply, the means compose (A→C = A→B ⊕ B→C exactly for one set
-// of poses), which an answer mixing two versions would break.
-TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) {
+// of poses), which an answer mixing two versions would break. With `aside`, the recursive map
+// re-linearises on a second thread (RecursiveOptions::refactor_aside_nonzeros) while it answers.
+void readers_see_one_consistent_map(bool aside) {
   Scratch s;
   atnet::test::SyntheticOptions so;
   so.frames = 60, so.loop_closures = 10;
   auto syn = atnet::test::synthetic_network<Pose2>(so);
-  auto svc = open({s.write("walk.g2o", file_of(syn.network, atnet::io::Format::kG2o))});
+  ServiceOptions o;
+  if (aside) {
+    o.solve.recursive.refactor_aside_nonzeros = 0;
+    o.solve.recursive.threads = 2;
+    o.solve.recursive.relinearise_threshold = 0.0;  // wanted at every look
+    o.solve.recursive.relinearise_interval = 1;
+  }
+  auto svc = open({s.write("walk.g2o", file_of(syn.network, atnet::io::Format::kG2o))}, o);
   ASSERT_TRUE(svc);
   std::atomic<bool> done{false};
   std::atomic<int> answered{0}, failures{0};
@@ -672,6 +680,16 @@ TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) {
   // and the answers followed the additions: the last is the batch optimum of all of them
   expect_at(body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "99"}}))),
             second_solve(net, 0, *net.find_frame("99")), 1e-7, "after the additions");
+  if (aside) {  // the recursive answer too, to the accuracy of its online estimate
+    const json r = body_of(svc->handle(
+        get("/maps/walk/relative", {{"from", "0"}, {"to", "99"}, {"method", "recursive"}})));
+    expect_at(r, second_solve(net, 0, *net.find_frame("99")), 1e-3, "recursive, built aside");
+  }
+}
+
+TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) { readers_see_one_consistent_map(false); }
+TEST(MapService, ReadersSeeOneConsistentMapWhileTheRecursiveMapIsRebuiltAside) {
+  readers_see_one_consistent_map(true);
 }
 
 }  // namespace

@@ -134,7 +134,7 @@ Expected<StepReport> RecursiveEstimator<Pose>::add(const std::string& name, cons
                        m.factors.back().j, at, noise);
   }
   if (Status s = m.settle(rep); !s) return m.roll_back(s.message());
-  m.checkpoint.reset();
+  m.commit();
   return rep;
 }
 
@@ -146,7 +146,6 @@ template <class Pose>
 void RecursiveEstimator<Pose>::reserve(int frames, int ats) {
   Impl& m = *impl_;
   m.net.reserve(frames, ats);
-  m.factors.reserve(static_cast<std::size_t>(ats));
   m.block.reserve(static_cast<std::size_t>(frames));
   m.x0.reserve(static_cast<std::size_t>(frames));
 }
@@ -219,7 +218,7 @@ Expected<StepReport> RecursiveEstimator<Pose>::add_polar(FrameId from, FrameId t
   rep.kind = StepKind::kMeasurement;
   if (Status s = m.measurement(m.factors.back()); !s) return m.roll_back(s.message());
   if (Status s = m.settle(rep); !s) return m.roll_back(s.message());
-  m.checkpoint.reset();
+  m.commit();
   ++m.stats.measurements;
   return rep;
 }
@@ -243,6 +242,7 @@ template <class Pose>
 Expected<int> RecursiveEstimator<Pose>::relinearise(int max_iterations, double tolerance) {
   Impl& m = *impl_;
   m.relinearised_to_limit = 0;
+  m.cancel_aside();  // (its work is redone here, to convergence)
   if (!m.chol || m.linear()) return 0;
   double prev = m.chi2();
   int it = 0;

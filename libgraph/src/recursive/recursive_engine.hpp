@@ -9,10 +9,12 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
+#include <deque>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "atnet/covariance.hpp"
@@ -20,6 +22,7 @@
 #include "factor/incremental_cholesky.hpp"
 #include "atnet/graph/recursive/recursive.hpp"
 #include "batch/problem.hpp"
+#include "recursive/aside_factor.hpp"
 #include "recursive/recursive_models.hpp"
 
 namespace atnet::graph {
@@ -62,8 +65,19 @@ struct RecursiveEstimator<Pose>::Impl {
   std::vector<int> block;  // per frame, −1 for the reference
   int blocks = 0;
   std::vector<Pose> x0;  // the linearisation point, per frame
-  std::vector<Factor<Pose>> factors;
+  // The terms in log order (a deque: a committed term never moves, as a factor built aside
+  // reads it on its own thread).
+  std::deque<Factor<Pose>> factors;
   std::unique_ptr<IncrementalCholesky> chol;  // blocks numbered as `block`
+  // A refactorisation being built on the second thread (after `factors`: it goes first), what
+  // the step's settle() asked for (started when the step commits), and whether the last one
+  // built aside failed (the next is then done in the step, where a failure is reported).
+  std::unique_ptr<recursive_detail::AsideFactor<Pose>> aside;
+  enum class Wanted { kNothing, kReorder, kLook } wanted = Wanted::kNothing;
+  bool aside_failed = false;
+  bool large = false;  // the factor has reached refactor_aside_nonzeros
+  // Set when the step began by adopting a factor built aside: 1 reordered, 2 re-linearised.
+  int adopted = 0;
   mutable VectorXd delta;  // the solution of H δ = −g, when delta_valid
   mutable bool delta_valid = false;
   double fill_after_order = 0.0;
@@ -93,6 +107,7 @@ struct RecursiveEstimator<Pose>::Impl {
   std::optional<Checkpoint> checkpoint;
 
   void begin_step() {
+    adopt_aside();
     Checkpoint c;
     c.frames = net.frame_count();
     c.ats = net.at_count();
@@ -130,6 +145,7 @@ struct RecursiveEstimator<Pose>::Impl {
     stats.seconds_modify = keep.seconds_modify;
     stats.seconds_refactor = keep.seconds_refactor;
     stats.seconds_solve = keep.seconds_solve;
+    stats.seconds_aside = keep.seconds_aside;
     delta_valid = false;
     std::string said = why + " (the AT was not added: the map is as it was before it)";
     if (!c.had_factor) {
@@ -138,7 +154,84 @@ struct RecursiveEstimator<Pose>::Impl {
       said += "; rebuilding the previous factor failed too: " + s.message();
     }
     fill_after_order = c.fill;
+    wanted = Wanted::kNothing;
     return Error{said};
+  }
+
+  // The step succeeded: its term goes to the factor being built aside, or the refactorisation
+  // its settle() asked for is started aside (with its term among the rest).
+  void commit() {
+    const Checkpoint c = std::move(*checkpoint);
+    checkpoint.reset();
+    if (wanted != Wanted::kNothing) {
+      start_aside(wanted == Wanted::kLook);
+      wanted = Wanted::kNothing;
+    } else if (aside) {
+      for (std::size_t k = c.factors; k < factors.size(); ++k) {
+        const bool brings = k == c.factors && net.frame_count() > c.frames;
+        const FrameId n = brings ? c.frames : -1;
+        aside->hand_over(&factors[k], n, brings ? x0[n] : Pose());
+      }
+    }
+  }
+
+  // Whether a refactorisation is built aside rather than in the step: a large enough factor
+  // (a small one is refactored faster than a thread starts) and a second thread allowed.
+  // Once large, a map stays so (a fresh order shrinks its factor, but not for long).
+  bool use_aside() {
+    if (aside_failed || o.refactor_aside_nonzeros < 0 || !chol ||
+        detail::factor_threads(o.threads) < 2)
+      return false;
+    if (factor_nonzeros() >= o.refactor_aside_nonzeros) large = true;
+    return large;
+  }
+
+  // A refactorisation aside at x0, in a fresh order; with `look`, the worker then looks at the
+  // step of every frame and re-linearises where it exceeds the threshold (no step here solves
+  // the whole map for it).
+  void start_aside(bool look) {
+    typename recursive_detail::AsideFactor<Pose>::Start s;
+    s.terms.reserve(factors.size());
+    for (const auto& f : factors) s.terms.push_back(&f);
+    s.x0 = x0;
+    s.block = block;
+    s.blocks = blocks;
+    s.block_size = bs;
+    s.threads = std::max(1, detail::factor_threads(o.threads) - 1);
+    s.linear = linear();
+    s.check_threshold = look ? o.relinearise_threshold : -1.0;
+    s.wait_ms = o.refactor_aside_wait_ms;
+    aside = std::make_unique<recursive_detail::AsideFactor<Pose>>(std::move(s));
+  }
+
+  // At the start of a step: the factor built aside, once it holds every term, becomes the
+  // current one. One that failed is dropped, and the next refactorisation is done in a step.
+  void adopt_aside() {
+    if (!aside) return;
+    aside->pace();
+    if (!aside->ready()) return;
+    auto r = aside->take();
+    aside.reset();
+    if (!r.status || r.x0.size() != x0.size()) {
+      aside_failed = true;
+      return;
+    }
+    aside_failed = false;
+    // (the old factor is freed after the new one is in place)
+    std::unique_ptr<IncrementalCholesky> old = std::exchange(chol, std::move(r.chol));
+    x0 = std::move(r.x0);
+    delta_valid = false;
+    fill_after_order = factor_nonzeros();
+    ++stats.reorders;
+    if (r.relinearised) ++stats.relinearisations;
+    stats.seconds_aside += r.seconds;
+    adopted = r.relinearised ? 2 : 1;
+  }
+
+  // Drops a refactorisation being built aside (waiting for its build to end).
+  void cancel_aside() {
+    aside.reset();
+    wanted = Wanted::kNothing;
   }
 
   // The step δ of frame f from x0: from the full solution when it is current, else by a
@@ -191,42 +284,17 @@ struct RecursiveEstimator<Pose>::Impl {
     return s;
   }
 
-  // Builds H and b = −g at x0 over all factors, orders the blocks (AMD, the newest frame's
-  // last), factors, and starts the forward solution.
+  // Refactors at x0 from scratch (recursive_detail::factor_terms), in the step.
   Status refactor() {
     Timer t(stats.seconds_refactor);
-    std::vector<std::pair<int, int>> pairs;
-    pairs.reserve(factors.size());
-    for (const auto& f : factors) {
-      const int a = block[f.i], b = block[f.j];
-      if (a >= 0 && b >= 0 && a != b) pairs.push_back({a, b});
-    }
-    // The newest frame is eliminated last: the robot's queries and the next motion and loop
-    // closures touch it, and its path to the root of the elimination tree is then short.
-    std::vector<int> last;
-    if (blocks > 1) last.push_back(blocks - 1);
     if (!chol) {
       chol = IncrementalCholesky::make(bs);
       chol->set_threads(detail::factor_threads(o.threads));
     }
-    const std::vector<int> order = amd_order(blocks, pairs, last);
-    chol->begin(blocks, pairs, order);
-    VectorXd e;
-    MatrixXd Ji, Jj;
-    for (const auto& f : factors) {
-      linearise(f, x0, e, Ji, Jj);
-      chol->add_term(block[f.i], block[f.j], Ji, Jj, f.W, e);
-    }
     delta_valid = false;
-    Status s = chol->factorize();
-    if (!s && chol->failed_block() >= 0) {
-      // The normal equations may be too ill-conditioned to factor where the terms themselves
-      // are not (the updates took them): factor the terms, as the updates do.
-      chol->begin_by_updates(blocks, order);
-      for (const auto& f : factors)
-        if (s = term_update(f, false); !s) break;
-      if (s) s = chol->check_pivots();
-    }
+    const Status s = recursive_detail::factor_terms<Pose>(
+        *chol, [&](const auto& fn) { for (const auto& f : factors) fn(f); }, x0, block, blocks,
+        linear());
     if (!s) {
       if (chol->failed_block() < 0) return s;  // not a pivot: the failure says what it was
       return Error{"the information matrix is singular at frame '" +
@@ -279,8 +347,27 @@ struct RecursiveEstimator<Pose>::Impl {
   // map) after every relinearise_interval-th — and after every AT while the last look found it
   // past half the threshold.
   Status settle(StepReport& rep) {
+    if (adopted) {
+      rep.adopted = adopted == 2 ? AdoptedFactor::kRelinearised : AdoptedFactor::kReordered;
+      adopted = 0;
+    }
     ++steps_since_relinearisation;
     ++steps_since_full_check;
+    // While a refactorisation is built aside, the steps go on with the current factor and
+    // nothing more is asked of it.
+    if (aside) return {};
+    // A large map: every relinearise_interval ATs its step is looked at aside (a refactorisation
+    // in a fresh order, re-linearised where the step exceeds the threshold), and when its
+    // factor has grown, it is reordered aside.
+    if (use_aside()) {
+      if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
+        wanted = Wanted::kLook;
+        steps_since_relinearisation = 0;
+      } else if (factor_nonzeros() > o.reorder_fill_ratio * fill_after_order + 1000.0) {
+        wanted = Wanted::kReorder;
+      }
+      return {};
+    }
     if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
       bool full = steps_since_full_check >= o.relinearise_interval ||
                   last_full_step > 0.5 * o.relinearise_threshold;
@@ -302,6 +389,7 @@ struct RecursiveEstimator<Pose>::Impl {
       if (Status s = refactor(); !s) return s;
       rep.reordered = true;
     }
+    if (rep.reordered) aside_failed = false;
     return {};
   }
 
@@ -319,15 +407,8 @@ struct RecursiveEstimator<Pose>::Impl {
     return term_update(f, true);
   }
 
-  // H += Jᵀ W J and g += Jᵀ W e at x0 as H + C Cᵀ and b + C z, C = Jᵀ U, z = −Uᵀ e (W = U Uᵀ).
   Status term_update(const Factor<Pose>& f, bool check) {
-    VectorXd e;
-    MatrixXd Ji, Jj;
-    linearise(f, x0, e, Ji, Jj);
-    const int bi = block[f.i], bj = block[f.j];
-    return chol->update(bi, bi >= 0 ? MatrixXd(Ji.transpose() * f.U) : MatrixXd(), bj,
-                        bj >= 0 ? MatrixXd(Jj.transpose() * f.U) : MatrixXd(),
-                        -f.U.transpose() * e, check);
+    return recursive_detail::term_update(*chol, f, x0, block, linear(), check);
   }
 
   // The joint covariance of the frames' global poses (B per frame, zero for the reference and,

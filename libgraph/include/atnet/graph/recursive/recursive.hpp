@@ -61,8 +61,28 @@ struct RecursiveOptions {
   /// its size after the last ordering.
   double reorder_fill_ratio = 2.5;
   /// Threads for the refactorisations (0: every core); the factor is bitwise the same for every
-  /// count.
+  /// count. With more than one, a large map's refactorisations are built aside (below).
   int threads = 0;
+  /// A map whose factor has at least this many nonzeros is looked after aside, on a second
+  /// thread, while the steps go on with the current factor (#29): every relinearise_interval
+  /// ATs a refactorisation in a fresh order is built there, its estimate looked at, and where
+  /// some frame's step exceeds relinearise_threshold it is built again at the estimate (a
+  /// re-linearisation); a factor grown by reorder_fill_ratio is reordered there. The ATs added
+  /// meanwhile are handed over to it, and the first step after it holds them all adopts it
+  /// (StepReport::adopted): no step solves or refactors the whole map. Which step adopts it
+  /// depends on the threads' timing, so the online estimate of such a map can differ between
+  /// runs in its last digits (the optimum relinearise() reaches does not), and a replay that
+  /// runs faster than real time lags as many steps behind a re-linearisation as come during a
+  /// build (refactor_aside_wait_ms). Below the size (a factor refactored in the step in about
+  /// 4 ms: M3500's is 190,000 at its end), with threads = 1, or with a negative value, the steps
+  /// look and refactor themselves, as described above; a map that has reached it stays aside.
+  double refactor_aside_nonzeros = 2.0e5;
+  /// While a factor is being built aside, each step waits for it for at most this long
+  /// (milliseconds): a replay faster than real time then lags fewer steps behind the
+  /// re-linearisation it asked for, at the price of its speed (a robot's steps, further apart,
+  /// never wait). Once it is built, a step waits for the worker to apply a few of the ATs that
+  /// came meanwhile (at most about four updates' time), so that it catches up.
+  double refactor_aside_wait_ms = 0.0;
   /// replay(): the χ² gate's probability for the log's sensings (Section 6.2, step 2).
   double gate_probability = 0.99;
   /// replay(): every loop closure (an AT between two frames already in the map) passes the same
@@ -80,11 +100,16 @@ enum class StepKind {
   kRejected,     ///< a sensing failed its gate; the map is unchanged
 };
 
+/// A refactorisation built aside (RecursiveOptions::refactor_aside_nonzeros) that a step began by
+/// adopting.
+enum class AdoptedFactor { kNone, kReordered, kRelinearised };
+
 struct StepReport {
   StepKind kind = StepKind::kMotion;
   FrameId frame = -1;        ///< the new frame (motions)
-  int relinearisations = 0;  ///< how many times this step re-linearised
-  bool reordered = false;
+  int relinearisations = 0;  ///< how many times this step re-linearised (in the step)
+  bool reordered = false;    ///< ... or refactored with a fresh order
+  AdoptedFactor adopted = AdoptedFactor::kNone;  ///< began with a factor built aside
 };
 
 /// Counters over the estimator's life (for benchmarks and reports).
@@ -100,6 +125,8 @@ struct RecursiveStatistics {
   double seconds_refactor = 0.0;
   double seconds_modify = 0.0;
   double seconds_solve = 0.0;
+  /// ... and on the second thread: the refactorisations built aside, with the ATs handed over.
+  double seconds_aside = 0.0;
 };
 
 /// A range-bearing sensing of frame `to`'s origin from frame `from`: 2-D (range, bearing), 3-D

@@ -24,10 +24,19 @@
 
 namespace atnet::tasks {
 
+inline graph::RecursiveOptions in_the_steps() {
+  graph::RecursiveOptions o;
+  o.refactor_aside_nonzeros = -1.0;
+  return o;
+}
+
 /// What a solve is asked to do.
 struct SolveRequest {
   graph::EstimateOptions estimate;    ///< init, algorithm, robust, robust-scale, max-iterations, threads
-  graph::RecursiveOptions recursive;  ///< relinearise-threshold, relinearise-interval, gate
+  /// relinearise-threshold, relinearise-interval, gate. The command line and the service answer
+  /// from a whole log replayed at once, where the steps' latency does not matter and the same
+  /// answer every run does: their refactorisations are in the steps (never aside).
+  graph::RecursiveOptions recursive = in_the_steps();
   graph::Backend backend = graph::Backend::kNative;
   /// The frame held fixed, by name (empty: the estimator's choice, the first frame).
   std::string reference;
