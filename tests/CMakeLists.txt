@@ -44,7 +44,6 @@ add_executable(graph_tests
   graph/factor/fixed_block_cholesky_test.cpp
   graph/factor/incremental_cholesky_test.cpp
   graph/factor/ordering_test.cpp
-  graph/recursive/aside_test.cpp
   graph/recursive/recursive_test.cpp
   graph/recursive/sensing_test.cpp
   graph/uncertainty/calibrate_test.cpp
@@ -64,6 +63,12 @@ target_compile_definitions(graph_tests PRIVATE
   ATNET_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 gtest_discover_tests(graph_tests DISCOVERY_TIMEOUT 60)
+
+# The recursive estimator's refactorisations on a second thread: a binary of its own, which the
+# ThreadSanitizer stage of .ci/run builds and runs beside service_tests.
+add_executable(aside_tests graph/recursive/aside_test.cpp)
+target_link_libraries(aside_tests PRIVATE atnet_test_support GTest::gtest_main Threads::Threads)
+gtest_discover_tests(aside_tests DISCOVERY_TIMEOUT 60)
 
 # The tools' tasks as library calls (libgraph/tasks).
 add_executable(tasks_tests tasks/solve_request_test.cpp tasks/solve_file_test.cpp)
