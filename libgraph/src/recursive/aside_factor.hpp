@@ -128,12 +128,13 @@ class AsideFactor {
   }
 
   // While the build goes on, waits for it for at most Start::wait_ms (a replay faster than real
-  // time then lags fewer steps behind). Once built, waits until the worker has applied kGain terms more than were handed over since
-  // the last pace(): the caller, handing over one term per step and pacing at the start of the
-  // next, lets the worker gain kGain terms per step (the step's own work goes on beside it), so
-  // that it catches up in a third as many steps as terms came during the build, each step
-  // waiting for at most four terms' updates. No wait during the build, or while the worker keeps
-  // up by itself.
+  // time then lags fewer steps behind). Once built, waits until the worker has applied kGain
+  // terms more than were handed over since the last pace(), for at most kPaceLimit: the caller,
+  // handing over one term per step and pacing at the start of the next, lets the worker gain up
+  // to kGain terms per step (the step's own work goes on beside it), so that it catches up in
+  // about a third as many steps as terms came during the build, and no step waits longer than
+  // the limit (an update on a long path of the factor aside can take a millisecond). No wait
+  // while the worker keeps up by itself.
   void pace() {
     std::unique_lock<std::mutex> lock(m_);
     if (!built_) {
@@ -146,7 +147,7 @@ class AsideFactor {
     if (pacing_) {
       const std::size_t target =
           outstanding_at_pace_ > kGain ? outstanding_at_pace_ - kGain : 0;
-      done_cv_.wait(lock, [&] { return outstanding() <= target || !status_; });
+      done_cv_.wait_for(lock, kPaceLimit, [&] { return outstanding() <= target || !status_; });
     }
     pacing_ = true;
     outstanding_at_pace_ = outstanding();
@@ -270,7 +271,8 @@ class AsideFactor {
   std::mutex m_;
   std::condition_variable cv_, done_cv_;  // the worker waits on cv_, pace() on done_cv_
   std::deque<Item> queue_;  // under m_, as the flags and the count
-  static constexpr std::size_t kGain = 3;  // terms the worker gains per pace()
+  static constexpr std::size_t kGain = 3;  // terms the worker gains per pace() ...
+  static constexpr std::chrono::microseconds kPaceLimit{250};  // ... waited for at most this
   bool pacing_ = false;  // pace() has been called since the build
   std::size_t outstanding_at_pace_ = 0;
   bool built_ = false, idle_ = false, stop_ = false;  // idle_: no term being applied

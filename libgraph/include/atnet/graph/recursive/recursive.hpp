@@ -81,7 +81,7 @@ struct RecursiveOptions {
   /// (milliseconds): a replay faster than real time then lags fewer steps behind the
   /// re-linearisation it asked for, at the price of its speed (a robot's steps, further apart,
   /// never wait). Once it is built, a step waits for the worker to apply a few of the ATs that
-  /// came meanwhile (at most about four updates' time), so that it catches up.
+  /// came meanwhile (for at most 0.25 ms), so that it catches up.
   double refactor_aside_wait_ms = 0.0;
   /// replay(): the χ² gate's probability for the log's sensings (Section 6.2, step 2).
   double gate_probability = 0.99;
