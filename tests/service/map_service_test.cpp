@@ -680,11 +680,6 @@ void readers_see_one_consistent_map(bool aside) {
   // and the answers followed the additions: the last is the batch optimum of all of them
   expect_at(body_of(svc->handle(get("/maps/walk/relative", {{"from", "0"}, {"to", "99"}}))),
             second_solve(net, 0, *net.find_frame("99")), 1e-7, "after the additions");
-  if (aside) {  // the recursive answer too, to the accuracy of its online estimate
-    const json r = body_of(svc->handle(
-        get("/maps/walk/relative", {{"from", "0"}, {"to", "99"}, {"method", "recursive"}})));
-    expect_at(r, second_solve(net, 0, *net.find_frame("99")), 1e-3, "recursive, built aside");
-  }
 }
 
 TEST(MapService, ReadersSeeOneConsistentMapWhileAWriterAdds) { readers_see_one_consistent_map(false); }

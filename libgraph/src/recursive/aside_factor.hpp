@@ -134,7 +134,8 @@ class AsideFactor {
   // to kGain terms per step (the step's own work goes on beside it), so that it catches up in
   // about a third as many steps as terms came during the build, and no step waits longer than
   // the limit (an update on a long path of the factor aside can take a millisecond). No wait
-  // while the worker keeps up by itself.
+  // while the worker keeps up by itself. After kPacesLimited steps without catching up, the
+  // steps wait without a limit: the factor is adopted (and the map looked at again) in the end.
   void pace() {
     std::unique_lock<std::mutex> lock(m_);
     if (!built_) {
@@ -147,7 +148,12 @@ class AsideFactor {
     if (pacing_) {
       const std::size_t target =
           outstanding_at_pace_ > kGain ? outstanding_at_pace_ - kGain : 0;
-      done_cv_.wait_for(lock, kPaceLimit, [&] { return outstanding() <= target || !status_; });
+      auto caught_up = [&] { return outstanding() <= target || !status_; };
+      if (++paces_ <= kPacesLimited) {
+        done_cv_.wait_for(lock, kPaceLimit, caught_up);
+      } else {  // a worker that never gains within the limit is waited for (liveness)
+        done_cv_.wait(lock, caught_up);
+      }
     }
     pacing_ = true;
     outstanding_at_pace_ = outstanding();
@@ -190,7 +196,11 @@ class AsideFactor {
   std::size_t outstanding() const { return queue_.size() + (idle_ ? 0 : 1); }
 
   void run() {
-    const auto t0 = std::chrono::steady_clock::now();
+    using Clock = std::chrono::steady_clock;
+    auto since = [](Clock::time_point t) {
+      return std::chrono::duration<double>(Clock::now() - t).count();
+    };
+    const auto t0 = Clock::now();
     Status s;
     try {
       chol_ = IncrementalCholesky::make(s_.block_size);
@@ -208,6 +218,7 @@ class AsideFactor {
       s = Error{std::string("building the factor aside: ") + e.what()};
     }
     std::vector<const Term*>().swap(s_.terms);
+    double busy = since(t0);  // (the build and the updates, not the waits between them)
     std::unique_lock<std::mutex> lock(m_);
     status_ = s;
     built_ = true;
@@ -223,12 +234,14 @@ class AsideFactor {
       queue_.pop_front();
       idle_ = false;
       lock.unlock();
+      const auto t1 = Clock::now();
       Status u;
       try {
         u = apply(it);
       } catch (const std::exception& e) {
         u = Error{std::string("updating the factor aside: ") + e.what()};
       }
+      busy += since(t1);
       lock.lock();
       if (!u) status_ = u;
       idle_ = true;
@@ -236,7 +249,7 @@ class AsideFactor {
     }
     idle_ = true;
     done_cv_.notify_one();
-    seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    seconds_ = busy;
   }
 
   // The step δ of the factor just built: where some frame's exceeds the threshold, x0 moves to
@@ -272,7 +285,9 @@ class AsideFactor {
   std::condition_variable cv_, done_cv_;  // the worker waits on cv_, pace() on done_cv_
   std::deque<Item> queue_;  // under m_, as the flags and the count
   static constexpr std::size_t kGain = 3;  // terms the worker gains per pace() ...
-  static constexpr std::chrono::microseconds kPaceLimit{250};  // ... waited for at most this
+  static constexpr std::chrono::microseconds kPaceLimit{250};  // ... waited for at most this,
+  static constexpr int kPacesLimited = 2000;  // for this many steps (then without a limit)
+  int paces_ = 0;
   bool pacing_ = false;  // pace() has been called since the build
   std::size_t outstanding_at_pace_ = 0;
   bool built_ = false, idle_ = false, stop_ = false;  // idle_: no term being applied

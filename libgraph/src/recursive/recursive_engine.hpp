@@ -155,6 +155,7 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     fill_after_order = c.fill;
     wanted = Wanted::kNothing;
+    adopted = 0;  // (an adoption at the start of the failed step is reported by none)
     return Error{said};
   }
 
@@ -219,6 +220,7 @@ struct RecursiveEstimator<Pose>::Impl {
     aside_failed = false;
     // (the old factor is freed after the new one is in place)
     std::unique_ptr<IncrementalCholesky> old = std::exchange(chol, std::move(r.chol));
+    chol->set_threads(detail::factor_threads(o.threads));  // (the worker's was one fewer)
     x0 = std::move(r.x0);
     delta_valid = false;
     fill_after_order = factor_nonzeros();

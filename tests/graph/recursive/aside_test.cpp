@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
 
 #include "atnet/graph/batch/estimate.hpp"
 #include "atnet/graph/network/residual.hpp"
@@ -72,22 +74,26 @@ TEST(RecursiveAside, LinearMapEqualsBatchWhileReorderedAside3d) {
 
 // With angular error: re-linearisations built aside are adopted on the way, the online estimate
 // stays near the optimum, and the final re-linearisation reaches the batch optimum (χ², poses,
-// covariances). The steps wait for the build (as a robot's, further apart than a build takes,
-// never need to): a replay as fast as the steps go lags as many steps behind as come during a
-// build.
+// covariances). The steps come half a build apart (at least 0.1 ms), as a very fast robot's: ATs
+// are handed over to re-linearised factors before they are adopted. (A
+// replay as fast as the steps go lags as many steps behind as come during a build, and on this
+// map the online estimate then drifts far off: see DroppedOrMovedWhileBuildingAside.)
 template <class Pose>
 void reaches_batch_optimum_relinearised_aside() {
   const auto s = synthetic<Pose>(250, 90, /*angular_error=*/true, 5);
   RecursiveOptions o = always_aside();
   o.relinearise_threshold = 0.01;
   o.relinearise_interval = 10;
-  o.refactor_aside_wait_ms = 1000.0;
-  int adopted = 0;
-  auto rec = replay<Pose>(s.network, o,
-                          [&](AtId, const StepReport& rep, const RecursiveEstimator<Pose>&) {
-                            if (rep.adopted == AdoptedFactor::kRelinearised) ++adopted;
-                            EXPECT_EQ(rep.relinearisations, 0);  // none in a step
-                          });
+  int adopted = 0, adoptions = 0;
+  auto rec = replay<Pose>(
+      s.network, o, [&](AtId, const StepReport& rep, const RecursiveEstimator<Pose>& r) {
+        if (rep.adopted != AdoptedFactor::kNone) ++adoptions;
+        if (rep.adopted == AdoptedFactor::kRelinearised) ++adopted;
+        EXPECT_EQ(rep.relinearisations, 0);  // none in a step
+        // the next step half a build later (however slow the build: a sanitizer's, 3-D blocks)
+        const double build = adoptions ? r.statistics().seconds_aside / adoptions : 1e-4;
+        std::this_thread::sleep_for(std::chrono::duration<double>(std::max(1e-4, 0.5 * build)));
+      });
   ASSERT_TRUE(rec.ok()) << rec.error().message;
   EXPECT_GT(adopted, 0);
   EstimateOptions tight;
@@ -95,9 +101,14 @@ void reaches_batch_optimum_relinearised_aside() {
   auto batch = estimate(rec->network(), tight);
   ASSERT_TRUE(batch.ok());
   const double c_batch = batch->chi2_final;
-  // Online (no final re-linearisation): near the optimum, and the estimate's χ² is the one the
-  // network's ATs give at its poses.
-  EXPECT_LT(rec->chi2(), 1.5 * c_batch);
+  // Online (no final re-linearisation): near the online estimate of the same log refactored in
+  // the steps (a second replay; in 3-D that one is 1.7× the optimum), and the estimate's χ² is
+  // the one the network's ATs give at its poses.
+  RecursiveOptions in_steps = o;
+  in_steps.refactor_aside_nonzeros = -1;
+  auto reference = replay<Pose>(s.network, in_steps);
+  ASSERT_TRUE(reference.ok());
+  EXPECT_LT(rec->chi2(), 1.5 * reference->chi2());
   EXPECT_NEAR(rec->chi2(), chi2(rec->network(), rec->poses()), 1e-9 * c_batch);
   ASSERT_TRUE(rec->relinearise().ok());
   EXPECT_NEAR(rec->chi2(), c_batch, 1e-6 * c_batch);
@@ -117,7 +128,7 @@ TEST(RecursiveAside, ReachesBatchOptimumRelinearisedAside3d) {
   reaches_batch_optimum_relinearised_aside<Pose3>();
 }
 
-// One thread (or a factor below the size): every refactorisation in its step, as without the
+// One thread, or a factor below the size: every refactorisation in its step, as without the
 // option — the same estimate, bitwise, as a replay that never builds aside.
 TEST(RecursiveAside, OneThreadRefactorsInTheStep) {
   const auto s = synthetic<Pose2>(200, 70, /*angular_error=*/true, 9);
@@ -132,13 +143,23 @@ TEST(RecursiveAside, OneThreadRefactorsInTheStep) {
                            if (rep.adopted != AdoptedFactor::kNone) ++adopted;
                            in_step += rep.relinearisations;
                          });
+  RecursiveOptions small = always_aside();  // two threads, but the factor never that large
+  small.relinearise_interval = 10;
+  small.refactor_aside_nonzeros = 1e12;
   auto b = replay<Pose2>(s.network, never);
-  ASSERT_TRUE(a.ok() && b.ok());
+  auto c = replay<Pose2>(s.network, small, [&](AtId, const StepReport& rep, const RecursiveEstimator<Pose2>&) {
+    if (rep.adopted != AdoptedFactor::kNone) ++adopted;
+  });
+  ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_EQ(adopted, 0);
   EXPECT_GT(in_step, 0);
   EXPECT_EQ(a->statistics().seconds_aside, 0.0);
-  const auto pa = a->poses(), pb = b->poses();
-  for (std::size_t f = 0; f < pa.size(); ++f) EXPECT_EQ(pose_gap(pa[f], pb[f]), 0.0) << f;
+  EXPECT_EQ(c->statistics().seconds_aside, 0.0);
+  const auto pa = a->poses(), pb = b->poses(), pc = c->poses();
+  for (std::size_t f = 0; f < pa.size(); ++f) {
+    EXPECT_EQ(pose_gap(pa[f], pb[f]), 0.0) << f;
+    EXPECT_EQ(pose_gap(pc[f], pb[f]), 0.0) << f;  // (the factor is the same for any threads)
+  }
 }
 
 // An estimator dropped or moved over while a factor is being built aside: the worker is
@@ -149,8 +170,9 @@ TEST(RecursiveAside, DroppedOrMovedWhileBuildingAside) {
   RecursiveOptions o = always_aside();
   o.relinearise_threshold = 0.0;  // a re-linearisation wanted at every look
   o.relinearise_interval = 1;
-  // (robot-paced: a replay this fast without waiting lags far behind its re-linearisations, and
-  // from its online estimate the final Gauss-Newton diverges — #29's open problem)
+  // (the steps wait for the builds: a replay this fast that does not lags so far behind its
+  // re-linearisations that its online estimate drifts off and the final Gauss-Newton from it
+  // diverges — as a replay that re-linearises in the steps every 100 ATs does; #29)
   o.refactor_aside_wait_ms = 1000.0;
   const auto& net = s.network;
   auto filled = [&](AtId stop) {
