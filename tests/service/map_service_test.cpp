@@ -323,6 +323,49 @@ TEST(MapService, SensingsOfOneRelationAreGatedEachThenMerged) {
   EXPECT_EQ(svc->handle(get("/maps/walk/relative", {{"from", "3"}, {"to", "39"}})).body, answer);
 }
 
+// A motion to a new frame and a sensing of the same relation in one request: the motion extends
+// the map, and the sensing is then gated on its own against the map's prediction (not merged
+// with the motion, which passed no gate).
+TEST(MapService, AMotionAndASensingOfItsRelationAreNotOneGroup) {
+  Scratch s;
+  atnet::test::SyntheticOptions so;
+  so.frames = 30, so.loop_closures = 5;
+  auto syn = atnet::test::synthetic_network<Pose2>(so);
+  auto svc = open({s.write("walk.g2o", file_of(syn.network, atnet::io::Format::kG2o))});
+  ASSERT_TRUE(svc);
+  const AT2 motion{Pose2(0.5, 0.0, 0.02), cov3(0.02, 0.02, 0.01, 0.0)};
+  const AT2 sensing{Pose2(0.52, 0.01, 0.02), cov3(0.01, 0.01, 0.005, 0.0)};
+  const json r = body_of(svc->handle(post("/maps/walk/ats", "[" + at_json("m", "29", "30", motion) +
+                                                              "," + at_json("s", "29", "30", sensing) + "]")));
+  ASSERT_TRUE(r.is_array() && r.size() == 2u) << r.dump();
+  EXPECT_EQ(r[0]["kind"], "motion") << r.dump();
+  EXPECT_EQ(r[1]["kind"], "sensing") << r.dump();
+  EXPECT_EQ(r[1]["applied"], true) << r.dump();
+  EXPECT_FALSE(r[0].contains("merged")) << r.dump();
+  // the sensing's gate: its innovation against the prediction 29 → 30 after the motion alone
+  // (the motion itself: mean and covariance), ν = z − prediction, with covariance motion + sensing
+  const Eigen::Vector3d v(sensing.mean.x - motion.mean.x, sensing.mean.y - motion.mean.y,
+                          sensing.mean.theta() - motion.mean.theta());
+  const double d2 = v.dot((motion.cov + sensing.cov).inverse() * v);
+  EXPECT_NEAR(r[1]["d2"].get<double>(), d2, 1e-2 * d2 + 1e-6) << r.dump();
+  // Two sensings from one frame of two relations: each gated on its own, neither merged.
+  const Pose2 to3 = atnet::between(syn.truth[29], syn.truth[3]);
+  const Pose2 to7 = atnet::between(syn.truth[29], syn.truth[7]);
+  const json t = body_of(svc->handle(post(
+      "/maps/walk/ats", "[" + at_json("a", "29", "3", AT2{to3, cov3(0.03, 0.03, 0.01, 0.0)}) + "," +
+                            at_json("b", "29", "7", AT2{to7, cov3(0.03, 0.03, 0.01, 0.0)}) + "]")));
+  ASSERT_TRUE(t.is_array() && t.size() == 2u) << t.dump();
+  for (const auto& k : t) {
+    EXPECT_EQ(k["kind"], "sensing") << t.dump();
+    EXPECT_FALSE(k.contains("merged")) << t.dump();
+  }
+  EXPECT_NE(t[0]["d2"], t[1]["d2"]) << t.dump();
+  // A covariance positive definite but conditioned past 1e15 (eigenvalues 1 and 1e-16) is refused.
+  const Reply bad = svc->handle(post("/maps/walk/ats", at_json("c", "29", "3", AT2{to3, Eigen::Matrix3d(Eigen::Vector3d(1.0, 1.0, 1e-16).asDiagonal())})));
+  EXPECT_EQ(bad.status, 400) << bad.body;
+  EXPECT_NE(bad.body.find("condition"), std::string::npos) << bad.body;
+}
+
 // A range-bearing sensing (Appendix B) through the recursive estimator's gate: the true range
 // and bearing is taken and narrows the recursive answer; a wrong one is rejected; one from a
 // frame not in the map, or of the wrong size, is refused.
@@ -542,6 +585,18 @@ TEST(MapService, TheJournalRebuildsTheMapAndRefusesWhatIsNotItsOwn) {
   bool said = false;
   for (const auto& n : notes) said |= n.find("dropped") != std::string::npos;
   EXPECT_TRUE(said);
+  // ... and so is a last line whose newline reached the disk but not all of its bytes (its check
+  // fails): the writes of a line that a crash interrupted may land in any order.
+  { std::ofstream(journal, std::ios::app) << "0123456789abcdef {\"name\":\"whole\"}\n"; }
+  notes.clear();
+  {
+    auto svc = MapService::open({file}, o, [&](const std::string& n) { notes.push_back(n); });
+    ASSERT_TRUE(svc) << svc.error().message;
+    EXPECT_EQ((*svc)->handle(post("/maps/chain/relative", pairs)).body, answers);
+  }
+  said = false;
+  for (const auto& n : notes) said |= n.find("dropped") != std::string::npos;
+  EXPECT_TRUE(said);
   // what is added after the drop is not glued to the torn bytes: it survives the next reopen
   {
     auto svc = open({file}, o);
@@ -570,6 +625,16 @@ TEST(MapService, TheJournalRebuildsTheMapAndRefusesWhatIsNotItsOwn) {
   {
     std::ifstream in(journal);
     EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), damaged) << "the journal was changed";
+  }
+  // A file in the journal's place whose one line is not a header record is not a torn journal
+  // but another file: refused and left as it is (not started afresh over).
+  { std::ofstream(journal, std::ios::trunc) << "my notes, not a journal\n"; }
+  auto foreign = MapService::open({file}, o);
+  ASSERT_FALSE(foreign);
+  EXPECT_NE(foreign.error().message.find("not an atnet journal"), std::string::npos) << foreign.error().message;
+  {
+    std::ifstream in(journal);
+    EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "my notes, not a journal\n");
   }
   { std::ofstream(journal, std::ios::trunc) << text; }
   // The journal of another version of the file is refused.
