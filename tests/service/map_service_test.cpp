@@ -576,27 +576,21 @@ TEST(MapService, TheJournalRebuildsTheMapAndRefusesWhatIsNotItsOwn) {
   }
   // A torn last line (a crash in the middle of a write) is dropped; the rest is kept.
   { std::ofstream(journal, std::ios::app) << "0123456789abcdef {\"name\":\"half"; }
-  std::vector<std::string> notes;
-  {
+  // (reopened: the same answers, and a note that says what was dropped)
+  auto reopens_dropping = [&](const std::string& what) {
+    std::vector<std::string> notes;
     auto svc = MapService::open({file}, o, [&](const std::string& n) { notes.push_back(n); });
-    ASSERT_TRUE(svc) << svc.error().message;
-    EXPECT_EQ((*svc)->handle(post("/maps/chain/relative", pairs)).body, answers);
-  }
-  bool said = false;
-  for (const auto& n : notes) said |= n.find("dropped") != std::string::npos;
-  EXPECT_TRUE(said);
+    ASSERT_TRUE(svc) << what << ": " << svc.error().message;
+    EXPECT_EQ((*svc)->handle(post("/maps/chain/relative", pairs)).body, answers) << what;
+    bool said = false;
+    for (const auto& n : notes) said |= n.find("dropped") != std::string::npos;
+    EXPECT_TRUE(said) << what;
+  };
+  reopens_dropping("a torn last line");
   // ... and so is a last line whose newline reached the disk but not all of its bytes (its check
   // fails): the writes of a line that a crash interrupted may land in any order.
   { std::ofstream(journal, std::ios::app) << "0123456789abcdef {\"name\":\"whole\"}\n"; }
-  notes.clear();
-  {
-    auto svc = MapService::open({file}, o, [&](const std::string& n) { notes.push_back(n); });
-    ASSERT_TRUE(svc) << svc.error().message;
-    EXPECT_EQ((*svc)->handle(post("/maps/chain/relative", pairs)).body, answers);
-  }
-  said = false;
-  for (const auto& n : notes) said |= n.find("dropped") != std::string::npos;
-  EXPECT_TRUE(said);
+  reopens_dropping("a last line with its newline but a failed check");
   // what is added after the drop is not glued to the torn bytes: it survives the next reopen
   {
     auto svc = open({file}, o);

@@ -103,9 +103,7 @@ class AsideFactor {
   struct Result {
     std::unique_ptr<IncrementalCholesky> chol;
     std::vector<Pose> x0;
-    std::vector<int> block;
     Status status;
-    int failed_block = -1;
     bool relinearised = false;
     double seconds = 0.0;  // the build and the hand-overs, on the second thread
   };
@@ -145,17 +143,16 @@ class AsideFactor {
       return;
     }
     if (!status_) return;
-    if (pacing_) {
+    if (paces_++ > 0) {  // (the first since the build only counts)
       const std::size_t target =
           outstanding_at_pace_ > kGain ? outstanding_at_pace_ - kGain : 0;
       auto caught_up = [&] { return outstanding() <= target || !status_; };
-      if (++paces_ <= kPacesLimited) {
+      if (paces_ <= kPacesLimited) {
         done_cv_.wait_for(lock, kPaceLimit, caught_up);
       } else {  // a worker that never gains within the limit is waited for (liveness)
         done_cv_.wait(lock, caught_up);
       }
     }
-    pacing_ = true;
     outstanding_at_pace_ = outstanding();
   }
 
@@ -177,9 +174,7 @@ class AsideFactor {
     Result r;
     r.chol = std::move(chol_);
     r.x0 = std::move(s_.x0);
-    r.block = std::move(s_.block);
     r.status = status_;
-    r.failed_block = failed_block_;
     r.relinearised = relinearised_;
     r.seconds = seconds_;
     return r;
@@ -206,11 +201,9 @@ class AsideFactor {
       chol_ = IncrementalCholesky::make(s_.block_size);
       chol_->set_threads(s_.threads);
       auto build = [&] {
-        Status b = factor_terms<Pose>(
+        return factor_terms<Pose>(
             *chol_, [&](const auto& fn) { for (const Term* f : s_.terms) fn(*f); }, s_.x0,
             s_.block, s_.blocks, s_.linear);
-        if (!b) failed_block_ = chol_->failed_block();
-        return b;
       };
       s = build();
       if (s && s_.check_threshold >= 0.0 && !s_.linear) s = relinearise_if_needed(build);
@@ -287,12 +280,10 @@ class AsideFactor {
   static constexpr std::size_t kGain = 3;  // terms the worker gains per pace() ...
   static constexpr std::chrono::microseconds kPaceLimit{250};  // ... waited for at most this,
   static constexpr int kPacesLimited = 2000;  // for this many steps (then without a limit)
-  int paces_ = 0;
-  bool pacing_ = false;  // pace() has been called since the build
+  int paces_ = 0;  // since the build
   std::size_t outstanding_at_pace_ = 0;
   bool built_ = false, idle_ = false, stop_ = false;  // idle_: no term being applied
   Status status_;
-  int failed_block_ = -1;
   bool relinearised_ = false;  // (the worker's until take())
   double seconds_ = 0.0;
   std::thread worker_;  // last: started when everything above is in place

@@ -76,8 +76,8 @@ struct RecursiveEstimator<Pose>::Impl {
   enum class Wanted { kNothing, kReorder, kLook } wanted = Wanted::kNothing;
   bool aside_failed = false;
   bool large = false;  // the factor has reached refactor_aside_nonzeros
-  // Set when the step began by adopting a factor built aside: 1 reordered, 2 re-linearised.
-  int adopted = 0;
+  // What the step began by adopting (reported by its settle()).
+  AdoptedFactor adopted = AdoptedFactor::kNone;
   mutable VectorXd delta;  // the solution of H δ = −g, when delta_valid
   mutable bool delta_valid = false;
   double fill_after_order = 0.0;
@@ -155,7 +155,7 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     fill_after_order = c.fill;
     wanted = Wanted::kNothing;
-    adopted = 0;  // (an adoption at the start of the failed step is reported by none)
+    adopted = AdoptedFactor::kNone;  // (an adoption at the start of a failed step: reported by none)
     return Error{said};
   }
 
@@ -227,7 +227,7 @@ struct RecursiveEstimator<Pose>::Impl {
     ++stats.reorders;
     if (r.relinearised) ++stats.relinearisations;
     stats.seconds_aside += r.seconds;
-    adopted = r.relinearised ? 2 : 1;
+    adopted = r.relinearised ? AdoptedFactor::kRelinearised : AdoptedFactor::kReordered;
   }
 
   // Drops a refactorisation being built aside (waiting for its build to end).
@@ -310,6 +310,11 @@ struct RecursiveEstimator<Pose>::Impl {
 
   double factor_nonzeros() const { return chol->nonzeros(); }
 
+  // The factor has grown past reorder_fill_ratio times its size after the last ordering.
+  bool fill_grown() const {
+    return factor_nonzeros() > o.reorder_fill_ratio * fill_after_order + 1000.0;
+  }
+
   // The largest component of a step (NaN if any component is not finite).
   static double largest_of(const VectorXd& d) {
     if (!d.allFinite()) return std::numeric_limits<double>::quiet_NaN();
@@ -349,10 +354,7 @@ struct RecursiveEstimator<Pose>::Impl {
   // map) after every relinearise_interval-th — and after every AT while the last look found it
   // past half the threshold.
   Status settle(StepReport& rep) {
-    if (adopted) {
-      rep.adopted = adopted == 2 ? AdoptedFactor::kRelinearised : AdoptedFactor::kReordered;
-      adopted = 0;
-    }
+    rep.adopted = std::exchange(adopted, AdoptedFactor::kNone);
     ++steps_since_relinearisation;
     ++steps_since_full_check;
     // While a refactorisation is built aside, the steps go on with the current factor and
@@ -365,7 +367,7 @@ struct RecursiveEstimator<Pose>::Impl {
       if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
         wanted = Wanted::kLook;
         steps_since_relinearisation = 0;
-      } else if (factor_nonzeros() > o.reorder_fill_ratio * fill_after_order + 1000.0) {
+      } else if (fill_grown()) {
         wanted = Wanted::kReorder;
       }
       return {};
@@ -387,7 +389,7 @@ struct RecursiveEstimator<Pose>::Impl {
         full = true;  // after a re-linearisation, the whole step is at hand
       }
     }
-    if (!rep.reordered && factor_nonzeros() > o.reorder_fill_ratio * fill_after_order + 1000.0) {
+    if (!rep.reordered && fill_grown()) {
       if (Status s = refactor(); !s) return s;
       rep.reordered = true;
     }
