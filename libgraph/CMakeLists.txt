@@ -20,6 +20,8 @@ add_library(graph
   src/batch/start.cpp
   src/batch/solution.cpp
   src/batch/outliers.cpp
+  # the certificate of global optimality (the isotropic problem, SE-Sync's)
+  src/certify/certify.cpp
   # the recursive estimator and the sensing procedure (Section 6)
   src/recursive/recursive.cpp
   src/recursive/sensing_procedure.cpp

@@ -36,6 +36,7 @@ add_executable(graph_tests
   graph/network/residual_test.cpp
   graph/network/simulate_test.cpp
   graph/reduce/reduce_test.cpp
+  graph/batch/certify_test.cpp
   graph/batch/estimate_test.cpp
   graph/batch/finite_test.cpp
   graph/batch/outliers_test.cpp

@@ -54,6 +54,11 @@ Expected<Solution<Pose>> Solution<Pose>::of(std::shared_ptr<const Network<Pose>>
 }
 
 template <class Pose>
+Expected<Certificate<Pose>> Solution<Pose>::certify(const CertifyOptions& options) const {
+  return graph::certify(*network_, estimate_.poses, estimate_.reference.empty() ? 0 : estimate_.reference.front(), options);
+}
+
+template <class Pose>
 Status Solution<Pose>::check(FrameId f) const {
   if (f < 0 || f >= network_->frame_count()) {
     return Error{"frame id " + std::to_string(f) + " is out of range (the network has " +

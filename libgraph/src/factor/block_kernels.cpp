@@ -272,6 +272,7 @@ void subtract_products_portable(double* x, const int* rows, const double* a, int
   }
 ATNET_BLOCK_KERNELS(2)
 ATNET_BLOCK_KERNELS(3)
+ATNET_BLOCK_KERNELS(4)
 ATNET_BLOCK_KERNELS(6)
 #undef ATNET_BLOCK_KERNELS
 
@@ -329,6 +330,8 @@ ATNET_BLOCK_KERNELS(2)
 ATNET_BLOCK_KERNELS(3)
 ATNET_BLOCK_KERNELS(6)
 #undef ATNET_BLOCK_KERNELS
+// The certificate matrix's 4 × 4 blocks (3-D) are factored, never updated.
+template void subtract_products<4>(double*, const int*, const double*, int, const double*);
 
 bool force_portable_block_kernels_for_testing(bool portable) {
 #ifdef ATNET_HAVE_AVX2_BLOCKS

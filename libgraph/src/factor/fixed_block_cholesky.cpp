@@ -342,6 +342,7 @@ double FixedBlockCholesky<B>::factor_nonzeros() const {
 
 template class FixedBlockCholesky<2>;
 template class FixedBlockCholesky<3>;
+template class FixedBlockCholesky<4>;
 template class FixedBlockCholesky<6>;
 
 }  // namespace atnet::graph

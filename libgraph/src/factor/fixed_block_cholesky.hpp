@@ -128,6 +128,7 @@ class FixedBlockCholesky {
 
 extern template class FixedBlockCholesky<2>;
 extern template class FixedBlockCholesky<3>;
+extern template class FixedBlockCholesky<4>;  // the certificate matrix in 3-D (certify.cpp)
 extern template class FixedBlockCholesky<6>;
 
 }  // namespace atnet::graph

@@ -21,6 +21,7 @@
 
 #include "atnet/approx_transform.hpp"
 #include "atnet/expected.hpp"
+#include "atnet/graph/batch/certify.hpp"
 #include "atnet/graph/batch/estimate.hpp"
 #include "atnet/graph/uncertainty/marginals.hpp"
 #include "atnet/graph/network/network.hpp"
@@ -74,6 +75,10 @@ class Solution {
   /// The same for one answer (its angular uncertainty); `what` names it in the message.
   std::vector<std::string> warnings(const AT& answer, const std::string& what,
                                     const TrustOptions& trust = {}) const;
+
+  /// The certificate of global optimality of this estimate, for the isotropic problem
+  /// (certify.hpp), the gauge's first reference frame held.
+  Expected<Certificate<Pose>> certify(const CertifyOptions& options = {}) const;
 
   /// The marginals (factored on first use); an Error if the information matrix is singular.
   /// Queries made on them directly are not serialised: one thread at a time.

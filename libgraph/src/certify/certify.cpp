@@ -1,0 +1,443 @@
+#include "atnet/graph/batch/certify.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <Eigen/QR>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "batch/frame_index.hpp"
+#include "batch/normal_equations.hpp"
+#include "certify/isotropic_problem.hpp"
+#include "factor/fixed_block_cholesky.hpp"
+
+namespace atnet::graph {
+namespace {
+
+using detail::IsotropicProblem;
+
+template <int D>
+using Rot = Eigen::Matrix<double, D, D>;
+template <int D>
+constexpr int kRotDof = D == 2 ? 1 : 3;
+template <int D>
+constexpr int kDof = D + kRotDof<D>;
+
+// The k-th generator of so(d): 2-D [0 −1; 1 0]; 3-D [e_k]×.
+template <int D>
+Rot<D> generator(int k) {
+  Rot<D> g = Rot<D>::Zero();
+  if constexpr (D == 2) {
+    g(0, 1) = -1.0;
+    g(1, 0) = 1.0;
+  } else {
+    const int a = (k + 1) % 3, b = (k + 2) % 3;
+    g(b, a) = 1.0;
+    g(a, b) = -1.0;
+  }
+  return g;
+}
+
+template <int D>
+Rot<D> rotation_exp(const Eigen::Matrix<double, kRotDof<D>, 1>& w) {
+  if constexpr (D == 2) {
+    return Eigen::Rotation2Dd(w(0)).toRotationMatrix();
+  } else {
+    const double a = w.norm();
+    if (a == 0.0) return Rot<D>::Identity();
+    return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
+  }
+}
+
+// The tangent map of one frame, ξ = (δt, ω) ↦ vec([δt, R ω^]) (column-major, d(1+d) rows), for
+// the retraction t + δt, R Exp(ω).
+template <int D>
+Eigen::Matrix<double, D*(D + 1), kDof<D>> tangent_map(const Rot<D>& r) {
+  Eigen::Matrix<double, D*(D + 1), kDof<D>> j = Eigen::Matrix<double, D*(D + 1), kDof<D>>::Zero();
+  for (int a = 0; a < D; ++a) j(a, a) = 1.0;
+  for (int k = 0; k < kRotDof<D>; ++k) {
+    const Rot<D> g = r * generator<D>(k);
+    for (int m = 0; m < D; ++m)
+      for (int a = 0; a < D; ++a) j(D * (1 + m) + a, D + k) = g(a, m);
+  }
+  return j;
+}
+
+// C ⊗ I_d: the quadratic form tr(Ẋ_a C Ẋ_bᵀ) on vec(Ẋ).
+template <int D>
+Eigen::Matrix<double, D*(D + 1), D*(D + 1)> kron_identity(
+    const Eigen::Matrix<double, D + 1, D + 1>& c) {
+  Eigen::Matrix<double, D*(D + 1), D*(D + 1)> k = Eigen::Matrix<double, D*(D + 1), D*(D + 1)>::Zero();
+  for (int a = 0; a <= D; ++a)
+    for (int b = 0; b <= D; ++b)
+      for (int r = 0; r < D; ++r) k(D * a + r, D * b + r) = c(a, b);
+  return k;
+}
+
+template <int D>
+typename IsotropicProblem<D>::Block rotational_part(const Rot<D>& lambda) {
+  typename IsotropicProblem<D>::Block b = IsotropicProblem<D>::Block::Zero();
+  b.template bottomRightCorner<D, D>() = lambda;
+  return b;
+}
+
+template <int D>
+struct Refined {
+  std::vector<typename IsotropicProblem<D>::X> x;
+  int iterations = 0;
+  bool converged = false;
+  double gradient_norm = 0.0;
+};
+
+// Riemannian Newton (damped where the Hessian is not positive definite or a step does not
+// decrease f) on SO(d)ⁿ × ℝ^{dn} with frame `anchor` held. The Riemannian Hessian's quadratic
+// form on a tangent vector Ẋ is 2 tr(Ẋ C Ẋᵀ), C = M − Diag(0, Λ) (the Λ term is the curvature of
+// SO(d) against the gradient), so its blocks are 2 J_aᵀ (C_ab ⊗ I) J_b.
+template <class Pose>
+Expected<Refined<detail::dimension_of<Pose>()>> refine(
+    const Network<Pose>& net, const IsotropicProblem<detail::dimension_of<Pose>()>& p,
+    std::vector<typename IsotropicProblem<detail::dimension_of<Pose>()>::X> x, FrameId anchor,
+    const CertifyOptions& o) {
+  constexpr int D = detail::dimension_of<Pose>(), B = kDof<D>;
+  using X = typename IsotropicProblem<D>::X;
+  const detail::Index ix = detail::index_frames(p.frames, {anchor});
+  FixedBlockCholesky<B> h(B, ix.free, detail::block_pairs(net, ix));
+  h.set_threads(detail::factor_threads(o.threads));
+  std::vector<typename FixedBlockCholesky<B>::Slot> slot_ii(ix.free), slot_ij(p.ats.size());
+  for (int f = 0; f < p.frames; ++f)
+    if (ix.block[f] >= 0) slot_ii[ix.block[f]] = h.slot(ix.block[f], ix.block[f]);
+  for (std::size_t k = 0; k < p.ats.size(); ++k) {
+    const int a = ix.block[p.ats[k].i], b = ix.block[p.ats[k].j];
+    if (a >= 0 && b >= 0) slot_ij[k] = h.slot(a, b);
+  }
+  Refined<D> out;
+  double f = p.cost(x);
+  double mu = 0.0;
+  // Below this, f is rounding (a consistent network's optimum is 0).
+  const double floor = 1e-24 * p.scale * p.frames;
+  using J = Eigen::Matrix<double, D*(D + 1), B>;
+  std::vector<J> jac(p.frames);
+  Eigen::VectorXd g(B * ix.free);
+  for (int it = 0; it < o.max_iterations; ++it) {
+    const std::vector<X> xm = p.times_m(x);
+    for (int fr = 0; fr < p.frames; ++fr) jac[fr] = tangent_map<D>(x[fr].template rightCols<D>());
+    for (int fr = 0; fr < p.frames; ++fr) {
+      const int a = ix.block[fr];
+      if (a < 0) continue;
+      const X grad = 2.0 * xm[fr];
+      g.segment<B>(B * a) = jac[fr].transpose() * Eigen::Map<const Eigen::Matrix<double, D*(D + 1), 1>>(grad.data());
+    }
+    out.gradient_norm = g.norm() / std::max(f, floor);
+    h.set_zero();
+    for (int fr = 0; fr < p.frames; ++fr) {
+      const int a = ix.block[fr];
+      if (a < 0) continue;
+      const typename IsotropicProblem<D>::Block c =
+          p.diagonal[fr] - rotational_part<D>(IsotropicProblem<D>::multiplier(x[fr], xm[fr]));
+      h.add(slot_ii[a], (2.0 * jac[fr].transpose() * kron_identity<D>(c) * jac[fr]).eval());
+    }
+    for (std::size_t k = 0; k < p.ats.size(); ++k) {
+      const auto& at = p.ats[k];
+      const int a = ix.block[at.i], b = ix.block[at.j];
+      if (a < 0 || b < 0) continue;
+      const typename IsotropicProblem<D>::Block mij = -at.weighted();
+      h.add(slot_ij[k], (2.0 * jac[at.i].transpose() * kron_identity<D>(mij) * jac[at.j]).eval());
+    }
+    if (mu > 0.0)
+      for (int k = 0; k < B * ix.free; ++k) h.add_diagonal(k, mu);
+    if (!h.factorize()) {
+      mu = std::max(10.0 * mu, 1e-9 * p.scale);
+      ++out.iterations;
+      continue;
+    }
+    const Eigen::VectorXd step = -h.solve(g);
+    if (!step.allFinite()) return Error{"the isotropic refinement's Newton step is not finite"};
+    const double decrement = -g.dot(step);  // > 0 for a positive definite (damped) Hessian
+    std::vector<X> next = x;
+    for (int fr = 0; fr < p.frames; ++fr) {
+      const int a = ix.block[fr];
+      if (a < 0) continue;
+      const Eigen::Matrix<double, B, 1> s = step.segment<B>(B * a);
+      next[fr].col(0) += s.template head<D>();
+      next[fr].template rightCols<D>() =
+          (next[fr].template rightCols<D>() * rotation_exp<D>(s.template tail<kRotDof<D>>())).eval();
+    }
+    const double fn = p.cost(next);
+    ++out.iterations;
+    const bool small = decrement <= 1e-13 * f + floor && mu == 0.0;
+    if (fn <= f || small) {
+      // A small pure Newton step is taken even where f rises by rounding: it still halves the
+      // digits of the gradient, on which λ_min's digits rest.
+      x = std::move(next);
+      f = fn;
+      mu = mu > 1e-6 * p.scale ? mu / 10.0 : 0.0;
+      if (small) {
+        out.converged = true;
+        break;
+      }
+    } else {
+      mu = std::max(10.0 * mu, 1e-9 * p.scale);
+    }
+  }
+  out.x = std::move(x);
+  return out;
+}
+
+// The subspace iteration on (S + σI)⁻¹ through a factor of C + σ·Diag(0, I) (+ w at the
+// anchor's translation, which removes the translations' common shift without changing S).
+template <int D>
+class ShiftedInverse {
+ public:
+  static constexpr int B = D + 1;
+  ShiftedInverse(const IsotropicProblem<D>& p, const std::vector<std::pair<int, int>>& pairs,
+                 const std::vector<typename IsotropicProblem<D>::Block>& c_diag, FrameId anchor,
+                 int threads)
+      : p_(p), c_diag_(c_diag), anchor_(anchor), chol_(B, p.frames, pairs) {
+    chol_.set_threads(threads);
+    for (int f = 0; f < p.frames; ++f) diag_slot_.push_back(chol_.slot(f, f));
+    for (const auto& a : p.ats) off_slot_.push_back(chol_.slot(a.i, a.j));
+  }
+  // Factors C + σ·Diag(0, I); false where it is not positive definite (λ_min(S) ≤ −σ).
+  bool factor(double sigma) {
+    chol_.set_zero();
+    for (int f = 0; f < p_.frames; ++f) {
+      typename IsotropicProblem<D>::Block c = c_diag_[f];
+      c.template bottomRightCorner<D, D>().diagonal().array() += sigma;
+      if (f == anchor_) c(0, 0) += std::max(p_.scale, 1.0);
+      chol_.add(diag_slot_[f], c);
+    }
+    for (std::size_t k = 0; k < p_.ats.size(); ++k)
+      chol_.add(off_slot_[k], (-p_.ats[k].weighted()).eval());
+    sigma_ = sigma;
+    return static_cast<bool>(chol_.factorize());
+  }
+  double sigma() const { return sigma_; }
+  // The solution y of (C + σ·Diag(0, I)) y = [0; v] for v of d·n rows (frame-major, d per
+  // frame): its rotational rows are (S + σI)⁻¹ v, its translational ones minimise the form of C.
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& v) const {
+    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(B * p_.frames, v.cols());
+    for (int f = 0; f < p_.frames; ++f) rhs.middleRows(B * f + 1, D) = v.middleRows(D * f, D);
+    return chol_.solve(rhs);
+  }
+  Eigen::MatrixXd rotational(const Eigen::MatrixXd& y) const {
+    Eigen::MatrixXd out(D * p_.frames, y.cols());
+    for (int f = 0; f < p_.frames; ++f) out.middleRows(D * f, D) = y.middleRows(B * f + 1, D);
+    return out;
+  }
+  // (S + σI)⁻¹ V.
+  Eigen::MatrixXd apply(const Eigen::MatrixXd& v) const { return rotational(solve(v)); }
+  // yᵀ C y for one column y (no shift, no anchor): at y = solve(v) it is wᵀ S w, w the
+  // rotational rows, with an error of second order in the translations' (they minimise it).
+  double form(const Eigen::VectorXd& y) const {
+    double q = 0.0;
+    for (int f = 0; f < p_.frames; ++f) {
+      const auto yf = y.segment<B>(B * f);
+      q += yf.dot(c_diag_[f] * yf);
+    }
+    for (const auto& a : p_.ats) q -= 2.0 * y.segment<B>(B * a.i).dot(a.weighted() * y.segment<B>(B * a.j));
+    return q;
+  }
+
+ private:
+  const IsotropicProblem<D>& p_;
+  const std::vector<typename IsotropicProblem<D>::Block>& c_diag_;
+  FrameId anchor_;
+  FixedBlockCholesky<B> chol_;
+  std::vector<typename FixedBlockCholesky<B>::Slot> diag_slot_, off_slot_;
+  double sigma_ = 0.0;
+};
+
+struct Eigenpair {
+  double value = 0.0;
+  Eigen::VectorXd vector;
+  bool converged = false;
+};
+
+// The Rayleigh quotient of S at (S + σI)⁻¹ u (computed as the form of C at the solve, not as
+// 1/θ − σ, which loses the digits of σ), and that vector normalised.
+template <int D>
+Eigenpair rayleigh(const ShiftedInverse<D>& op, const Eigen::VectorXd& u) {
+  const Eigen::VectorXd y = op.solve(u);
+  const Eigen::VectorXd w = op.rotational(y);
+  return {op.form(y) / w.squaredNorm(), w.normalized(), true};
+}
+
+// The smallest eigenvalue of S. S's null space at a critical point is known: the rows of R*
+// (`null`, orthonormal columns), whose smallest Rayleigh quotient (≈ 0) is `in_null`. The rest of
+// the spectrum is searched by subspace iteration with Rayleigh–Ritz on (S + σI)⁻¹ deflated of
+// `null` — without the deflation an exact null vector, converged from the start, would end the
+// iteration before a negative eigenvalue had grown out of the random vectors.
+template <int D>
+Eigenpair smallest_eigenpair(const ShiftedInverse<D>& op, const Eigen::MatrixXd& null,
+                             const Eigenpair& in_null) {
+  const int n = static_cast<int>(null.rows());
+  const int p = 3;
+  const Eigenpair& best = in_null;
+  auto deflate = [&](Eigen::MatrixXd m) {
+    m -= null * (null.transpose() * m);
+    Eigen::HouseholderQR<Eigen::MatrixXd> qr(m);
+    return Eigen::MatrixXd(qr.householderQ() * Eigen::MatrixXd::Identity(n, m.cols()));
+  };
+  std::mt19937 rng(20190101u);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixXd v(n, p);
+  for (int c = 0; c < p; ++c)
+    for (int r = 0; r < n; ++r) v(r, c) = normal(rng);
+  v = deflate(v);
+  Eigen::VectorXd u;
+  bool converged = false;
+  for (int it = 0; it < 500 && !converged; ++it) {
+    Eigen::MatrixXd w = op.apply(v);
+    w -= null * (null.transpose() * w);
+    const Eigen::MatrixXd hm = v.transpose() * w;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (hm + hm.transpose()));
+    const double theta = es.eigenvalues()(p - 1);  // the largest θ: the smallest λ = 1/θ − σ
+    const Eigen::VectorXd y = es.eigenvectors().col(p - 1);
+    u = v * y;
+    converged = it >= 2 && (w * y - theta * u).norm() <= 1e-10 * std::abs(theta);
+    v = deflate(w);
+  }
+  Eigenpair rest = rayleigh(op, u);
+  rest.converged = converged;
+  return rest.value < best.value ? rest : best;
+}
+
+template <class Pose>
+Pose pose_of(const Eigen::Matrix<double, detail::dimension_of<Pose>(),
+                                  detail::dimension_of<Pose>() + 1>& x) {
+  if constexpr (detail::dimension_of<Pose>() == 2) {
+    return Pose2(x(0, 0), x(1, 0), std::atan2(x(1, 1), x(0, 1)));
+  } else {
+    return Pose3(x.col(0), Eigen::Quaterniond(Eigen::Matrix3d(x.template rightCols<3>())));
+  }
+}
+
+template <int D>
+double rotation_angle(const Rot<D>& a, const Rot<D>& b) {
+  const Rot<D> r = a.transpose() * b;
+  if constexpr (D == 2) {
+    return std::abs(std::atan2(r(1, 0), r(0, 0)));
+  } else {
+    return Eigen::AngleAxisd(r).angle();
+  }
+}
+
+}  // namespace
+
+template <class Pose>
+Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<Pose>& poses,
+                                    FrameId anchor, const CertifyOptions& o) {
+  constexpr int D = detail::dimension_of<Pose>();
+  using X = typename IsotropicProblem<D>::X;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (net.frame_count() == 0 || net.at_count() == 0) return Error{"the network is empty"};
+  if (static_cast<int>(poses.size()) != net.frame_count()) {
+    return Error{"the estimate has " + std::to_string(poses.size()) + " poses for a network of " +
+                 std::to_string(net.frame_count()) + " frames"};
+  }
+  if (anchor < 0 || anchor >= net.frame_count()) return Error{"the anchor frame is out of range"};
+  if (Status s = detail::check_connected(net, {anchor}); !s) return Error{s.message()};
+  bool angular = false;
+  for (const auto& e : net.ats()) angular = angular || !detail::edge_weight(e).rotation_exact;
+  if (!angular) {
+    return Error{"the network has no angular error: its solve is linear, so its answer is the "
+                 "global optimum and there is nothing to certify"};
+  }
+  auto problem = detail::isotropic_problem(net);
+  if (!problem) return problem.error();
+  const IsotropicProblem<D>& p = problem.value();
+
+  std::vector<X> x(p.frames);
+  for (int f = 0; f < p.frames; ++f) {
+    x[f].col(0) = poses[f].translation();
+    x[f].template rightCols<D>() = poses[f].rotation();
+  }
+  Certificate<Pose> cert;
+  cert.estimate_isotropic_cost = p.cost(x);
+  auto refined = refine(net, p, x, anchor, o);
+  if (!refined) return refined.error();
+  const std::vector<X>& xs = refined->x;
+  cert.refine_iterations = refined->iterations;
+  cert.refine_converged = refined->converged;
+  cert.gradient_norm = refined->gradient_norm;
+  cert.isotropic_cost = p.cost(xs);
+  for (int f = 0; f < p.frames; ++f) {
+    cert.rotation_change =
+        std::max(cert.rotation_change,
+                 rotation_angle<D>(x[f].template rightCols<D>(), xs[f].template rightCols<D>()));
+    cert.isotropic_poses.push_back(pose_of<Pose>(xs[f]));
+  }
+
+  // The certificate matrix C = M − Diag(0, Λ) at the critical point.
+  const std::vector<X> xm = p.times_m(xs);
+  std::vector<typename IsotropicProblem<D>::Block> c_diag(p.frames);
+  double lambda_top = 0.0;  // S ⪰ −max λ(Λ_i) I, since M ⪰ 0
+  for (int f = 0; f < p.frames; ++f) {
+    const Rot<D> lam = IsotropicProblem<D>::multiplier(xs[f], xm[f]);
+    c_diag[f] = p.diagonal[f] - rotational_part<D>(lam);
+    lambda_top = std::max(lambda_top, Eigen::SelfAdjointEigenSolver<Rot<D>>(lam).eigenvalues().maxCoeff());
+  }
+  std::vector<std::pair<int, int>> pairs;
+  pairs.reserve(p.ats.size());
+  for (const auto& a : p.ats) pairs.push_back({a.i, a.j});
+  ShiftedInverse<D> op(p, pairs, c_diag, anchor, detail::factor_threads(o.threads));
+  const double eta = o.tolerance * p.scale;
+  cert.tolerance = eta;
+  cert.certified = op.factor(eta);
+  if (!cert.certified) {
+    // λ_min(S) ≤ −η: bracket it between a shift that fails and one that factors.
+    double lo = eta, hi = eta;
+    do {
+      lo = hi;
+      hi *= 10.0;
+    } while (hi < 10.0 * (lambda_top + eta) && !op.factor(hi));
+    if (op.sigma() != hi && !op.factor(hi)) return Error{"the certificate matrix could not be shifted positive definite"};
+    for (int k = 0; k < 6; ++k) {  // bisect to within 1.1× of |λ_min|: a fast subspace iteration
+      const double mid = std::sqrt(lo * hi);
+      if (hi / lo < 1.1) break;
+      if (op.factor(mid)) {
+        hi = mid;
+      } else {
+        lo = mid;
+      }
+    }
+    if (op.sigma() != hi) op.factor(hi);
+  }
+  // S's null space: the rows of R*. On it S's form is X* C X*ᵀ / n (the translations t* are
+  // optimal for R*), summed from (X* C)_i, the gradient's blocks: small terms, not the large
+  // ones of C whose sum cancels.
+  Eigen::MatrixXd null(D * p.frames, D);
+  Rot<D> g = Rot<D>::Zero();
+  for (int f = 0; f < p.frames; ++f) {
+    null.middleRows(D * f, D) = xs[f].template rightCols<D>().transpose();
+    X xc = xm[f];
+    xc.template rightCols<D>() -= xs[f].template rightCols<D>() *
+                                  IsotropicProblem<D>::multiplier(xs[f], xm[f]);
+    g += xc * xs[f].transpose();
+  }
+  null /= std::sqrt(static_cast<double>(p.frames));
+  Eigen::SelfAdjointEigenSolver<Rot<D>> gs(0.5 * (g + g.transpose()) / p.frames);
+  const Eigenpair in_null{gs.eigenvalues()(0), null * gs.eigenvectors().col(0), true};
+  const Eigenpair e = smallest_eigenpair<D>(op, null, in_null);
+  cert.lambda_min = e.value;
+  cert.certified = cert.certified && e.value >= -eta;
+  // λ_min(S) > −σ where C + σ·Diag(0, I) factored: the bound rests on that where the
+  // iteration did not converge.
+  const double lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
+  cert.suboptimality_bound = -static_cast<double>(p.frames) * D * lower;
+  if (!cert.certified) {
+    for (int f = 0; f < p.frames; ++f) cert.escape_direction.push_back(e.vector.segment<D>(D * f));
+  }
+  cert.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return cert;
+}
+
+template Expected<Certificate<Pose2>> certify(const Network<Pose2>&, const std::vector<Pose2>&,
+                                              FrameId, const CertifyOptions&);
+template Expected<Certificate<Pose3>> certify(const Network<Pose3>&, const std::vector<Pose3>&,
+                                              FrameId, const CertifyOptions&);
+
+}  // namespace atnet::graph
