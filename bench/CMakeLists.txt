@@ -44,3 +44,8 @@ add_executable(serve_bench serve_bench.cpp)
 target_link_libraries(serve_bench PRIVATE atnet::graph_io bench_child_process PkgConfig::CPPHTTPLIB Threads::Threads)
 target_compile_definitions(serve_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   ATNET_BINARY="$<TARGET_FILE:atnet>")
+
+# The certificate of global optimality beside atnet's own batch solve of each standard log.
+add_executable(certify_bench certify_bench.cpp)
+target_link_libraries(certify_bench PRIVATE atnet::graph_io bench_child_process)
+target_compile_definitions(certify_bench PRIVATE ATNET_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")

@@ -53,6 +53,9 @@ std::vector<std::string> g2o_solve_args(const std::string& g2o, const std::strin
 /// iteration (NaN if neither).
 double g2o_chi2(const Run& r);
 
+/// The items of a comma-separated list (--logs a.g2o,b.g2o), empty ones dropped.
+std::vector<std::string> split_list(const std::string& s);
+
 /// The last number after `key` in the text (NaN if none).
 double last_number_after(const std::string& text, const std::string& key);
 double median(std::vector<double> v);

@@ -44,14 +44,6 @@ double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  for (std::string t; std::getline(ss, t, ',');)
-    if (!t.empty()) out.push_back(t);
-  return out;
-}
-
 struct Ate {
   double rms = NAN, max = NAN;
 };
@@ -297,11 +289,11 @@ int main(int argc, char** argv) {
   for (int k = 1; k < argc; ++k) {
     const std::string a = argv[k];
     auto next = [&]() -> std::string { return k + 1 < argc ? argv[++k] : ""; };
-    if (a == "--logs") logs = split(next());
-    else if (a == "--kinds") kinds = split(next());
+    if (a == "--logs") logs = bench::split_list(next());
+    else if (a == "--kinds") kinds = bench::split_list(next());
     else if (a == "--fractions") {
       fractions.clear();
-      for (const auto& f : split(next())) fractions.push_back(std::stod(f));
+      for (const auto& f : bench::split_list(next())) fractions.push_back(std::stod(f));
     } else if (a == "--seed") seed = std::stoull(next());
     else if (a == "--gtsam") gtsam = next();
     else if (a == "--gtsam-limit") gtsam_limit = std::stod(next());

@@ -88,6 +88,7 @@ template <int D>
 struct Refined {
   std::vector<typename IsotropicProblem<D>::X> x;
   int iterations = 0;
+  int factorisations = 0;
   bool converged = false;
   double gradient_norm = 0.0;
 };
@@ -121,6 +122,10 @@ Expected<Refined<detail::dimension_of<Pose>()>> refine(
   using J = Eigen::Matrix<double, D*(D + 1), B>;
   std::vector<J> jac(p.frames);
   Eigen::VectorXd g(B * ix.free);
+  // Near the critical point the Hessian hardly changes: its factor is kept (steps cost a solve)
+  // while each step shrinks the decrement tenfold, and made anew when one does not.
+  bool frozen = false;
+  double last_decrement = std::numeric_limits<double>::infinity();
   for (int it = 0; it < o.max_iterations; ++it) {
     const std::vector<X> xm = p.times_m(x);
     for (int fr = 0; fr < p.frames; ++fr) jac[fr] = tangent_map<D>(x[fr].template rightCols<D>());
@@ -131,54 +136,80 @@ Expected<Refined<detail::dimension_of<Pose>()>> refine(
       g.segment<B>(B * a) = jac[fr].transpose() * Eigen::Map<const Eigen::Matrix<double, D*(D + 1), 1>>(grad.data());
     }
     out.gradient_norm = g.norm() / std::max(f, floor);
-    h.set_zero();
-    for (int fr = 0; fr < p.frames; ++fr) {
-      const int a = ix.block[fr];
-      if (a < 0) continue;
-      const typename IsotropicProblem<D>::Block c =
-          p.diagonal[fr] - rotational_part<D>(IsotropicProblem<D>::multiplier(x[fr], xm[fr]));
-      h.add(slot_ii[a], (2.0 * jac[fr].transpose() * kron_identity<D>(c) * jac[fr]).eval());
-    }
-    for (std::size_t k = 0; k < p.ats.size(); ++k) {
-      const auto& at = p.ats[k];
-      const int a = ix.block[at.i], b = ix.block[at.j];
-      if (a < 0 || b < 0) continue;
-      const typename IsotropicProblem<D>::Block mij = -at.weighted();
-      h.add(slot_ij[k], (2.0 * jac[at.i].transpose() * kron_identity<D>(mij) * jac[at.j]).eval());
-    }
-    if (mu > 0.0)
-      for (int k = 0; k < B * ix.free; ++k) h.add_diagonal(k, mu);
-    if (!h.factorize()) {
-      mu = std::max(10.0 * mu, 1e-9 * p.scale);
-      ++out.iterations;
-      continue;
+    if (!frozen) {
+      h.set_zero();
+      for (int fr = 0; fr < p.frames; ++fr) {
+        const int a = ix.block[fr];
+        if (a < 0) continue;
+        const typename IsotropicProblem<D>::Block c =
+            p.diagonal[fr] - rotational_part<D>(IsotropicProblem<D>::multiplier(x[fr], xm[fr]));
+        h.add(slot_ii[a], (2.0 * jac[fr].transpose() * kron_identity<D>(c) * jac[fr]).eval());
+      }
+      for (std::size_t k = 0; k < p.ats.size(); ++k) {
+        const auto& at = p.ats[k];
+        const int a = ix.block[at.i], b = ix.block[at.j];
+        if (a < 0 || b < 0) continue;
+        const typename IsotropicProblem<D>::Block mij = -at.weighted();
+        h.add(slot_ij[k], (2.0 * jac[at.i].transpose() * kron_identity<D>(mij) * jac[at.j]).eval());
+      }
+      if (mu > 0.0)
+        for (int k = 0; k < B * ix.free; ++k) h.add_diagonal(k, mu);
+      ++out.factorisations;
+      if (!h.factorize()) {
+        mu = std::max(10.0 * mu, 1e-9 * p.scale);
+        ++out.iterations;
+        continue;
+      }
     }
     const Eigen::VectorXd step = -h.solve(g);
     if (!step.allFinite()) return Error{"the isotropic refinement's Newton step is not finite"};
     const double decrement = -g.dot(step);  // > 0 for a positive definite (damped) Hessian
-    std::vector<X> next = x;
-    for (int fr = 0; fr < p.frames; ++fr) {
-      const int a = ix.block[fr];
-      if (a < 0) continue;
-      const Eigen::Matrix<double, B, 1> s = step.segment<B>(B * a);
-      next[fr].col(0) += s.template head<D>();
-      next[fr].template rightCols<D>() =
-          (next[fr].template rightCols<D>() * rotation_exp<D>(s.template tail<kRotDof<D>>())).eval();
+    // The kept factor has reached rounding where it stops contracting below the decrement a
+    // fresh one stops at; above that it is made anew.
+    const bool stalled = frozen && !(decrement <= 0.1 * last_decrement);
+    if (stalled && !(decrement <= 1e-13 * f + floor)) {
+      frozen = false;
+      continue;
     }
-    const double fn = p.cost(next);
+    last_decrement = decrement;
     ++out.iterations;
-    const bool small = decrement <= 1e-13 * f + floor && mu == 0.0;
-    if (fn <= f || small) {
+    auto moved = [&](double along) {
+      std::vector<X> next = x;
+      for (int fr = 0; fr < p.frames; ++fr) {
+        const int a = ix.block[fr];
+        if (a < 0) continue;
+        const Eigen::Matrix<double, B, 1> s = along * step.segment<B>(B * a);
+        next[fr].col(0) += s.template head<D>();
+        next[fr].template rightCols<D>() =
+            (next[fr].template rightCols<D>() * rotation_exp<D>(s.template tail<kRotDof<D>>())).eval();
+      }
+      return next;
+    };
+    if ((stalled || decrement <= (frozen ? 1e-16 : 1e-13) * f + floor) && mu == 0.0) {
       // A small pure Newton step is taken even where f rises by rounding: it still halves the
       // digits of the gradient, on which λ_min's digits rest.
-      x = std::move(next);
-      f = fn;
-      mu = mu > 1e-6 * p.scale ? mu / 10.0 : 0.0;
-      if (small) {
-        out.converged = true;
+      x = moved(1.0);
+      out.converged = true;
+      break;
+    }
+    // Backtracking along the step (Armijo): a flat valley of f, where the quadratic model
+    // holds only for a part of the step, is crossed without damping the Hessian.
+    bool accepted = false;
+    for (double along = 1.0; along > 1e-6; along *= 0.5) {
+      std::vector<X> next = moved(along);
+      const double fn = p.cost(next);
+      if (fn <= f - 1e-4 * along * decrement) {
+        x = std::move(next);
+        f = fn;
+        accepted = true;
         break;
       }
+    }
+    if (accepted) {
+      mu = mu > 1e-8 * p.scale ? mu / 10.0 : 0.0;
+      frozen = mu == 0.0 && decrement <= 1e-4 * f;
     } else {
+      frozen = false;
       mu = std::max(10.0 * mu, 1e-9 * p.scale);
     }
   }
@@ -212,9 +243,11 @@ class ShiftedInverse {
     for (std::size_t k = 0; k < p_.ats.size(); ++k)
       chol_.add(off_slot_[k], (-p_.ats[k].weighted()).eval());
     sigma_ = sigma;
+    ++factorisations_;
     return static_cast<bool>(chol_.factorize());
   }
   double sigma() const { return sigma_; }
+  int factorisations() const { return factorisations_; }
   // The solution y of (C + σ·Diag(0, I)) y = [0; v] for v of d·n rows (frame-major, d per
   // frame): its rotational rows are (S + σI)⁻¹ v, its translational ones minimise the form of C.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& v) const {
@@ -248,12 +281,14 @@ class ShiftedInverse {
   FixedBlockCholesky<B> chol_;
   std::vector<typename FixedBlockCholesky<B>::Slot> diag_slot_, off_slot_;
   double sigma_ = 0.0;
+  int factorisations_ = 0;
 };
 
 struct Eigenpair {
   double value = 0.0;
   Eigen::VectorXd vector;
   bool converged = false;
+  int iterations = 0;
 };
 
 // The Rayleigh quotient of S at (S + σI)⁻¹ u (computed as the form of C at the solve, not as
@@ -289,7 +324,8 @@ Eigenpair smallest_eigenpair(const ShiftedInverse<D>& op, const Eigen::MatrixXd&
   v = deflate(v);
   Eigen::VectorXd u;
   bool converged = false;
-  for (int it = 0; it < 500 && !converged; ++it) {
+  int it = 0;
+  for (; it < 500 && !converged; ++it) {
     Eigen::MatrixXd w = op.apply(v);
     w -= null * (null.transpose() * w);
     const Eigen::MatrixXd hm = v.transpose() * w;
@@ -302,7 +338,12 @@ Eigenpair smallest_eigenpair(const ShiftedInverse<D>& op, const Eigen::MatrixXd&
   }
   Eigenpair rest = rayleigh(op, u);
   rest.converged = converged;
-  return rest.value < best.value ? rest : best;
+  rest.iterations = it;
+  if (rest.value < best.value) return rest;
+  Eigenpair out = best;
+  out.converged = converged;
+  out.iterations = it;
+  return out;
 }
 
 template <class Pose>
@@ -361,6 +402,7 @@ Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<
   if (!refined) return refined.error();
   const std::vector<X>& xs = refined->x;
   cert.refine_iterations = refined->iterations;
+  cert.refine_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   cert.refine_converged = refined->converged;
   cert.gradient_norm = refined->gradient_norm;
   cert.isotropic_cost = p.cost(xs);
@@ -421,16 +463,22 @@ Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<
   null /= std::sqrt(static_cast<double>(p.frames));
   Eigen::SelfAdjointEigenSolver<Rot<D>> gs(0.5 * (g + g.transpose()) / p.frames);
   const Eigenpair in_null{gs.eigenvalues()(0), null * gs.eigenvectors().col(0), true};
-  const Eigenpair e = smallest_eigenpair<D>(op, null, in_null);
-  cert.lambda_min = e.value;
-  cert.certified = cert.certified && e.value >= -eta;
-  // λ_min(S) > −σ where C + σ·Diag(0, I) factored: the bound rests on that where the
-  // iteration did not converge.
-  const double lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
-  cert.suboptimality_bound = -static_cast<double>(p.frames) * D * lower;
-  if (!cert.certified) {
+  if (cert.certified) {
+    // S + ηI ≻ 0 is proven by the factorisation, so λ_min(S) ∈ (−η, λ_null]: the null space's
+    // eigenvalue is reported, and the bound is the proven n·d·η.
+    cert.lambda_min = in_null.value;
+    cert.suboptimality_bound = static_cast<double>(p.frames) * D * eta;
+  } else {
+    const Eigenpair e = smallest_eigenpair<D>(op, null, in_null);
+    cert.lambda_min = e.value;
+    cert.eigen_iterations = e.iterations;
+    // λ_min(S) > −σ where C + σ·Diag(0, I) factored: the bound rests on that where the
+    // iteration did not converge.
+    const double lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
+    cert.suboptimality_bound = -static_cast<double>(p.frames) * D * lower;
     for (int f = 0; f < p.frames; ++f) cert.escape_direction.push_back(e.vector.segment<D>(D * f));
   }
+  cert.factorisations = refined->factorisations + op.factorisations();
   cert.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return cert;
 }

@@ -15,8 +15,12 @@
 /// matrix is C = M − Diag(0, Λ_i). S, C's Schur complement over the translations, is SE-Sync's
 /// Q − Λ: S ⪰ 0 proves R* globally optimal, and in general f_opt ≥ f(R*) + n·d·min(λ_min(S), 0).
 /// λ_min(S) is found by subspace iteration through a block Cholesky of C + σ·Diag(0, I) (which
-/// exists exactly when S + σI ≻ 0); certified when λ_min(S) ≥ −η, η = `tolerance` × the largest
-/// rotational diagonal entry of M.
+/// exists exactly when S + σI ≻ 0); certified when that factorisation succeeds at σ = η,
+/// η = `tolerance` × the largest rotational diagonal entry of M, which proves λ_min(S) > −η.
+/// S's null space at a critical point is known (the rows of R*: S R*ᵀ = 0), and the reported
+/// λ_min of a certified estimate is S's eigenvalue there (≈ 0), with the bound n·d·η; where not
+/// certified, the shift is bracketed by factorisations and λ_min with its eigenvector (the escape
+/// direction) found by subspace iteration deflated of that null space.
 ///
 /// The certificate is of the isotropic problem's optimum reached from the estimate, not of the
 /// estimate itself under its full information matrices: `rotation_change` says how far the two
@@ -32,7 +36,7 @@ namespace atnet::graph {
 
 struct CertifyOptions {
   /// η relative to the largest rotational diagonal entry of M (the isotropic problem's scale).
-  double tolerance = 1e-6;
+  double tolerance = 1e-10;
   /// Riemannian Newton steps of the refinement to the isotropic problem's critical point.
   int max_iterations = 100;
   /// Threads for the factorisations (0: as many as the machine has).
@@ -46,7 +50,7 @@ struct Certificate {
   double lambda_min = 0.0;
   /// η: the absolute tolerance the certificate used (isotropic cost units).
   double tolerance = 0.0;
-  /// f(R*) − f_opt ≤ this: −n·d·min(λ_min, 0) (isotropic cost units).
+  /// f(R*) − f_opt ≤ this (isotropic cost units): n·d·η where certified, −n·d·λ_min where not.
   double suboptimality_bound = 0.0;
   double isotropic_cost = 0.0;           ///< f at the isotropic critical point
   double estimate_isotropic_cost = 0.0;  ///< f at the given estimate
@@ -56,7 +60,12 @@ struct Certificate {
   double gradient_norm = 0.0;
   int refine_iterations = 0;
   bool refine_converged = false;
-  double seconds = 0.0;
+  /// Subspace iterations of the eigenvalue search; factorisations (the refinement's Hessians
+  /// and the shifted certificate matrices).
+  int eigen_iterations = 0;
+  int factorisations = 0;
+  double seconds = 0.0;         ///< the whole certificate
+  double refine_seconds = 0.0;  ///< of which the refinement
   /// The isotropic critical point, per frame, in the gauge of the given estimate's first
   /// reference frame (which keeps its pose).
   std::vector<Pose> isotropic_poses;
