@@ -6,6 +6,7 @@ add_library(atnet_cli STATIC
   atnet/common.cpp
   atnet/commands.cpp
   atnet/cmd_solve.cpp
+  atnet/cmd_certify.cpp
   atnet/cmd_mc.cpp
   atnet/cmd_draw.cpp
   atnet/cmd_plan.cpp

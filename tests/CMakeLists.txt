@@ -97,6 +97,7 @@ add_executable(cli_tests
   apps/cli_test.cpp
   apps/cli_query_test.cpp
   apps/cli_solve_test.cpp
+  apps/cli_certify_test.cpp
   apps/cli_reduce_chain_test.cpp
   apps/cli_compare_mc_test.cpp
   apps/cli_recursive_test.cpp

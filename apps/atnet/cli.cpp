@@ -20,6 +20,8 @@ struct Command {
 
 const Command kCommands[] = {
     {"solve", "batch-solve logged networks with the global-frame estimator", run_solve},
+    {"certify", "is the answer the global optimum? SE-Sync's certificate (isotropic problem)",
+     run_certify},
     {"query", "the AT between any two frames, with covariance and confidence ellipse",
      run_query},
     {"chain", "compound the ATs along a path of frames, optionally merging with sensed ATs",

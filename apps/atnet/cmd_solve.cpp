@@ -49,6 +49,11 @@ const char* kSolveHelp =
     "                        solution exceeds the --outlier-quantile (default 0.99) of its\n"
     "                        dimension is rejected and listed (stderr; JSON key outliers: name\n"
     "                        line from to chi2 threshold); --out writes the network without them\n"
+    "  --certify             the certificate of global optimality of each answer, for the\n"
+    "                        isotropic problem (see atnet certify --help; JSON key\n"
+    "                        certificate: certified lambda_min suboptimality_bound seconds\n"
+    "                        ...); the summary line says certified or not certified, and a\n"
+    "                        failed one warns that the answer may be a local minimum\n"
     "  --suspect-odometry    with --outliers: judge the odometry (ATs between consecutive\n"
     "                        frames) too; by default it is trusted\n"
     "  --outlier-noise N     with --outliers: file (default: the thresholds on the file's\n"
@@ -63,7 +68,7 @@ const char* kSolveHelp =
     "  --calibrate           calibrate the noise models first (atnet calibrate; --groups SPEC)\n"
     "  --json                one JSON object per file (an array for several): file frames ats\n"
     "                        iterations chi2_initial chi2_final converged stop_reason warnings\n"
-    "                        seconds (outliers) (marginals)\n"
+    "                        seconds (outliers) (certificate) (marginals)\n"
     "Warnings (stderr and JSON): a final χ² implausible for its degrees of freedom, an iteration\n"
     "limit reached.\n";
 
@@ -242,7 +247,8 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
 }  // namespace
 
 int run_solve(const std::vector<std::string>& argv) {
-  Args a(argv, with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate"}),
+  Args a(argv,
+         with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate", "certify"}),
          with_outlier_options(with_solve_options({"out", "jobs"})));
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
   SolveRequest so;
@@ -266,6 +272,8 @@ int run_solve(const std::vector<std::string>& argv) {
     if (Status s = atnet::tasks::prepare_out_dir(*out_dir); !s) return say(s.message()), kExitUsage;
   }
   atnet::tasks::SolveFileOptions fo{so, a.flag("skip-bad"), out_dir, a.flag("force"), covariances};
+  fo.certify = a.flag("certify");
+  fo.certificate.threads = so.estimate.threads;
   const InterruptGuard interrupts;
   std::vector<atnet::tasks::Outcome> outcomes(files.size());
   std::vector<char> done(files.size(), 0);
@@ -314,20 +322,14 @@ int run_solve(const std::vector<std::string>& argv) {
       const std::string rejected =
           o.outliers ? ", " + std::to_string(o.outliers->rejected.size()) + " outliers rejected"
                      : "";
-      std::printf("%s: %d frames, %d ATs, %d iterations, chi2 %.6g -> %.6g, %s%s, %.3f s\n",
+      const std::string certified =
+          !o.certificate ? "" : o.certificate->certified ? ", certified" : ", not certified";
+      std::printf("%s: %d frames, %d ATs, %d iterations, chi2 %.6g -> %.6g, %s%s%s, %.3f s\n",
                   o.file.c_str(), o.frames, o.ats, o.iterations, o.chi2_initial, o.chi2_final,
-                  o.reason.c_str(), rejected.c_str(), o.seconds);
+                  o.reason.c_str(), rejected.c_str(), certified.c_str(), o.seconds);
     }
   }
-  if (a.flag("json")) {
-    if (json.size() == 1) {
-      std::printf("%s\n", json[0].c_str());
-    } else {
-      std::string s = "[";
-      for (std::size_t k = 0; k < json.size(); ++k) s += (k ? "," : "") + json[k];
-      std::printf("%s]\n", s.c_str());
-    }
-  }
+  if (a.flag("json")) print_json_per_file(json);
   if (g_interrupted) {
     std::string finished_files;
     for (std::size_t k = 0; k < files.size(); ++k)

@@ -14,6 +14,7 @@ int run_chain(const std::vector<std::string>& args);
 int run_reduce(const std::vector<std::string>& args);
 int run_info(const std::vector<std::string>& args);
 int run_solve(const std::vector<std::string>& args);
+int run_certify(const std::vector<std::string>& args);
 int run_query(const std::vector<std::string>& args);
 int run_mc(const std::vector<std::string>& args);
 int run_compare(const std::vector<std::string>& args);

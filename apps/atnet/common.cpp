@@ -20,6 +20,16 @@ void say_warnings(const std::vector<std::string>& warnings) {
   for (const auto& w : warnings) say("warning: " + w);
 }
 
+void print_json_per_file(const std::vector<std::string>& objects) {
+  if (objects.size() == 1) {
+    std::printf("%s\n", objects[0].c_str());
+    return;
+  }
+  std::string s = "[";
+  for (std::size_t k = 0; k < objects.size(); ++k) s += (k ? "," : "") + objects[k];
+  std::printf("%s]\n", s.c_str());
+}
+
 
 int usage_error(const std::string& msg, const char* help) {
   say(msg);

@@ -45,6 +45,9 @@ struct Common {
   atnet::graph::TrustOptions trust;
 };
 
+/// One JSON object per file on stdout: the object itself for one file, an array for several.
+void print_json_per_file(const std::vector<std::string>& objects);
+
 /// "atnet: warning: MSG" on stderr for each.
 void say_warnings(const std::vector<std::string>& warnings);
 using atnet::tasks::json_warnings;  // a "warnings" key (atnet/tasks/answer_json.hpp)

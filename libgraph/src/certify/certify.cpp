@@ -417,8 +417,10 @@ Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<
   const std::vector<X> xm = p.times_m(xs);
   std::vector<typename IsotropicProblem<D>::Block> c_diag(p.frames);
   double lambda_top = 0.0;  // S ⪰ −max λ(Λ_i) I, since M ⪰ 0
+  double trace_lambda = 0.0;
   for (int f = 0; f < p.frames; ++f) {
     const Rot<D> lam = IsotropicProblem<D>::multiplier(xs[f], xm[f]);
+    trace_lambda += lam.trace();
     c_diag[f] = p.diagonal[f] - rotational_part<D>(lam);
     lambda_top = std::max(lambda_top, Eigen::SelfAdjointEigenSolver<Rot<D>>(lam).eigenvalues().maxCoeff());
   }
@@ -463,21 +465,25 @@ Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<
   null /= std::sqrt(static_cast<double>(p.frames));
   Eigen::SelfAdjointEigenSolver<Rot<D>> gs(0.5 * (g + g.transpose()) / p.frames);
   const Eigenpair in_null{gs.eigenvalues()(0), null * gs.eigenvectors().col(0), true};
+  // For every feasible X, f(X) = tr(X C Xᵀ) + tr(Λ) ≥ n·d·λ_min(S) + tr(Λ), and tr(Λ) is f at
+  // the critical point less its translations' gradient term (zero where they are optimal).
+  double lower = 0.0;  // the lower bound on λ_min(S) the bound rests on
   if (cert.certified) {
     // S + ηI ≻ 0 is proven by the factorisation, so λ_min(S) ∈ (−η, λ_null]: the null space's
     // eigenvalue is reported, and the bound is the proven n·d·η.
     cert.lambda_min = in_null.value;
-    cert.suboptimality_bound = static_cast<double>(p.frames) * D * eta;
+    lower = -eta;
   } else {
     const Eigenpair e = smallest_eigenpair<D>(op, null, in_null);
     cert.lambda_min = e.value;
     cert.eigen_iterations = e.iterations;
     // λ_min(S) > −σ where C + σ·Diag(0, I) factored: the bound rests on that where the
     // iteration did not converge.
-    const double lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
-    cert.suboptimality_bound = -static_cast<double>(p.frames) * D * lower;
+    lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
     for (int f = 0; f < p.frames; ++f) cert.escape_direction.push_back(e.vector.segment<D>(D * f));
   }
+  cert.suboptimality_bound =
+      std::max(0.0, cert.isotropic_cost - trace_lambda - static_cast<double>(p.frames) * D * lower);
   cert.factorisations = refined->factorisations + op.factorisations();
   cert.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return cert;

@@ -1,6 +1,7 @@
 #include "atnet/tasks/solve_file.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <variant>
 
@@ -25,6 +26,55 @@ void json_outliers(io::Json& j, const OutlierReport& report) {
   j.end_array();
 }
 
+template <class Pose>
+CertificateReport certificate_report(const graph::Certificate<Pose>& c) {
+  CertificateReport r;
+  r.certified = c.certified;
+  r.lambda_min = c.lambda_min;
+  r.tolerance = c.tolerance;
+  r.suboptimality_bound = c.suboptimality_bound;
+  r.seconds = c.seconds;
+  r.isotropic_cost = c.isotropic_cost;
+  r.estimate_isotropic_cost = c.estimate_isotropic_cost;
+  r.rotation_change = c.rotation_change;
+  r.refine_iterations = c.refine_iterations;
+  r.refine_converged = c.refine_converged;
+  return r;
+}
+template CertificateReport certificate_report(const graph::Certificate<Pose2>&);
+template CertificateReport certificate_report(const graph::Certificate<Pose3>&);
+
+namespace {
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g", v);
+  return b;
+}
+}  // namespace
+
+std::string certificate_line(const CertificateReport& c) {
+  if (c.certified) {
+    return "certified global optimum of the isotropic problem (lambda_min(S) " + num(c.lambda_min) +
+           " >= -" + num(c.tolerance) + ", suboptimality <= " + num(c.suboptimality_bound) +
+           "; its rotations within " + num(c.rotation_change) + " rad of the answer's)";
+  }
+  return "not certified: the answer may be a local minimum (lambda_min(S) " + num(c.lambda_min) +
+         " < -" + num(c.tolerance) + "; the bound: at most " + num(c.suboptimality_bound) +
+         " above the isotropic problem's optimum" +
+         (c.refine_converged ? "" : ", and the refinement to its critical point did not converge") +
+         ")";
+}
+
+void json_certificate_keys(io::Json& j, const CertificateReport& c) {
+  j.key("certified").value(c.certified).key("lambda_min").value(c.lambda_min);
+  j.key("tolerance").value(c.tolerance).key("suboptimality_bound").value(c.suboptimality_bound);
+  j.key("seconds").value(c.seconds).key("isotropic_cost").value(c.isotropic_cost);
+  j.key("estimate_isotropic_cost").value(c.estimate_isotropic_cost);
+  j.key("rotation_change").value(c.rotation_change);
+  j.key("refine_iterations").value(c.refine_iterations);
+  j.key("refine_converged").value(c.refine_converged).key("problem").value("isotropic");
+}
+
 std::string json_of(const Outcome& o) {
   io::Json j;
   j.begin_object().key("file").value(o.file);
@@ -40,6 +90,13 @@ std::string json_of(const Outcome& o) {
   j.end_array();
   j.key("seconds").value(o.seconds);
   if (o.outliers) json_outliers(j, *o.outliers);
+  if (o.certificate) {
+    j.key("certificate").begin_object();
+    json_certificate_keys(j, *o.certificate);
+    j.end_object();
+  } else if (!o.certificate_error.empty()) {
+    j.key("certificate").begin_object().key("error").value(o.certificate_error).end_object();
+  }
   if (!o.frames_json.empty()) j.key("marginals").raw(o.frames_json);  // last: it can be long
   j.end_object();
   return j.str();
@@ -141,6 +198,18 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
         }
         o.reason =
             atnet::graph::word(e->reason) + (e->message.empty() ? "" : ": " + e->message);
+        if (options.certify) {
+          auto c = atnet::graph::certify(net, e->poses,
+                                         e->reference.empty() ? 0 : e->reference.front(),
+                                         options.certificate);
+          if (c) {
+            o.certificate = certificate_report(c.value());
+            if (!c->certified) o.warnings.push_back(certificate_line(*o.certificate));
+          } else {
+            o.certificate_error = c.error().message;
+            o.warnings.push_back("no certificate: " + c.error().message);
+          }
+        }
         if (!out_dir) return;
         const std::filesystem::path in(file);
         const std::filesystem::path target = std::filesystem::path(*out_dir) / in.filename();

@@ -207,7 +207,9 @@ TYPED_TEST(CertifyTest, ASolvedNetworkIsCertifiedAndItsEigenvalueIsTheDenseOne) 
                 1e-9 * c->estimate_isotropic_cost);
     EXPECT_GE(c->estimate_isotropic_cost, c->isotropic_cost);
     EXPECT_GE(c->suboptimality_bound, 0.0);
-    EXPECT_DOUBLE_EQ(c->suboptimality_bound, syn.network.frame_count() * dim<Pose>() * c->tolerance);
+    // n·d·η, and f − tr(Λ): rounding at the refined translations.
+    EXPECT_NEAR(c->suboptimality_bound, syn.network.frame_count() * dim<Pose>() * c->tolerance,
+                1e-7 * c->isotropic_cost);
     EXPECT_LT(c->suboptimality_bound, 1e-3 * c->isotropic_cost);
     EXPECT_TRUE(c->escape_direction.empty());
     // The anchor keeps its pose.

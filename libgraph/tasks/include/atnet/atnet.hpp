@@ -29,6 +29,7 @@
 #include <atnet/graph/uncertainty/calibrate.hpp>
 #include <atnet/graph/chain.hpp>
 #include <atnet/graph/compare.hpp>
+#include <atnet/graph/batch/certify.hpp>
 #include <atnet/graph/batch/estimate.hpp>
 #include <atnet/graph/uncertainty/marginals.hpp>
 #include <atnet/graph/network/network.hpp>

@@ -50,7 +50,8 @@ struct Certificate {
   double lambda_min = 0.0;
   /// η: the absolute tolerance the certificate used (isotropic cost units).
   double tolerance = 0.0;
-  /// f(R*) − f_opt ≤ this (isotropic cost units): n·d·η where certified, −n·d·λ_min where not.
+  /// f(R*) − f_opt ≤ this (isotropic cost units): f(R*) − tr(Λ) + n·d·η where certified,
+  /// f(R*) − tr(Λ) − n·d·λ_min where not (f(R*) − tr(Λ) vanishes at exact optimal translations).
   double suboptimality_bound = 0.0;
   double isotropic_cost = 0.0;           ///< f at the isotropic critical point
   double estimate_isotropic_cost = 0.0;  ///< f at the given estimate
