@@ -296,6 +296,38 @@ void bind_network(py::module_& m) {
           },
           py::arg("pairs"), "Many (frm, to) pairs at once, sharing the solves")
       .def(
+          "certify",
+          [](const Solution& s, double tolerance) {
+            graph::CertifyOptions o;
+            o.tolerance = tolerance;
+            const tasks::CertificateReport c = std::visit(
+                [&](const auto& x) {
+                  py::gil_scoped_release unlocked;
+                  return tasks::certificate_report(unwrap(x->certify(o)));
+                },
+                s.s);
+            py::dict d;
+            d["certified"] = c.certified;
+            d["lambda_min"] = c.lambda_min;
+            d["tolerance"] = c.tolerance;
+            d["suboptimality_bound"] = c.suboptimality_bound;
+            d["seconds"] = c.seconds;
+            d["isotropic_cost"] = c.isotropic_cost;
+            d["estimate_isotropic_cost"] = c.estimate_isotropic_cost;
+            d["rotation_change"] = c.rotation_change;
+            d["refine_iterations"] = c.refine_iterations;
+            d["refine_converged"] = c.refine_converged;
+            d["problem"] = "isotropic";
+            d["summary"] = tasks::certificate_line(c);
+            return d;
+          },
+          py::arg("tolerance") = graph::CertifyOptions{}.tolerance,
+          "The certificate of global optimality of this solution for the isotropic problem (as "
+          "atnet certify: SE-Sync's, each AT's information reduced to one rotational and one "
+          "translational weight), as a dict with the keys of atnet certify --json (certified "
+          "lambda_min tolerance suboptimality_bound seconds ...) and summary, the line atnet "
+          "certify prints")
+      .def(
           "write",
           [](const Solution& s, const std::string& path, std::optional<std::string> format,
              bool overwrite) {

@@ -457,3 +457,44 @@ def test_compare_equals_the_cli():
     assert drawn["draws"] == 50 and drawn["rows"][-1]["method"] == "monte carlo"
     again = cli_json("compare", fig3, "w", "u", "--samples", "50", "--seed", "3")
     close(drawn["rows"][-1]["at"].covariance, again["methods"][-1]["covariance"])
+
+
+def wound_ring(tmp_path):
+    """A ring of 16 frames whose file poses wind once more than the truth: from the file's start
+    the solve stays in that local minimum."""
+    n = 16
+    truth = [(3 * np.cos(2 * np.pi * k / n), 3 * np.sin(2 * np.pi * k / n), 2 * np.pi * k / n + np.pi / 2)
+             for k in range(n)]
+    lines = ["VERTEX_SE2 %d %.12g %.12g %.12g" % (k, x, y, t + 2 * np.pi * k / n)
+             for k, (x, y, t) in enumerate(truth)]
+    for i in range(n):
+        j = (i + 1) % n
+        xi, yi, ti = truth[i]
+        xj, yj, tj = truth[j]
+        c, s = np.cos(ti), np.sin(ti)
+        dx, dy = c * (xj - xi) + s * (yj - yi), -s * (xj - xi) + c * (yj - yi)
+        dt = np.arctan2(np.sin(tj - ti), np.cos(tj - ti))
+        lines.append("EDGE_SE2 %d %d %.12g %.12g %.12g 20 0 0 20 0 20000" %
+                     (i, j, dx + 0.01 * np.sin(3 * i), dy, dt + 0.002 * np.cos(i)))
+    path = tmp_path / "wound.g2o"
+    path.write_text("\n".join(lines) + "\n")
+    return str(path)
+
+
+def test_certify_equals_the_cli(log3d, tmp_path):
+    wound = wound_ring(tmp_path)
+    for path, init, certified in [(MANHATTAN, "auto", True), (log3d, "chordal", True),
+                                  (wound, "file", False), (wound, "chordal", True)]:
+        c = atnet.read(path).solve(init=init).certify()
+        ref = cli_json("certify", path, "--init", init)
+        assert c["certified"] == ref["certified"] == certified, (path, init)
+        for k in ("tolerance", "suboptimality_bound", "isotropic_cost", "estimate_isotropic_cost",
+                  "rotation_change"):
+            close(c[k], ref[k])
+        assert abs(c["lambda_min"] - ref["lambda_min"]) <= 1e-3 * ref["tolerance"] + 1e-9 * abs(ref["lambda_min"])
+        assert c["refine_iterations"] == ref["refine_iterations"]
+        assert ("not certified" in c["summary"]) == (not certified)
+        if not certified:
+            assert c["lambda_min"] < -c["tolerance"]
+    with pytest.raises(Exception):
+        atnet.read(MANHATTAN).solve().certify(tolerance=-1)

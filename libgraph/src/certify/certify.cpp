@@ -380,6 +380,8 @@ Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<
                  std::to_string(net.frame_count()) + " frames"};
   }
   if (anchor < 0 || anchor >= net.frame_count()) return Error{"the anchor frame is out of range"};
+  if (!(o.tolerance > 0.0 && o.tolerance < 1.0)) return Error{"tolerance must be in (0, 1)"};
+  if (o.max_iterations < 1) return Error{"max_iterations must be at least 1"};
   if (Status s = detail::check_connected(net, {anchor}); !s) return Error{s.message()};
   bool angular = false;
   for (const auto& e : net.ats()) angular = angular || !detail::edge_weight(e).rotation_exact;
