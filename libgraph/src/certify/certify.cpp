@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <Eigen/QR>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -366,6 +367,272 @@ double rotation_angle(const Rot<D>& a, const Rot<D>& b) {
   }
 }
 
+// A frame's block of a point of any rank r ≥ d: [t Y], r × (1 + d).
+template <int D>
+using Lifted = Eigen::Matrix<double, Eigen::Dynamic, D + 1>;
+
+// The certificate at a point of any rank (d, or r > d on the staircase): C = M − Diag(0, Λ),
+// its factor at σ = η, and where that fails the bracketed shift, λ_min and its eigenvector.
+template <int D>
+struct Test {
+  bool certified = false;
+  double lambda_min = 0.0;
+  double lower = 0.0;         // the lower bound on λ_min(S) the suboptimality bound rests on
+  double trace_lambda = 0.0;  // tr(Λ): f at the point less its translations' gradient term
+  int eigen_iterations = 0, factorisations = 0;
+  Eigen::VectorXd vector;  // not certified: λ_min's eigenvector, d per frame
+  Eigen::VectorXd full;    // ... with its translations, 1 + d per frame (t, then rotation)
+};
+
+template <int D>
+Expected<Test<D>> test_at(const IsotropicProblem<D>& p, const std::vector<Lifted<D>>& y,
+                          FrameId anchor, double eta, int threads) {
+  using Block = typename IsotropicProblem<D>::Block;
+  const std::vector<Lifted<D>> ym = p.times_m(y);
+  std::vector<Block> c_diag(p.frames);
+  Test<D> t;
+  double lambda_top = 0.0;  // S ⪰ −max λ(Λ_i) I, since M ⪰ 0
+  for (int f = 0; f < p.frames; ++f) {
+    const Rot<D> lam = IsotropicProblem<D>::multiplier(y[f], ym[f]);
+    t.trace_lambda += lam.trace();
+    c_diag[f] = p.diagonal[f] - rotational_part<D>(lam);
+    lambda_top = std::max(lambda_top, Eigen::SelfAdjointEigenSolver<Rot<D>>(lam).eigenvalues().maxCoeff());
+  }
+  std::vector<std::pair<int, int>> pairs;
+  pairs.reserve(p.ats.size());
+  for (const auto& a : p.ats) pairs.push_back({a.i, a.j});
+  ShiftedInverse<D> op(p, pairs, c_diag, anchor, threads);
+  t.certified = op.factor(eta);
+  if (!t.certified) {
+    // λ_min(S) ≤ −η: bracket it between a shift that fails and one that factors.
+    double lo = eta, hi = eta;
+    do {
+      lo = hi;
+      hi *= 10.0;
+    } while (hi < 10.0 * (lambda_top + eta) && !op.factor(hi));
+    if (op.sigma() != hi && !op.factor(hi)) {
+      return Error{"the certificate matrix could not be shifted positive definite"};
+    }
+    for (int k = 0; k < 6; ++k) {  // bisect to within 1.1× of |λ_min|: a fast subspace iteration
+      const double mid = std::sqrt(lo * hi);
+      if (hi / lo < 1.1) break;
+      if (op.factor(mid)) {
+        hi = mid;
+      } else {
+        lo = mid;
+      }
+    }
+    if (op.sigma() != hi) op.factor(hi);
+  }
+  // S's null space: the rows of Y (of R* at rank d). On it S's form is Y C Yᵀ / n (the
+  // translations are optimal for the rotations), summed from (Y C)_i, the gradient's blocks:
+  // small terms, not the large ones of C whose sum cancels.
+  const int r = static_cast<int>(y[0].rows());
+  Eigen::MatrixXd rows(D * p.frames, r);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(r, r);
+  for (int f = 0; f < p.frames; ++f) {
+    rows.middleRows(D * f, D) = y[f].template rightCols<D>().transpose();
+    Lifted<D> yc = ym[f];
+    yc.template rightCols<D>() -= y[f].template rightCols<D>() * IsotropicProblem<D>::multiplier(y[f], ym[f]);
+    g += yc * y[f].transpose();
+  }
+  // An orthonormal basis of the rows' span (a lifted point may have fewer than r independent).
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(rows, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  int rank = 0;
+  while (rank < r && svd.singularValues()(rank) > 1e-8 * svd.singularValues()(0)) ++rank;
+  const Eigen::MatrixXd null = svd.matrixU().leftCols(rank);
+  // The form on the basis: null = rows V Σ⁻¹, so nullᵀ S null = Σ⁻¹ Vᵀ (rowsᵀ S rows) V Σ⁻¹.
+  const Eigen::MatrixXd vs = svd.matrixV().leftCols(rank) *
+                             svd.singularValues().head(rank).cwiseInverse().asDiagonal();
+  const Eigen::MatrixXd gn = vs.transpose() * (0.5 * (g + g.transpose())) * vs;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> gs(gn);
+  const Eigenpair in_null{gs.eigenvalues()(0), null * gs.eigenvectors().col(0), true};
+  if (t.certified) {
+    // S + ηI ≻ 0 is proven by the factorisation, so λ_min(S) ∈ (−η, λ_null]: the null space's
+    // eigenvalue is reported, and the bound rests on the proven −η.
+    t.lambda_min = in_null.value;
+    t.lower = -eta;
+  } else {
+    const Eigenpair e = smallest_eigenpair<D>(op, null, in_null);
+    t.lambda_min = e.value;
+    t.eigen_iterations = e.iterations;
+    // λ_min(S) > −σ where C + σ·Diag(0, I) factored: the bound rests on that where the
+    // iteration did not converge.
+    t.lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
+    t.vector = e.vector;
+    const Eigen::VectorXd full = op.solve(e.vector);  // the translations that go with it
+    t.full = full / op.rotational(full).norm();
+  }
+  t.factorisations = op.factorisations();
+  return t;
+}
+
+template <int D>
+std::vector<Lifted<D>> lifted(const std::vector<typename IsotropicProblem<D>::X>& x) {
+  return {x.begin(), x.end()};
+}
+
+// The staircase's lifted problem: f on St(d, r)ⁿ × ℝ^{r×n} (each frame's rotation block r × d
+// with orthonormal columns), minimised by preconditioned Riemannian conjugate gradients.
+template <int D>
+Lifted<D> tangent(const Lifted<D>& y, const Lifted<D>& g) {  // projection onto y's tangent space
+  Lifted<D> out = g;
+  const auto yr = y.template rightCols<D>();
+  const Rot<D> a = yr.transpose() * g.template rightCols<D>();
+  out.template rightCols<D>() -= yr * (0.5 * (a + a.transpose()));
+  return out;
+}
+
+template <int D>
+Lifted<D> retract(const Lifted<D>& y, const Lifted<D>& xi) {  // + ξ, then the polar factor
+  Lifted<D> out = y + xi;
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(out.template rightCols<D>(),
+                                        Eigen::ComputeThinU | Eigen::ComputeThinV);
+  out.template rightCols<D>() = svd.matrixU() * svd.matrixV().transpose();
+  return out;
+}
+
+template <int D>
+double inner(const std::vector<Lifted<D>>& a, const std::vector<Lifted<D>>& b) {
+  double s = 0.0;
+  for (std::size_t f = 0; f < a.size(); ++f) s += a[f].cwiseProduct(b[f]).sum();
+  return s;
+}
+
+// Preconditioned Riemannian CG (Polak–Ribière+, Armijo backtracking) at the rank of `y`; the
+// preconditioner is M's factor (with the anchor's translation weighted), applied to each row.
+template <int D>
+std::vector<Lifted<D>> minimise_lifted(const IsotropicProblem<D>& p, std::vector<Lifted<D>> y,
+                                       FrameId anchor, int threads, int max_iterations) {
+  constexpr int B = D + 1;
+  const int n = p.frames, r = static_cast<int>(y[0].rows());
+  std::vector<std::pair<int, int>> pairs;
+  for (const auto& a : p.ats) pairs.push_back({a.i, a.j});
+  FixedBlockCholesky<B> m(B, n, pairs);
+  m.set_threads(threads);
+  m.set_zero();
+  for (int f = 0; f < n; ++f) {
+    typename IsotropicProblem<D>::Block c = p.diagonal[f];
+    c.diagonal().array() += 1e-9 * p.scale;
+    if (f == anchor) c(0, 0) += std::max(p.scale, 1.0);
+    m.add(m.slot(f, f), c);
+  }
+  for (const auto& a : p.ats) m.add(m.slot(a.i, a.j), (-a.weighted()).eval());
+  if (!m.factorize()) return y;
+  auto riemannian = [&](const std::vector<Lifted<D>>& at) {
+    std::vector<Lifted<D>> g = p.times_m(at);
+    for (int f = 0; f < n; ++f) g[f] = tangent<D>(at[f], 2.0 * g[f]);
+    return g;
+  };
+  auto precondition = [&](const std::vector<Lifted<D>>& at, const std::vector<Lifted<D>>& g) {
+    Eigen::MatrixXd rhs(B * n, r);
+    for (int f = 0; f < n; ++f) rhs.middleRows(B * f, B) = g[f].transpose();
+    const Eigen::MatrixXd z = m.solve(rhs);
+    std::vector<Lifted<D>> out(n);
+    for (int f = 0; f < n; ++f) out[f] = tangent<D>(at[f], z.middleRows(B * f, B).transpose());
+    return out;
+  };
+  auto moved = [&](const std::vector<Lifted<D>>& at, const std::vector<Lifted<D>>& d, double t) {
+    std::vector<Lifted<D>> out(n);
+    for (int f = 0; f < n; ++f) out[f] = retract<D>(at[f], t * d[f]);
+    return out;
+  };
+  double f = p.cost(y);
+  std::vector<Lifted<D>> g = riemannian(y), z = precondition(y, g), d(n);
+  for (int k = 0; k < n; ++k) d[k] = -z[k];
+  double gz = inner<D>(g, z), step = 1.0;
+  for (int it = 0; it < max_iterations; ++it) {
+    double slope = inner<D>(g, d);
+    if (!(slope < 0.0)) {
+      for (int k = 0; k < n; ++k) d[k] = -z[k];
+      slope = -gz;
+    }
+    double t = std::min(1.0, 2.0 * step);
+    std::vector<Lifted<D>> next;
+    double fn = f;
+    for (; t > 1e-12; t *= 0.5) {
+      next = moved(y, d, t);
+      fn = p.cost(next);
+      if (fn <= f + 1e-4 * t * slope) break;
+    }
+    if (!(t > 1e-12)) break;
+    step = t;
+    const bool done = f - fn <= 1e-13 * f;
+    y = std::move(next);
+    f = fn;
+    if (done) break;
+    std::vector<Lifted<D>> gn = riemannian(y), zn = precondition(y, gn);
+    double num = 0.0;
+    for (int k = 0; k < n; ++k) num += gn[k].cwiseProduct(zn[k] - tangent<D>(y[k], z[k])).sum();
+    const double beta = std::max(0.0, num / gz);
+    for (int k = 0; k < n; ++k) d[k] = -zn[k] + beta * tangent<D>(y[k], d[k]);
+    g = std::move(gn);
+    z = std::move(zn);
+    gz = inner<D>(g, z);
+    if (!(gz > 0.0)) break;
+  }
+  return y;
+}
+
+// Rounds a lifted point to rank d: its rotation rows projected on their d leading left singular
+// vectors, reflected where most blocks would have det < 0, each block then its nearest rotation.
+template <int D>
+std::vector<typename IsotropicProblem<D>::X> rounded(const std::vector<Lifted<D>>& y) {
+  const int n = static_cast<int>(y.size()), r = static_cast<int>(y[0].rows());
+  Eigen::MatrixXd rows(r, D * n);
+  for (int f = 0; f < n; ++f) rows.middleCols(D * f, D) = y[f].template rightCols<D>();
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(rows, Eigen::ComputeThinU);
+  Eigen::MatrixXd pd = svd.matrixU().leftCols(D).transpose();
+  int negative = 0;
+  for (int f = 0; f < n; ++f) negative += (pd * y[f].template rightCols<D>()).determinant() < 0.0;
+  if (2 * negative > n) pd.row(0) *= -1.0;
+  std::vector<typename IsotropicProblem<D>::X> out(n);
+  for (int f = 0; f < n; ++f) {
+    out[f] = pd * y[f];
+    Eigen::JacobiSVD<Rot<D>> s(out[f].template rightCols<D>(), Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Rot<D> u = s.matrixU();
+    if ((u * s.matrixV().transpose()).determinant() < 0.0) u.col(D - 1) *= -1.0;
+    out[f].template rightCols<D>() = u * s.matrixV().transpose();
+  }
+  return out;
+}
+
+// The Riemannian staircase from a rank-d critical point whose certificate failed (`t`): lift by
+// one rank, step along λ_min's eigenvector (a direction of negative curvature in the lifted
+// space, where the point is a saddle), minimise there, and test the certificate of the lifted
+// point; up to `max_rank`. Returns the lifted optimum and the rank reached.
+template <int D>
+std::pair<std::vector<Lifted<D>>, int> staircase(const IsotropicProblem<D>& p,
+                                                 std::vector<Lifted<D>> y, Test<D> t,
+                                                 FrameId anchor, double eta, int threads,
+                                                 int max_rank) {
+  int r = static_cast<int>(y[0].rows());
+  while (!t.certified && r < max_rank && t.full.size() > 0) {
+    ++r;
+    std::vector<Lifted<D>> dir(p.frames);
+    for (int f = 0; f < p.frames; ++f) {
+      y[f].conservativeResize(r, Eigen::NoChange);
+      y[f].row(r - 1).setZero();
+      dir[f] = Lifted<D>::Zero(r, D + 1);
+      dir[f].row(r - 1) = t.full.template segment<D + 1>((D + 1) * f).transpose();
+    }
+    const double f0 = p.cost(y);
+    double alpha = 1.0 / std::max(1e-300, t.full.cwiseAbs().maxCoeff());
+    std::vector<Lifted<D>> next(p.frames);
+    bool descended = false;
+    for (int k = 0; k < 60 && !descended; ++k, alpha *= 0.5) {
+      for (int f = 0; f < p.frames; ++f) next[f] = retract<D>(y[f], alpha * dir[f]);
+      descended = p.cost(next) < f0;
+    }
+    if (!descended) break;
+    y = minimise_lifted<D>(p, std::move(next), anchor, threads, 2000);
+    auto tested = test_at<D>(p, y, anchor, eta, threads);
+    if (!tested) break;
+    t = std::move(tested).value();
+  }
+  return {std::move(y), r};
+}
+
 }  // namespace
 
 template <class Pose>
@@ -415,82 +682,72 @@ Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<
     cert.isotropic_poses.push_back(pose_of<Pose>(xs[f]));
   }
 
-  // The certificate matrix C = M − Diag(0, Λ) at the critical point.
-  const std::vector<X> xm = p.times_m(xs);
-  std::vector<typename IsotropicProblem<D>::Block> c_diag(p.frames);
-  double lambda_top = 0.0;  // S ⪰ −max λ(Λ_i) I, since M ⪰ 0
-  double trace_lambda = 0.0;
-  for (int f = 0; f < p.frames; ++f) {
-    const Rot<D> lam = IsotropicProblem<D>::multiplier(xs[f], xm[f]);
-    trace_lambda += lam.trace();
-    c_diag[f] = p.diagonal[f] - rotational_part<D>(lam);
-    lambda_top = std::max(lambda_top, Eigen::SelfAdjointEigenSolver<Rot<D>>(lam).eigenvalues().maxCoeff());
-  }
-  std::vector<std::pair<int, int>> pairs;
-  pairs.reserve(p.ats.size());
-  for (const auto& a : p.ats) pairs.push_back({a.i, a.j});
-  ShiftedInverse<D> op(p, pairs, c_diag, anchor, detail::factor_threads(o.threads));
   const double eta = o.tolerance * p.scale;
   cert.tolerance = eta;
-  cert.certified = op.factor(eta);
-  if (!cert.certified) {
-    // λ_min(S) ≤ −η: bracket it between a shift that fails and one that factors.
-    double lo = eta, hi = eta;
-    do {
-      lo = hi;
-      hi *= 10.0;
-    } while (hi < 10.0 * (lambda_top + eta) && !op.factor(hi));
-    if (op.sigma() != hi && !op.factor(hi)) return Error{"the certificate matrix could not be shifted positive definite"};
-    for (int k = 0; k < 6; ++k) {  // bisect to within 1.1× of |λ_min|: a fast subspace iteration
-      const double mid = std::sqrt(lo * hi);
-      if (hi / lo < 1.1) break;
-      if (op.factor(mid)) {
-        hi = mid;
-      } else {
-        lo = mid;
-      }
-    }
-    if (op.sigma() != hi) op.factor(hi);
-  }
-  // S's null space: the rows of R*. On it S's form is X* C X*ᵀ / n (the translations t* are
-  // optimal for R*), summed from (X* C)_i, the gradient's blocks: small terms, not the large
-  // ones of C whose sum cancels.
-  Eigen::MatrixXd null(D * p.frames, D);
-  Rot<D> g = Rot<D>::Zero();
-  for (int f = 0; f < p.frames; ++f) {
-    null.middleRows(D * f, D) = xs[f].template rightCols<D>().transpose();
-    X xc = xm[f];
-    xc.template rightCols<D>() -= xs[f].template rightCols<D>() *
-                                  IsotropicProblem<D>::multiplier(xs[f], xm[f]);
-    g += xc * xs[f].transpose();
-  }
-  null /= std::sqrt(static_cast<double>(p.frames));
-  Eigen::SelfAdjointEigenSolver<Rot<D>> gs(0.5 * (g + g.transpose()) / p.frames);
-  const Eigenpair in_null{gs.eigenvalues()(0), null * gs.eigenvectors().col(0), true};
-  // For every feasible X, f(X) = tr(X C Xᵀ) + tr(Λ) ≥ n·d·λ_min(S) + tr(Λ), and tr(Λ) is f at
-  // the critical point less its translations' gradient term (zero where they are optimal).
-  double lower = 0.0;  // the lower bound on λ_min(S) the bound rests on
-  if (cert.certified) {
-    // S + ηI ≻ 0 is proven by the factorisation, so λ_min(S) ∈ (−η, λ_null]: the null space's
-    // eigenvalue is reported, and the bound is the proven n·d·η.
-    cert.lambda_min = in_null.value;
-    lower = -eta;
-  } else {
-    const Eigenpair e = smallest_eigenpair<D>(op, null, in_null);
-    cert.lambda_min = e.value;
-    cert.eigen_iterations = e.iterations;
-    // λ_min(S) > −σ where C + σ·Diag(0, I) factored: the bound rests on that where the
-    // iteration did not converge.
-    lower = e.converged ? std::min(e.value, 0.0) : -op.sigma();
-    for (int f = 0; f < p.frames; ++f) cert.escape_direction.push_back(e.vector.segment<D>(D * f));
-  }
-  cert.suboptimality_bound =
-      std::max(0.0, cert.isotropic_cost - trace_lambda - static_cast<double>(p.frames) * D * lower);
-  cert.factorisations = refined->factorisations + op.factorisations();
+  auto t = test_at<D>(p, lifted<D>(xs), anchor, eta, detail::factor_threads(o.threads));
+  if (!t) return t.error();
+  cert.certified = t->certified;
+  cert.lambda_min = t->lambda_min;
+  cert.eigen_iterations = t->eigen_iterations;
+  for (int f = 0; f < p.frames && !t->certified; ++f)
+    cert.escape_direction.push_back(t->vector.template segment<D>(D * f));
+  // For every feasible X, f(X) = tr(X C Xᵀ) + tr(Λ) ≥ n·d·λ_min(S) + tr(Λ).
+  cert.suboptimality_bound = std::max(
+      0.0, cert.isotropic_cost - t->trace_lambda - static_cast<double>(p.frames) * D * t->lower);
+  cert.factorisations = refined->factorisations + t->factorisations;
   cert.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return cert;
 }
 
+template <class Pose>
+Expected<Certificate<Pose>> certified_optimum(const Network<Pose>& net,
+                                              const std::vector<Pose>& poses, FrameId anchor,
+                                              const CertifyOptions& o) {
+  constexpr int D = detail::dimension_of<Pose>();
+  using X = typename IsotropicProblem<D>::X;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto first = certify(net, poses, anchor, o);
+  if (!first || first->certified) return first;
+  auto problem = detail::isotropic_problem(net);
+  if (!problem) return problem.error();
+  const IsotropicProblem<D>& p = problem.value();
+  std::vector<X> xs(p.frames);
+  for (int f = 0; f < p.frames; ++f) {
+    xs[f].col(0) = first->isotropic_poses[f].translation();
+    xs[f].template rightCols<D>() = first->isotropic_poses[f].rotation();
+  }
+  const int threads = detail::factor_threads(o.threads);
+  auto t = test_at<D>(p, lifted<D>(xs), anchor, first->tolerance, threads);
+  if (!t) return t.error();
+  auto [y, rank] = staircase<D>(p, lifted<D>(xs), std::move(t).value(), anchor,
+                                first->tolerance, threads, D + o.staircase_ranks);
+  const std::vector<X> xr = rounded<D>(y);
+  // The rounded point in the given estimate's gauge: the anchor keeps its pose.
+  const Pose a = pose_of<Pose>(xr[anchor]);
+  std::vector<Pose> start(p.frames);
+  for (int f = 0; f < p.frames; ++f) start[f] = compose(poses[anchor], between(a, pose_of<Pose>(xr[f])));
+  auto final = certify(net, start, anchor, o);
+  if (!final) return final;
+  final->staircase_rank = rank;
+  final->estimate_isotropic_cost = first->estimate_isotropic_cost;
+  final->rotation_change = 0.0;
+  for (int f = 0; f < p.frames; ++f) {
+    final->rotation_change = std::max(
+        final->rotation_change,
+        rotation_angle<D>(poses[f].rotation(), final->isotropic_poses[f].rotation()));
+  }
+  final->refine_iterations += first->refine_iterations;
+  final->factorisations += first->factorisations;
+  final->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return final;
+}
+
+template Expected<Certificate<Pose2>> certified_optimum(const Network<Pose2>&,
+                                                        const std::vector<Pose2>&, FrameId,
+                                                        const CertifyOptions&);
+template Expected<Certificate<Pose3>> certified_optimum(const Network<Pose3>&,
+                                                        const std::vector<Pose3>&, FrameId,
+                                                        const CertifyOptions&);
 template Expected<Certificate<Pose2>> certify(const Network<Pose2>&, const std::vector<Pose2>&,
                                               FrameId, const CertifyOptions&);
 template Expected<Certificate<Pose3>> certify(const Network<Pose3>&, const std::vector<Pose3>&,

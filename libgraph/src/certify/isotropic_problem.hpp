@@ -50,10 +50,12 @@ struct IsotropicProblem {
   std::vector<Block> diagonal;  // M_ii
   double scale = 0.0;           // the largest rotational diagonal entry of M
 
-  double cost(const std::vector<X>& x) const {
+  // On blocks of any number of rows (d, or r > d in the staircase's lifted problem).
+  template <class XT>
+  double cost(const std::vector<XT>& x) const {
     double f = 0.0;
     for (const auto& a : ats) {
-      const X r = x[a.j] - x[a.i] * a.T;
+      const XT r = x[a.j] - x[a.i] * a.T;
       f += a.tau * r.col(0).squaredNorm() + a.kappa * r.template rightCols<D>().squaredNorm();
     }
     return f;
@@ -61,10 +63,11 @@ struct IsotropicProblem {
   // (X M)_i, one d × (1+d) block per frame, summed from the ATs' weighted residuals
   // E = (X_j − X_i T̃) W: E at j and −E T̃ᵀ at i (the same as X M term by term, but without the
   // large terms whose sum cancels near a solution).
-  std::vector<X> times_m(const std::vector<X>& x) const {
-    std::vector<X> out(frames, X::Zero());
+  template <class XT>
+  std::vector<XT> times_m(const std::vector<XT>& x) const {
+    std::vector<XT> out(frames, XT::Zero(x.empty() ? D : x[0].rows(), D + 1));
     for (const auto& a : ats) {
-      X e = x[a.j] - x[a.i] * a.T;
+      XT e = x[a.j] - x[a.i] * a.T;
       e.col(0) *= a.tau;
       e.template rightCols<D>() *= a.kappa;
       out[a.j] += e;
@@ -73,7 +76,8 @@ struct IsotropicProblem {
     return out;
   }
   // Λ_i = sym(R_iᵀ (X M)_{R_i}).
-  static Rot multiplier(const X& x, const X& xm) {
+  template <class XT>
+  static Rot multiplier(const XT& x, const XT& xm) {
     const Rot a = x.template rightCols<D>().transpose() * xm.template rightCols<D>();
     return 0.5 * (a + a.transpose());
   }

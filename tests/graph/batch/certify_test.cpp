@@ -267,6 +267,34 @@ TYPED_TEST(CertifyTest, AWoundRingIsALocalMinimumAndIsNotCertified) {
   EXPECT_LT((dense.S * v - bad->lambda_min * v).norm(), 1e-6 * std::abs(bad->lambda_min) * v.norm());
 }
 
+// The staircase from the wound ring's local minimum: lifted, it escapes, and ends at the
+// optimum reached from the truth (certified, the same cost and rotations).
+TYPED_TEST(CertifyTest, TheStaircaseEscapesTheWoundRingToTheCertifiedOptimum) {
+  using Pose = TypeParam;
+  const int n = 16;
+  std::vector<Pose> truth;
+  const auto net = ring<Pose>(n, 0.01, 9, &truth);
+  std::vector<Pose> wound = truth;
+  for (int f = 0; f < n; ++f) wound[f] = with_extra_rotation(truth[f], 2 * kPi * f / n);
+  auto escaped = certified_optimum(net, wound);
+  ASSERT_TRUE(escaped.ok()) << escaped.error().message;
+  EXPECT_TRUE(escaped->certified) << escaped->lambda_min;
+  EXPECT_GT(escaped->staircase_rank, dim<Pose>());
+  auto good = certify(net, truth);
+  ASSERT_TRUE(good.ok() && good->certified);
+  EXPECT_NEAR(escaped->isotropic_cost, good->isotropic_cost, 1e-8 * good->isotropic_cost);
+  for (int f = 0; f < n; ++f) {
+    const double angle = minus(escaped->isotropic_poses[f], good->isotropic_poses[f]).template tail<Pose::kDof - dim<Pose>()>().norm();
+    EXPECT_LT(angle, 1e-6) << f;
+  }
+  EXPECT_LT(escaped->isotropic_cost, isotropic_cost(net, wound));
+  // Where the first certificate holds, nothing is lifted.
+  auto direct = certified_optimum(net, truth);
+  ASSERT_TRUE(direct.ok());
+  EXPECT_TRUE(direct->certified);
+  EXPECT_EQ(direct->staircase_rank, 0);
+}
+
 TEST(Certify, RefusesWhatItCannotCertify) {
   // No angular error: the solve is linear.
   auto sp = test::series_parallel();
@@ -316,6 +344,11 @@ TEST(Certify, RealLogs) {
   EXPECT_LT(cl->lambda_min, 0.0);
   EXPECT_TRUE(cg->certified) << cg->lambda_min;
   EXPECT_GE(cl->suboptimality_bound, cl->isotropic_cost - cg->isotropic_cost);
+  // The staircase from MIT's local minimum reaches the certified optimum of the chordal start.
+  auto escaped = certified_optimum(local->network(), local->estimate().poses, 0);
+  ASSERT_TRUE(escaped.ok()) << escaped.error().message;
+  EXPECT_TRUE(escaped->certified) << escaped->lambda_min;
+  EXPECT_NEAR(escaped->isotropic_cost, cg->isotropic_cost, 1e-6 * cg->isotropic_cost);
 }
 
 }  // namespace

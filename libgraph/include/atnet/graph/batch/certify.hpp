@@ -41,6 +41,8 @@ struct CertifyOptions {
   int max_iterations = 100;
   /// Threads for the factorisations (0: as many as the machine has).
   int threads = 0;
+  /// certified_optimum: the staircase lifts at most this many ranks above d.
+  int staircase_ranks = 3;
 };
 
 template <class Pose>
@@ -61,6 +63,8 @@ struct Certificate {
   double gradient_norm = 0.0;
   int refine_iterations = 0;
   bool refine_converged = false;
+  /// certified_optimum: the highest rank the staircase lifted to (0: it was not needed).
+  int staircase_rank = 0;
   /// Subspace iterations of the eigenvalue search; factorisations (the refinement's Hessians
   /// and the shifted certificate matrices).
   int eigen_iterations = 0;
@@ -83,5 +87,19 @@ struct Certificate {
 template <class Pose>
 Expected<Certificate<Pose>> certify(const Network<Pose>& network, const std::vector<Pose>& poses,
                                     FrameId anchor = 0, const CertifyOptions& options = {});
+
+/// The certified optimum of the isotropic problem reached from `poses`: certify(), and where its
+/// certificate fails the Riemannian staircase (SE-Sync's): the critical point is lifted to rank
+/// d + 1 (each frame's rotation a d-frame in ℝ^{d+1}), where λ_min's eigenvector of S is a
+/// direction of negative curvature; f is minimised there (preconditioned Riemannian conjugate
+/// gradients, M's factor the preconditioner) and the lifted point certified in turn, up to
+/// d + `staircase_ranks`; the lifted optimum is rounded to SO(d)ⁿ (its d leading singular
+/// directions, then each block's nearest rotation), refined and certified. The result is that
+/// last certificate (isotropic_poses: the optimum, in the gauge of `poses`' anchor;
+/// staircase_rank: the rank reached), or the first where it already certifies.
+template <class Pose>
+Expected<Certificate<Pose>> certified_optimum(const Network<Pose>& network,
+                                              const std::vector<Pose>& poses, FrameId anchor = 0,
+                                              const CertifyOptions& options = {});
 
 }  // namespace atnet::graph
