@@ -4,7 +4,8 @@
 // χ², the certificate's time and its ratio to the solve, certified or not, λ_min(S) with the
 // tolerance, the suboptimality bound, how far the isotropic optimum's rotations are from the
 // solve's, and the refinement's Newton steps. SE-Sync's published times for its whole certified
-// solve (Rosen et al., on a Xeon laptop) are printed beside them where the log is one of theirs.
+// solve (Rosen et al., on a Xeon laptop) are printed beside the whole certified solve here
+// (--init certified, then the certificate of its answer) where the log is one of theirs.
 //
 // usage: certify_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--repeat N] [--threads N] [--json]
 #include <chrono>
@@ -36,6 +37,9 @@ struct Row {
   double lambda_min = NAN, tolerance = NAN, bound = NAN, rotation_change = NAN;
   int newton = 0, eigen = 0;
   double refine_s = NAN;
+  // The whole certified solve: --init certified, then the certificate of its answer.
+  double certified_solve_s = NAN, certified_chi2 = NAN;
+  bool certified_solve_certified = false;
   std::string error;
 };
 
@@ -87,6 +91,23 @@ Row run(const std::string& path, int repeat, int threads) {
     row.newton = c->refine_iterations;
     row.eigen = c->eigen_iterations;
     row.refine_s = c->refine_seconds;
+    graph::EstimateOptions ec = eo;
+    ec.initialisation = graph::Initialisation::kCertified;
+    t = Clock::now();
+    auto ce = graph::estimate(net, ec);
+    if (!ce) {
+      row.error = "init certified: " + ce.error().message;
+      return row;
+    }
+    auto cc = graph::certify(net, ce->poses, ce->reference.front(), co);
+    const double ws = since(t);
+    if (!cc) {
+      row.error = "init certified: " + cc.error().message;
+      return row;
+    }
+    if (!(ws >= row.certified_solve_s)) row.certified_solve_s = ws;
+    row.certified_chi2 = ce->chi2_final;
+    row.certified_solve_certified = cc->certified;
   }
   return row;
 }
@@ -142,17 +163,19 @@ int main(int argc, char** argv) {
           "  {\"log\": \"%s\", \"frames\": %d, \"ats\": %d, \"solve_seconds\": %.6f, \"chi2\": %.9g, "
           "\"certify_seconds\": %.6f, \"certified\": %s, \"lambda_min\": %.6g, \"tolerance\": %.6g, "
           "\"suboptimality_bound\": %.6g, \"rotation_change\": %.6g, \"newton_steps\": %d, "
-          "\"refine_seconds\": %.6f, \"eigen_iterations\": %d%s%s%s}%s\n",
+          "\"refine_seconds\": %.6f, \"eigen_iterations\": %d, \"certified_solve_seconds\": %.6f, "
+          "\"certified_solve_chi2\": %.9g, \"certified_solve_certified\": %s%s%s%s}%s\n",
           r.log.c_str(), r.frames, r.ats, r.solve_s, r.chi2, r.certify_s, r.certified ? "true" : "false",
           r.lambda_min, r.tolerance, r.bound, r.rotation_change, r.newton, r.refine_s, r.eigen,
+          r.certified_solve_s, r.certified_chi2, r.certified_solve_certified ? "true" : "false",
           r.error.empty() ? "" : ", \"error\": \"", r.error.c_str(), r.error.empty() ? "" : "\"",
           k + 1 < rows.size() ? "," : "");
     }
     std::printf("]\n");
     return 0;
   }
-  std::printf("| log | frames | solve s | certify s | certify / solve | certified | λ_min (tolerance) | bound | rotation change rad | Newton steps (s) | eigen iterations | SE-Sync published s |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| log | frames | solve s | certify s | certify / solve | certified | λ_min (tolerance) | bound | rotation change rad | Newton steps (s) | eigen iterations | χ² solve | certified solve s (χ², certified) | SE-Sync published s | SE-Sync / certified solve |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Row& r : rows) {
     if (!r.error.empty()) {
       std::printf("| %s | %d | error: %s |\n", r.log.c_str(), r.frames, r.error.c_str());
@@ -161,9 +184,14 @@ int main(int argc, char** argv) {
     const auto pub = kSeSyncPublished.find(r.log);
     char published[32] = "–";
     if (pub != kSeSyncPublished.end()) std::snprintf(published, sizeof published, "%.3f", pub->second);
-    std::printf("| %s | %d | %.3f | %.3f | %.2f | %s | %.3g (%.2g) | %.3g | %.3g | %d (%.3f) | %d | %s |\n", r.log.c_str(),
-                r.frames, r.solve_s, r.certify_s, r.certify_s / r.solve_s, r.certified ? "yes" : "no",
-                r.lambda_min, r.tolerance, r.bound, r.rotation_change, r.newton, r.refine_s, r.eigen, published);
+    char ratio[32] = "–";
+    if (pub != kSeSyncPublished.end())
+      std::snprintf(ratio, sizeof ratio, "%.2f", pub->second / r.certified_solve_s);
+    std::printf("| %s | %d | %.3f | %.3f | %.2f | %s | %.3g (%.2g) | %.3g | %.3g | %d (%.3f) | %d | %.6g | %.3f (%.6g, %s) | %s | %s |\n",
+                r.log.c_str(), r.frames, r.solve_s, r.certify_s, r.certify_s / r.solve_s,
+                r.certified ? "yes" : "no", r.lambda_min, r.tolerance, r.bound, r.rotation_change,
+                r.newton, r.refine_s, r.eigen, r.chi2, r.certified_solve_s, r.certified_chi2,
+                r.certified_solve_certified ? "yes" : "no", published, ratio);
   }
   return 0;
 }

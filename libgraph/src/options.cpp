@@ -18,7 +18,8 @@ std::span<const Word<Initialisation>> words(Initialisation) {
   static const Word<Initialisation> w[] = {{Initialisation::kAuto, "auto"},
                                            {Initialisation::kFile, "file"},
                                            {Initialisation::kSpanningTree, "tree"},
-                                           {Initialisation::kChordal, "chordal"}};
+                                           {Initialisation::kChordal, "chordal"},
+                                           {Initialisation::kCertified, "certified"}};
   return of(w);
 }
 

@@ -32,7 +32,7 @@ void round_trips(const std::vector<std::string>& expected) {
 }
 
 TEST(Options, EveryWordReadsBackAsItsValue) {
-  round_trips<Initialisation>({"auto", "file", "tree", "chordal"});
+  round_trips<Initialisation>({"auto", "file", "tree", "chordal", "certified"});
   round_trips<Algorithm>({"gn", "lm"});
   round_trips<RobustLoss>({"huber", "cauchy", "none"});
   round_trips<StopReason>({"converged", "iteration limit", "linear (solved exactly)"});
@@ -52,7 +52,7 @@ TEST(Options, EveryWordReadsBackAsItsValue) {
 TEST(Options, MessagesNameTheOptionAsTheCallerSpellsItAndListTheWords) {
   auto bad = parse_option<Initialisation>("--init", "sideways");
   ASSERT_FALSE(bad.ok());
-  EXPECT_EQ(bad.error().message, "--init must be auto, file, tree or chordal");
+  EXPECT_EQ(bad.error().message, "--init must be auto, file, tree, chordal or certified");
   EXPECT_EQ(parse_option<Algorithm>("algorithm", "newton").error().message, "algorithm must be gn or lm");
   EXPECT_EQ(choices<RobustLoss>(), "huber, cauchy or none");
   EXPECT_EQ(choices<ChainMethod>(), "first-order or unscented");

@@ -105,7 +105,7 @@ TEST(SolveRequest, RefusalsNameTheOptionsAsTheFaceSpellsThem) {
       {{{{"threads", "300"}}, {}}, "<threads> must be a whole number from 1 to 256"},
       {{{{"relinearise-threshold", "-0.1"}}, {}}, "<relinearise-threshold> must be >= 0"},
       {{{{"relinearise-interval", "0"}}, {}}, "<relinearise-interval> must be a whole number >= 1"},
-      {{{{"init", "spiral"}}, {}}, "<init> must be auto, file, tree or chordal"},
+      {{{{"init", "spiral"}}, {}}, "<init> must be auto, file, tree, chordal or certified"},
       {{{{"groups", "all=rest"}}, {}}, "<groups> goes with <calibrate>"},
       {{{}, {"suspect-odometry"}}, "<suspect-odometry> goes with <outliers>"},
       {{{{"outlier-quantile", "0.9"}}, {}}, "<outlier-quantile> goes with <outliers>"},

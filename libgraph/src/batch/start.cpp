@@ -8,6 +8,7 @@
 #include <optional>
 #include <queue>
 
+#include "atnet/graph/batch/certify.hpp"
 #include "atnet/graph/batch/estimate.hpp"
 #include "batch/problem.hpp"
 #include "batch/start.hpp"
@@ -179,6 +180,16 @@ Expected<std::vector<Pose>> start_values(const Network<Pose>& net,
     }
     return out;
   };
+  if (how == Initialisation::kCertified) {
+    if (used) *used = how;
+    auto chordal = start(Initialisation::kChordal);
+    if (!chordal) return chordal;
+    auto c = certified_optimum(net, chordal.value(), ref.front());
+    if (!c) return Error{"init certified: " + c.error().message};
+    std::vector<Pose> out = std::move(c->isotropic_poses);
+    for (FrameId f : ref) out[f] = chordal.value()[f];  // the gauge's frames keep their poses
+    return out;
+  }
   if (how != Initialisation::kAuto) {
     if (used) *used = how;
     return start(how);

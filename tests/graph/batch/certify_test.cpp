@@ -9,6 +9,7 @@
 
 #include "atnet/graph/batch/solution.hpp"
 #include "atnet/graph/network/noise.hpp"
+#include "atnet/graph/options.hpp"
 #include "atnet/io/network_io.hpp"
 #include "support/networks.hpp"
 #include "support/shared_data.hpp"
@@ -293,6 +294,32 @@ TYPED_TEST(CertifyTest, TheStaircaseEscapesTheWoundRingToTheCertifiedOptimum) {
   ASSERT_TRUE(direct.ok());
   EXPECT_TRUE(direct->certified);
   EXPECT_EQ(direct->staircase_rank, 0);
+}
+
+// --init certified: the isotropic problem's certified optimum as the start, then the full
+// problem: the same optimum as the chordal start's solve (a second route), and its certificate.
+TYPED_TEST(CertifyTest, InitCertifiedReachesTheChordalStartsOptimum) {
+  using Pose = TypeParam;
+  const auto syn = test::synthetic_network<Pose>({.frames = 60, .loop_closures = 20, .sigma = 0.03, .seed = 4});
+  EstimateOptions certified, chordal;
+  certified.initialisation = Initialisation::kCertified;
+  chordal.initialisation = Initialisation::kChordal;
+  auto a = estimate(syn.network, certified);
+  auto b = estimate(syn.network, chordal);
+  ASSERT_TRUE(a.ok() && b.ok()) << (a.ok() ? b.error().message : a.error().message);
+  EXPECT_EQ(a->initialisation, Initialisation::kCertified);
+  EXPECT_TRUE(a->converged());
+  EXPECT_NEAR(a->chi2_final, b->chi2_final, 1e-9 * b->chi2_final);
+  for (int f = 0; f < syn.network.frame_count(); ++f)
+    EXPECT_LT(minus(a->poses[f], b->poses[f]).norm(), 1e-4) << f;  // both stop at 1e-7 in χ²
+  // The start is the isotropic optimum: its isotropic cost is that of the certified point.
+  auto start = initial_values(syn.network, a->reference, Initialisation::kCertified);
+  ASSERT_TRUE(start.ok());
+  auto c = certify(syn.network, start.value(), a->reference.front());
+  ASSERT_TRUE(c.ok());
+  EXPECT_TRUE(c->certified);
+  EXPECT_NEAR(isotropic_cost(syn.network, start.value()), c->isotropic_cost, 1e-9 * c->isotropic_cost);
+  EXPECT_EQ(parse_option<Initialisation>("--init", "certified").value(), Initialisation::kCertified);
 }
 
 TEST(Certify, RefusesWhatItCannotCertify) {

@@ -32,6 +32,9 @@ enum class Initialisation {
   kFile,          ///< the file's initial estimates (frames without one: from the tree)
   kSpanningTree,  ///< compound the most certain ATs outward from the reference
   kChordal,       ///< chordal relaxation: rotations first (linear, projected), then translations
+  /// The certified optimum of the isotropic problem (certify.hpp's certified_optimum: from the
+  /// chordal start, through the staircase where its certificate fails), then the full problem.
+  kCertified,
 };
 enum class RobustLoss { kNone, kHuber, kCauchy };
 /// How a solve ended. A numerical failure (singular normal equations, a step or χ² that is not
