@@ -73,8 +73,8 @@ std::vector<std::string> solution_warnings(const Network<Pose>& net, const Estim
                   num(100 * o.chi2_probability, 4) + "% quantile, " + num(limit, 7) +
                   "): false ATs (wrong loop closures) are a likely cause — solve with the "
                   "outliers option to find and leave them out (estimate_without_outliers) — or "
-                  "a local minimum (try init chordal) or a wrong noise model (check the ATs' "
-                  "covariances)");
+                  "a local minimum (the certify option tells; init certified escapes one) or a "
+                  "wrong noise model (check the ATs' covariances)");
     }
   }
   return w;
