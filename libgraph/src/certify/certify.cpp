@@ -13,77 +13,18 @@
 #include "batch/frame_index.hpp"
 #include "batch/normal_equations.hpp"
 #include "certify/isotropic_problem.hpp"
+#include "certify/riemannian_newton.hpp"
 #include "factor/fixed_block_cholesky.hpp"
 
 namespace atnet::graph {
 namespace {
 
 using detail::IsotropicProblem;
-
-template <int D>
-using Rot = Eigen::Matrix<double, D, D>;
-template <int D>
-constexpr int kRotDof = D == 2 ? 1 : 3;
-template <int D>
-constexpr int kDof = D + kRotDof<D>;
-
-// The k-th generator of so(d): 2-D [0 −1; 1 0]; 3-D [e_k]×.
-template <int D>
-Rot<D> generator(int k) {
-  Rot<D> g = Rot<D>::Zero();
-  if constexpr (D == 2) {
-    g(0, 1) = -1.0;
-    g(1, 0) = 1.0;
-  } else {
-    const int a = (k + 1) % 3, b = (k + 2) % 3;
-    g(b, a) = 1.0;
-    g(a, b) = -1.0;
-  }
-  return g;
-}
-
-template <int D>
-Rot<D> rotation_exp(const Eigen::Matrix<double, kRotDof<D>, 1>& w) {
-  if constexpr (D == 2) {
-    return Eigen::Rotation2Dd(w(0)).toRotationMatrix();
-  } else {
-    const double a = w.norm();
-    if (a == 0.0) return Rot<D>::Identity();
-    return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
-  }
-}
-
-// The tangent map of one frame, ξ = (δt, ω) ↦ vec([δt, R ω^]) (column-major, d(1+d) rows), for
-// the retraction t + δt, R Exp(ω).
-template <int D>
-Eigen::Matrix<double, D*(D + 1), kDof<D>> tangent_map(const Rot<D>& r) {
-  Eigen::Matrix<double, D*(D + 1), kDof<D>> j = Eigen::Matrix<double, D*(D + 1), kDof<D>>::Zero();
-  for (int a = 0; a < D; ++a) j(a, a) = 1.0;
-  for (int k = 0; k < kRotDof<D>; ++k) {
-    const Rot<D> g = r * generator<D>(k);
-    for (int m = 0; m < D; ++m)
-      for (int a = 0; a < D; ++a) j(D * (1 + m) + a, D + k) = g(a, m);
-  }
-  return j;
-}
-
-// C ⊗ I_d: the quadratic form tr(Ẋ_a C Ẋ_bᵀ) on vec(Ẋ).
-template <int D>
-Eigen::Matrix<double, D*(D + 1), D*(D + 1)> kron_identity(
-    const Eigen::Matrix<double, D + 1, D + 1>& c) {
-  Eigen::Matrix<double, D*(D + 1), D*(D + 1)> k = Eigen::Matrix<double, D*(D + 1), D*(D + 1)>::Zero();
-  for (int a = 0; a <= D; ++a)
-    for (int b = 0; b <= D; ++b)
-      for (int r = 0; r < D; ++r) k(D * a + r, D * b + r) = c(a, b);
-  return k;
-}
-
-template <int D>
-typename IsotropicProblem<D>::Block rotational_part(const Rot<D>& lambda) {
-  typename IsotropicProblem<D>::Block b = IsotropicProblem<D>::Block::Zero();
-  b.template bottomRightCorner<D, D>() = lambda;
-  return b;
-}
+using detail::Rot;
+using detail::kRotDof;
+using detail::kDof;
+using detail::rotation_exp;
+using detail::rotational_part;
 
 template <int D>
 struct Refined {
@@ -120,39 +61,22 @@ Expected<Refined<detail::dimension_of<Pose>()>> refine(
   double mu = 0.0;
   // Below this, f is rounding (a consistent network's optimum is 0).
   const double floor = 1e-24 * p.scale * p.frames;
-  using J = Eigen::Matrix<double, D*(D + 1), B>;
-  std::vector<J> jac(p.frames);
   Eigen::VectorXd g(B * ix.free);
   // Near the critical point the Hessian hardly changes: its factor is kept (steps cost a solve)
   // while each step shrinks the decrement tenfold, and made anew when one does not.
   bool frozen = false;
   double last_decrement = std::numeric_limits<double>::infinity();
   for (int it = 0; it < o.max_iterations; ++it) {
-    const std::vector<X> xm = p.times_m(x);
-    for (int fr = 0; fr < p.frames; ++fr) jac[fr] = tangent_map<D>(x[fr].template rightCols<D>());
-    for (int fr = 0; fr < p.frames; ++fr) {
-      const int a = ix.block[fr];
-      if (a < 0) continue;
-      const X grad = 2.0 * xm[fr];
-      g.segment<B>(B * a) = jac[fr].transpose() * Eigen::Map<const Eigen::Matrix<double, D*(D + 1), 1>>(grad.data());
-    }
+    const detail::NewtonSystem<D> sys = detail::newton_system<D>(p, x, !frozen);
+    for (int fr = 0; fr < p.frames; ++fr)
+      if (ix.block[fr] >= 0) g.segment<B>(B * ix.block[fr]) = sys.gradient[fr];
     out.gradient_norm = g.norm() / std::max(f, floor);
     if (!frozen) {
       h.set_zero();
-      for (int fr = 0; fr < p.frames; ++fr) {
-        const int a = ix.block[fr];
-        if (a < 0) continue;
-        const typename IsotropicProblem<D>::Block c =
-            p.diagonal[fr] - rotational_part<D>(IsotropicProblem<D>::multiplier(x[fr], xm[fr]));
-        h.add(slot_ii[a], (2.0 * jac[fr].transpose() * kron_identity<D>(c) * jac[fr]).eval());
-      }
-      for (std::size_t k = 0; k < p.ats.size(); ++k) {
-        const auto& at = p.ats[k];
-        const int a = ix.block[at.i], b = ix.block[at.j];
-        if (a < 0 || b < 0) continue;
-        const typename IsotropicProblem<D>::Block mij = -at.weighted();
-        h.add(slot_ij[k], (2.0 * jac[at.i].transpose() * kron_identity<D>(mij) * jac[at.j]).eval());
-      }
+      for (int fr = 0; fr < p.frames; ++fr)
+        if (ix.block[fr] >= 0) h.add(slot_ii[ix.block[fr]], sys.diagonal[fr]);
+      for (std::size_t k = 0; k < p.ats.size(); ++k)
+        if (ix.block[p.ats[k].i] >= 0 && ix.block[p.ats[k].j] >= 0) h.add(slot_ij[k], sys.off[k]);
       if (mu > 0.0)
         for (int k = 0; k < B * ix.free; ++k) h.add_diagonal(k, mu);
       ++out.factorisations;
@@ -176,14 +100,8 @@ Expected<Refined<detail::dimension_of<Pose>()>> refine(
     ++out.iterations;
     auto moved = [&](double along) {
       std::vector<X> next = x;
-      for (int fr = 0; fr < p.frames; ++fr) {
-        const int a = ix.block[fr];
-        if (a < 0) continue;
-        const Eigen::Matrix<double, B, 1> s = along * step.segment<B>(B * a);
-        next[fr].col(0) += s.template head<D>();
-        next[fr].template rightCols<D>() =
-            (next[fr].template rightCols<D>() * rotation_exp<D>(s.template tail<kRotDof<D>>())).eval();
-      }
+      for (int fr = 0; fr < p.frames; ++fr)
+        if (ix.block[fr] >= 0) next[fr] = detail::retracted<D>(x[fr], along * step.segment<B>(B * ix.block[fr]));
       return next;
     };
     if ((stalled || decrement <= (frozen ? 1e-16 : 1e-13) * f + floor) && mu == 0.0) {

@@ -11,6 +11,7 @@
 #include "atnet/graph/network/noise.hpp"
 #include "atnet/graph/options.hpp"
 #include "atnet/io/network_io.hpp"
+#include "certify/riemannian_newton.hpp"
 #include "support/networks.hpp"
 #include "support/shared_data.hpp"
 
@@ -216,6 +217,49 @@ TYPED_TEST(CertifyTest, ASolvedNetworkIsCertifiedAndItsEigenvalueIsTheDenseOne) 
     // The anchor keeps its pose.
     const FrameId a = sol->estimate().reference.front();
     EXPECT_LT(minus(c->isotropic_poses[a], sol->estimate().poses[a]).norm(), 1e-12);
+  }
+}
+
+// The refinement's Newton system against central differences of f along the retraction, at a
+// point away from the optimum (where the curvature term Λ matters): the gradient's blocks to
+// 1e-6 of its norm, the Hessian's quadratic form to 1e-5 of its value, in random directions.
+TYPED_TEST(CertifyTest, TheNewtonSystemIsTheNumericalDerivativeOfTheCost) {
+  using Pose = TypeParam;
+  constexpr int D = dim<Pose>(), B = Pose::kDof;
+  const auto syn = test::synthetic_network<Pose>({.frames = 25, .loop_closures = 10, .sigma = 0.05, .seed = 6});
+  auto problem = detail::isotropic_problem(syn.network);
+  ASSERT_TRUE(problem.ok());
+  const auto& p = problem.value();
+  std::vector<typename detail::IsotropicProblem<D>::X> x(p.frames);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> normal;
+  for (int f = 0; f < p.frames; ++f) {
+    const Pose q = with_extra_rotation(syn.truth[f], 0.2 * normal(rng));
+    x[f].col(0) = q.translation();
+    x[f].template rightCols<D>() = q.rotation();
+  }
+  const auto sys = detail::newton_system<D>(p, x);
+  for (int trial = 0; trial < 5; ++trial) {
+    std::vector<Eigen::Matrix<double, B, 1>> xi(p.frames);
+    for (auto& v : xi)
+      for (int k = 0; k < B; ++k) v(k) = normal(rng);
+    double slope = 0.0, form = 0.0;
+    for (int f = 0; f < p.frames; ++f) {
+      slope += sys.gradient[f].dot(xi[f]);
+      form += xi[f].dot(sys.diagonal[f] * xi[f]);
+    }
+    for (std::size_t k = 0; k < p.ats.size(); ++k)
+      form += 2.0 * xi[p.ats[k].i].dot(sys.off[k] * xi[p.ats[k].j]);
+    auto along = [&](double h) {
+      std::vector<typename detail::IsotropicProblem<D>::X> y(p.frames);
+      for (int f = 0; f < p.frames; ++f) y[f] = detail::retracted<D>(x[f], h * xi[f]);
+      return p.cost(y);
+    };
+    const double h = 1e-4, f0 = along(0.0);
+    const double d1 = (along(h) - along(-h)) / (2 * h);
+    const double d2 = (along(h) - 2 * f0 + along(-h)) / (h * h);
+    EXPECT_NEAR(d1, slope, 1e-6 * std::abs(slope) + 1e-6);
+    EXPECT_NEAR(d2, form, 1e-5 * std::abs(form));
   }
 }
 
