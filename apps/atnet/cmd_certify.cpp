@@ -28,6 +28,10 @@ const char* kCertifyHelp =
     "options:\n"
     "  --tolerance T         certified when lambda_min(S) >= -T x the largest rotational\n"
     "                        diagonal entry of the isotropic problem (default 1e-10)\n"
+    "  --isotropic           read each AT's information as its kappa and tau (a matrix that is\n"
+    "                        not positive definite is read where its blocks are, as\n"
+    "                        cubicle.g2o's) and certify the isotropic problem's optimum reached\n"
+    "                        through the staircase from the solve's answer\n"
     "  --json                one JSON object per file (an array for several): file frames ats\n"
     "                        chi2_final converged solve_seconds certified lambda_min tolerance\n"
     "                        suboptimality_bound seconds isotropic_cost estimate_isotropic_cost\n"
@@ -56,7 +60,7 @@ std::string json_of_certified(const atnet::tasks::Outcome& o) {
 }  // namespace
 
 int run_certify(const std::vector<std::string>& argv) {
-  Args a(argv, with_solve_flags({"help", "json", "skip-bad", "calibrate"}),
+  Args a(argv, with_solve_flags({"help", "json", "skip-bad", "calibrate", "isotropic"}),
          with_outlier_options(with_solve_options({"tolerance"})));
   if (a.flag("help")) return std::fputs(kCertifyHelp, stdout), kExitOk;
   SolveRequest so;
@@ -67,6 +71,7 @@ int run_certify(const std::vector<std::string>& argv) {
   fo.solve = so;
   fo.skip_bad = a.flag("skip-bad");
   fo.certify = true;
+  fo.isotropic = a.flag("isotropic");
   fo.certificate.threads = so.estimate.threads;
   if (auto t = a.number("tolerance")) {
     if (!(*t > 0.0 && *t < 1.0)) return usage_error("--tolerance must be in (0, 1)", kCertifyHelp);

@@ -57,6 +57,10 @@ const char* kSolveHelp =
     "                        certificate: certified lambda_min suboptimality_bound seconds\n"
     "                        ...); the summary line says certified or not certified, and a\n"
     "                        failed one warns that the answer may be a local minimum\n"
+    "  --isotropic           solve through the isotropic problem: each AT's information read\n"
+    "                        as SE-Sync's kappa and tau (so a matrix that is not positive\n"
+    "                        definite is read where its blocks are, as cubicle.g2o's), the\n"
+    "                        answer the certified optimum of that problem (JSON key certificate)\n"
     "  --suspect-odometry    with --outliers: judge the odometry (ATs between consecutive\n"
     "                        frames) too; by default it is trusted\n"
     "  --outlier-noise N     with --outliers: file (default: the thresholds on the file's\n"
@@ -251,7 +255,8 @@ int query(const Network<Pose>& net, const std::string& file, const std::vector<P
 
 int run_solve(const std::vector<std::string>& argv) {
   Args a(argv,
-         with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate", "certify"}),
+         with_solve_flags({"help", "json", "skip-bad", "force", "covariances", "calibrate", "certify",
+                           "isotropic"}),
          with_outlier_options(with_solve_options({"out", "jobs"})));
   if (a.flag("help")) return std::fputs(kSolveHelp, stdout), kExitOk;
   SolveRequest so;
@@ -274,8 +279,14 @@ int run_solve(const std::vector<std::string>& argv) {
   if (out_dir) {
     if (Status s = atnet::tasks::prepare_out_dir(*out_dir); !s) return say(s.message()), kExitUsage;
   }
-  atnet::tasks::SolveFileOptions fo{so, a.flag("skip-bad"), out_dir, a.flag("force"), covariances};
+  atnet::tasks::SolveFileOptions fo;
+  fo.solve = so;
+  fo.skip_bad = a.flag("skip-bad");
+  fo.out_dir = out_dir;
+  fo.force = a.flag("force");
+  fo.covariances = covariances;
   fo.certify = a.flag("certify");
+  fo.isotropic = a.flag("isotropic");
   fo.certificate.threads = so.estimate.threads;
   const InterruptGuard interrupts;
   std::vector<atnet::tasks::Outcome> outcomes(files.size());

@@ -190,13 +190,16 @@ void bind_network(py::module_& m) {
 
   m.def(
       "read",
-      [](const std::string& path, bool skip_bad) {
+      [](const std::string& path, bool skip_bad, bool isotropic) {
         io::ReadOptions o;
         o.skip_bad_ats = skip_bad;
+        o.isotropic = isotropic;
         return of_any(unwrap(io::read_network(path, o)));
       },
-      py::arg("path"), py::arg("skip_bad") = false,
-      "Reads a g2o, TORO or native network file (the format is detected from its records)");
+      py::arg("path"), py::arg("skip_bad") = false, py::arg("isotropic") = false,
+      "Reads a g2o, TORO or native network file (the format is detected from its records); "
+      "isotropic: each AT's information read as its isotropic reduction, SE-Sync's kappa and "
+      "tau (as atnet solve --isotropic reads it)");
   m.def(
       "parse",
       [](const std::string& text, const std::string& source, bool skip_bad) {

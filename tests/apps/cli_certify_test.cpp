@@ -81,6 +81,52 @@ TEST(Cli, ALocalMinimumIsNotCertifiedAndSaysSo) {
   EXPECT_NE(s.err.find("not certified: the answer may be a local minimum"), std::string::npos) << s.err;
 }
 
+// --isotropic: a log with an information matrix that is not positive definite (its blocks are)
+// is refused as it is and solved through the isotropic problem, its answer certified; the
+// written network re-solves to the same answer.
+TEST(Cli, IsotropicSolvesWhatTheFullInformationCannot) {
+  TempDir t;
+  std::ifstream in(kData + "/manhattan400.g2o");
+  std::ostringstream text;
+  int edges = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("EDGE_SE2", 0) == 0 && ++edges == 50) {
+      std::istringstream f(line);
+      std::vector<std::string> tok;
+      for (std::string w; f >> w;) tok.push_back(w);
+      tok[8] = std::to_string(2.0 * std::sqrt(std::stod(tok[6]) * std::stod(tok[11])));  // x-θ coupling past sqrt(I_xx I_θθ)
+      line.clear();
+      for (const auto& w : tok) line += w + " ";
+    }
+    text << line << "\n";
+  }
+  const std::string file = (t.path / "coupled.g2o").string();
+  std::ofstream(file) << text.str();
+  const Outcome plain = atnet("solve " + file);
+  EXPECT_EQ(plain.code, 2);
+  EXPECT_NE(plain.err.find("not positive definite"), std::string::npos) << plain.err;
+  const Outcome iso = atnet("solve " + file + " --isotropic --json --out " + (t.path / "o").string());
+  ASSERT_EQ(iso.code, 0) << iso.err;
+  const JsonValue j = json(iso);
+  EXPECT_TRUE(j["certificate"]["certified"].boolean);
+  EXPECT_NE(iso.err.find("isotropic: every AT's information reduced"), std::string::npos) << iso.err;
+  // The answer written is the isotropic problem's optimum: certifying it moves nothing.
+  auto written = atnet::io::read_network((t.path / "o" / "coupled.g2o").string());
+  ASSERT_TRUE(written.ok());
+  const auto& net = std::get<atnet::io::Loaded<atnet::Pose2>>(written.value()).network;
+  std::vector<atnet::Pose2> poses;
+  for (const auto& f : net.frames()) poses.push_back(f.initial.value());
+  auto cert = atnet::graph::certify(net, poses);
+  ASSERT_TRUE(cert.ok()) << cert.error().message;
+  EXPECT_TRUE(cert->certified);
+  EXPECT_LT(cert->rotation_change, 1e-6);
+  EXPECT_NEAR(cert->isotropic_cost, j["certificate"]["isotropic_cost"].number,
+              1e-8 * cert->isotropic_cost);
+  const Outcome c = atnet("certify " + file + " --isotropic --json");
+  ASSERT_EQ(c.code, 0) << c.err;
+  EXPECT_TRUE(json(c)["certified"].boolean);
+}
+
 TEST(Cli, CertifyRefusesWhatItCannotDo) {
   const Outcome bad = atnet("certify " + kData + "/manhattan400.g2o --tolerance 2");
   EXPECT_EQ(bad.code, 2);

@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include "atnet/covariance.hpp"
+#include "atnet/graph/batch/certify.hpp"
 #include "atnet/graph/network/noise.hpp"
 #include "atnet/io/network_io.hpp"
 #include "atnet/rpy.hpp"
@@ -149,6 +150,7 @@ class Parser {
   bool degrees_ = false;
   bool saw_dimension_ = false;
   int edges_without_information_ = 0;
+  bool native_kept_warned_ = false;
   std::vector<LineError> bad_ats_;
 };
 
@@ -250,6 +252,17 @@ void Parser<Pose>::edge(const std::vector<std::string_view>& t, int line, Tag ta
     } else {
       info = upper_triangle<6>(t, k, line, "information entry", kMaxInformation);
     }
+    if (options_.isotropic) {
+      const std::string what = "edge " + std::to_string(from) + " -> " + std::to_string(to);
+      if (rpy) {
+        throw LineError{line, what + ": the isotropic option reduces information over g2o's "
+                                     "[t; q] error, not EDGE3's roll-pitch-yaw information "
+                                     "(convert the file to g2o)"};
+      }
+      auto w = graph::isotropic_weights<Pose>(info);
+      if (!w) throw LineError{line, what + ": " + w.error().message};
+      info = graph::isotropic_information<Pose>(w.value());
+    }
     const NoiseModel model = rpy ? NoiseModel::kToroRpy : NoiseModel::kG2oLocal;
     auto cov = graph::covariance_from_information(at.mean, info, model);
     if (!cov) {
@@ -303,6 +316,12 @@ void Parser<Pose>::native_at(const std::vector<std::string_view>& t, int line,
                              graph::AtKind at_kind) {
   constexpr std::size_t kPose = kDim == 2 ? 3 : 7;
   constexpr int kN = Pose::kDof;
+  if (options_.isotropic && !native_kept_warned_) {
+    native_kept_warned_ = true;
+    out_.report.warnings.push_back(where(line) +
+                                   "the isotropic option reduces information matrices: this "
+                                   "and every native AT keep their covariances as written");
+  }
   try {
     if (t.size() < 4 + kPose + 1) {
       throw LineError{line, std::string(t[0]) + " needs: NAME FROM TO, a pose of " +

@@ -554,6 +554,49 @@ std::pair<std::vector<Lifted<D>>, int> staircase(const IsotropicProblem<D>& p,
 }  // namespace
 
 template <class Pose>
+Expected<IsotropicWeights> isotropic_weights(const typename Pose::Covariance& information) {
+  constexpr int D = detail::dimension_of<Pose>(), R = Pose::kDof - D;
+  const Eigen::Matrix<double, D, D> it = information.template topLeftCorner<D, D>();
+  const Eigen::Matrix<double, R, R> ir = information.template bottomRightCorner<R, R>();
+  Eigen::LLT<Eigen::Matrix<double, D, D>> lt(it);
+  Eigen::LLT<Eigen::Matrix<double, R, R>> lr(ir);
+  if (!it.allFinite() || lt.info() != Eigen::Success) {
+    return Error{"its translation information block is not positive definite, so it has no "
+                 "isotropic weight tau"};
+  }
+  if (!ir.allFinite() || lr.info() != Eigen::Success) {
+    return Error{"its rotation information block is not positive definite, so it has no "
+                 "isotropic weight kappa"};
+  }
+  IsotropicWeights w;
+  w.tau = D / lt.solve(Eigen::Matrix<double, D, D>::Identity()).trace();
+  if constexpr (D == 2) {
+    w.kappa = ir(0, 0);
+  } else {
+    w.kappa = 3.0 / (2.0 * lr.solve(Eigen::Matrix<double, R, R>::Identity()).trace());
+  }
+  if (!(w.tau > 0.0 && w.kappa > 0.0 && std::isfinite(w.tau) && std::isfinite(w.kappa))) {
+    return Error{"its isotropic weights are not finite and positive"};
+  }
+  return w;
+}
+
+template <class Pose>
+typename Pose::Covariance isotropic_information(const IsotropicWeights& w) {
+  constexpr int D = detail::dimension_of<Pose>();
+  typename Pose::Covariance info = Pose::Covariance::Zero();
+  info.template topLeftCorner<D, D>().diagonal().setConstant(w.tau);
+  info.template bottomRightCorner<Pose::kDof - D, Pose::kDof - D>().diagonal().setConstant(
+      D == 2 ? w.kappa : 2.0 * w.kappa);
+  return info;
+}
+
+template Expected<IsotropicWeights> isotropic_weights<Pose2>(const Pose2::Covariance&);
+template Expected<IsotropicWeights> isotropic_weights<Pose3>(const Pose3::Covariance&);
+template Pose2::Covariance isotropic_information<Pose2>(const IsotropicWeights&);
+template Pose3::Covariance isotropic_information<Pose3>(const IsotropicWeights&);
+
+template <class Pose>
 Expected<Certificate<Pose>> certify(const Network<Pose>& net, const std::vector<Pose>& poses,
                                     FrameId anchor, const CertifyOptions& o) {
   constexpr int D = detail::dimension_of<Pose>();

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "atnet/expected.hpp"
+#include "atnet/graph/batch/certify.hpp"
 #include "atnet/graph/network/network.hpp"
 #include "batch/weights.hpp"
 
@@ -104,7 +105,6 @@ Eigen::Matrix<double, dimension_of<Pose>() + 1, dimension_of<Pose>() + 1> homoge
 // reduces them; an Error naming the AT where a block is not positive definite.
 template <class Pose>
 Expected<std::pair<double, double>> kappa_tau(const Network<Pose>& net, const Edge<Pose>& e) {
-  constexpr int D = dimension_of<Pose>(), R = Pose::kDof - D;
   const EdgeWeight<Pose> w = edge_weight(e);
   auto where = [&] {
     return "AT '" + e.name + "' (" + net.frame(e.from).name + " -> " + net.frame(e.to).name +
@@ -114,32 +114,9 @@ Expected<std::pair<double, double>> kappa_tau(const Network<Pose>& net, const Ed
     return Error{where() + " has a singular covariance: it has no information matrix, so no "
                  "isotropic weights"};
   }
-  const Eigen::Matrix<double, D, D> it = w.information.template topLeftCorner<D, D>();
-  const Eigen::Matrix<double, R, R> ir = w.information.template bottomRightCorner<R, R>();
-  Eigen::LLT<Eigen::Matrix<double, D, D>> lt(it);
-  Eigen::LLT<Eigen::Matrix<double, R, R>> lr(ir);
-  if (lt.info() != Eigen::Success || !it.allFinite()) {
-    return Error{where() +
-                 ": its translation information block is not positive definite, so it has no "
-                 "isotropic weight tau"};
-  }
-  if (lr.info() != Eigen::Success || !ir.allFinite()) {
-    return Error{where() +
-                 ": its rotation information block is not positive definite, so it has no "
-                 "isotropic weight kappa"};
-  }
-  const double tr_t = lt.solve(Eigen::Matrix<double, D, D>::Identity()).trace();
-  const double tau = D / tr_t;
-  double kappa;
-  if constexpr (D == 2) {
-    kappa = ir(0, 0);
-  } else {
-    kappa = 3.0 / (2.0 * lr.solve(Eigen::Matrix<double, R, R>::Identity()).trace());
-  }
-  if (!(tau > 0.0 && kappa > 0.0) || !std::isfinite(tau) || !std::isfinite(kappa)) {
-    return Error{where() + ": its isotropic weights are not finite and positive"};
-  }
-  return std::pair<double, double>{kappa, tau};
+  auto iw = isotropic_weights<Pose>(w.information);
+  if (!iw) return Error{where() + ": " + iw.error().message};
+  return std::pair<double, double>{iw->kappa, iw->tau};
 }
 
 template <class Pose>

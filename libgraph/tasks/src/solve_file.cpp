@@ -133,6 +133,7 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
   o.file = file;
   atnet::io::ReadOptions ro;
   ro.skip_bad_ats = options.skip_bad;
+  ro.isotropic = options.isotropic;
   auto r = atnet::io::read_network(file, ro);
   if (!r) {
     o.error = r.error().message;
@@ -176,6 +177,20 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
           e = solve(l.network, so);
         }
         const auto& net = l.network;
+        if (e && options.isotropic) {
+          // The answer is the isotropic problem's certified optimum, reached from the solve's.
+          auto c = atnet::graph::certified_optimum(
+              net, e->poses, e->reference.empty() ? 0 : e->reference.front(), options.certificate);
+          if (!c) {
+            e = atnet::Error{"isotropic: " + c.error().message};
+          } else {
+            e->poses = c->isotropic_poses;
+            e->chi2_final = atnet::graph::chi2(net, e->poses);
+            o.certificate = certificate_report(c.value());
+            o.notes.push_back(file + ": isotropic: every AT's information reduced to kappa and tau "
+                              "(SE-Sync's); the answer is the isotropic problem's optimum");
+          }
+        }
         o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (!e) {
           o.error = file + ": " + e.error().message;
@@ -187,6 +202,8 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
         o.chi2_final = e->chi2_final;
         o.converged = e->converged();
         o.warnings = atnet::graph::solution_warnings(net, e.value());
+        if (o.certificate && !o.certificate->certified)
+          o.warnings.push_back(certificate_line(*o.certificate));
         if (options.covariances) {
           auto fj = frames_json(net, e.value(), eo.value());
           if (!fj) {
@@ -198,7 +215,7 @@ Outcome solve_file(const std::string& file, const SolveFileOptions& options) {
         }
         o.reason =
             atnet::graph::word(e->reason) + (e->message.empty() ? "" : ": " + e->message);
-        if (options.certify) {
+        if (options.certify && !o.certificate) {
           auto c = atnet::graph::certify(net, e->poses,
                                          e->reference.empty() ? 0 : e->reference.front(),
                                          options.certificate);

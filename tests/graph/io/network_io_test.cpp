@@ -425,5 +425,48 @@ TEST(ReadSharedData, RealLogs) {
   }
 }
 
+// ReadOptions::isotropic: an information matrix that is not positive definite is read where its
+// blocks are, replaced by SE-Sync's reduction (worked by hand here: 2-D τ = 2 / tr(Iₜ⁻¹),
+// κ = I_θθ, stored diag(τ, τ, κ); 3-D τ = 3 / tr(Iₜ⁻¹), κ = 3 / (2 tr(I_R⁻¹)), stored
+// diag(τ I, 2κ I)); blocks that are not positive definite, and EDGE3 records, are refused by line.
+TEST(NetworkIo, IsotropicReadsTheReductionOfEachInformation) {
+  // I_t = [4 1; 1 2] (tr I_t⁻¹ = 6/7), θθ 9, an x-θ coupling that breaks positive definiteness.
+  const std::string g2o2 =
+      "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\n"
+      "EDGE_SE2 0 1 1 0 0.1 4 1 20 2 0 9\n";
+  EXPECT_FALSE(parse_network(g2o2, "t.g2o").ok());
+  ReadOptions iso;
+  iso.isotropic = true;
+  auto r = parse_network(g2o2, "t.g2o", iso);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& net = std::get<Loaded<Pose2>>(r.value()).network;
+  const Eigen::Matrix3d info = net.at(0).file_noise->information;
+  const double tau = 2.0 / (6.0 / 7.0), kappa = 9.0;
+  EXPECT_NEAR(info(0, 0), tau, 1e-12);
+  EXPECT_NEAR(info(1, 1), tau, 1e-12);
+  EXPECT_NEAR(info(2, 2), kappa, 1e-12);
+  EXPECT_NEAR(info(0, 2), 0.0, 0.0);
+  // 3-D: I_t = 2 I, I_R = diag(1, 2, 4): τ = 2, κ = 3 / (2 · 1.75).
+  std::string info3 = "2 0 0 0 0 0 2 0 0 0 0 2 0 0 0 1 0 0 2 0 4";
+  const std::string g2o3 = "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 1\n"
+                           "EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1 " + info3 + "\n";
+  auto r3 = parse_network(g2o3, "t.g2o", iso);
+  ASSERT_TRUE(r3.ok()) << r3.error().message;
+  const Eigen::Matrix<double, 6, 6> i3 = std::get<Loaded<Pose3>>(r3.value()).network.at(0).file_noise->information;
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(i3(k, k), 2.0, 1e-12);
+    EXPECT_NEAR(i3(3 + k, 3 + k), 2.0 * 3.0 / 3.5, 1e-12);
+  }
+  // A rotation block that is not positive definite: refused, named by its line.
+  auto bad = parse_network("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 4 0 0 4 0 -1\n", "t.g2o", iso);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find(":3:"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find("rotation information block"), std::string::npos) << bad.error().message;
+  // TORO 3-D's roll-pitch-yaw information is not reduced.
+  auto toro = parse_network("VERTEX3 0 0 0 0 0 0 0\nVERTEX3 1 1 0 0 0 0 0\nEDGE3 0 1 1 0 0 0 0 0 " + info3 + "\n", "t.graph", iso);
+  ASSERT_FALSE(toro.ok());
+  EXPECT_NE(toro.error().message.find("roll-pitch-yaw"), std::string::npos) << toro.error().message;
+}
+
 }  // namespace
 }  // namespace atnet::io

@@ -34,6 +34,23 @@
 
 namespace atnet::graph {
 
+/// One AT's weights in the isotropic problem.
+struct IsotropicWeights {
+  double kappa = 0.0;  ///< on its rotation
+  double tau = 0.0;    ///< on its translation
+};
+
+/// κ and τ of an information matrix over g2o's local error, as SE-Sync's g2o reader reduces it;
+/// an Error saying which block (translation or rotation) is not positive definite. Only the
+/// blocks are read: the full matrix need not be positive definite.
+template <class Pose>
+Expected<IsotropicWeights> isotropic_weights(const typename Pose::Covariance& information);
+
+/// The information matrix whose reduction gives back `w`: 2-D diag(τ, τ, κ), 3-D
+/// diag(τ I₃, 2κ I₃) (isotropic_weights(isotropic_information(w)) = w).
+template <class Pose>
+typename Pose::Covariance isotropic_information(const IsotropicWeights& w);
+
 struct CertifyOptions {
   /// η relative to the largest rotational diagonal entry of M (the isotropic problem's scale).
   double tolerance = 1e-10;

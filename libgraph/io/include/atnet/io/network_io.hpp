@@ -49,6 +49,12 @@ struct ReadOptions {
   /// Skip ATs that are bad (unparsable numbers, non-positive-definite information, unknown
   /// endpoints, self-loops) and report each, instead of failing on the first.
   bool skip_bad_ats = false;
+  /// Replace each g2o (and TORO 2-D) AT's information by its isotropic reduction, SE-Sync's κ
+  /// and τ (graph/batch/certify.hpp's isotropic_weights and isotropic_information), before it
+  /// is checked: a matrix that is not positive definite is read where its translation and
+  /// rotation blocks are (cubicle.g2o's 5,021). TORO 3-D records are refused; native ATs keep
+  /// their covariances (with a warning).
+  bool isotropic = false;
 };
 
 struct ReadReport {

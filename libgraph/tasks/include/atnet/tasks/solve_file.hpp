@@ -26,6 +26,10 @@ struct SolveFileOptions {
   /// certificate); one that fails adds the warning "not certified: ...".
   bool certify = false;
   graph::CertifyOptions certificate;
+  /// Solve through the isotropic problem: each AT's information read as its isotropic
+  /// reduction (io::ReadOptions::isotropic), and the answer the certified optimum of that
+  /// problem (graph::certified_optimum from the solve's answer), its certificate reported.
+  bool isotropic = false;
 };
 
 /// A certificate's figures for the reports (graph::Certificate without the poses).
