@@ -21,9 +21,7 @@ namespace {
 
 using detail::IsotropicProblem;
 using detail::Rot;
-using detail::kRotDof;
 using detail::kDof;
-using detail::rotation_exp;
 using detail::rotational_part;
 
 template <int D>

@@ -184,6 +184,22 @@ Network<Pose> ring(int n, double noise, std::uint64_t seed, std::vector<Pose>* t
   return net;
 }
 
+// A ring of n frames (ring() with small noise), its truth, and a start that winds once more
+// around it than the truth: a local minimum of rotation synchronisation.
+template <class Pose>
+struct WoundRing {
+  Network<Pose> net;
+  std::vector<Pose> truth, wound;
+};
+template <class Pose>
+WoundRing<Pose> wound_ring(int n) {
+  WoundRing<Pose> w;
+  w.net = ring<Pose>(n, 0.01, 9, &w.truth);
+  w.wound = w.truth;
+  for (int f = 0; f < n; ++f) w.wound[f] = with_extra_rotation(w.truth[f], 2 * kPi * f / n);
+  return w;
+}
+
 template <class Pose>
 class CertifyTest : public ::testing::Test {};
 using PoseTypes = ::testing::Types<Pose2, Pose3>;
@@ -287,10 +303,7 @@ TYPED_TEST(CertifyTest, WithoutNoiseTheCertifiedPointIsTheTruth) {
 TYPED_TEST(CertifyTest, AWoundRingIsALocalMinimumAndIsNotCertified) {
   using Pose = TypeParam;
   const int n = 16;
-  std::vector<Pose> truth;
-  const auto net = ring<Pose>(n, 0.01, 9, &truth);
-  std::vector<Pose> wound = truth;
-  for (int f = 0; f < n; ++f) wound[f] = with_extra_rotation(truth[f], 2 * kPi * f / n);
+  const auto [net, truth, wound] = wound_ring<Pose>(n);
   auto bad = certify(net, wound);
   ASSERT_TRUE(bad.ok()) << bad.error().message;
   EXPECT_TRUE(bad->refine_converged);
@@ -317,10 +330,7 @@ TYPED_TEST(CertifyTest, AWoundRingIsALocalMinimumAndIsNotCertified) {
 TYPED_TEST(CertifyTest, TheStaircaseEscapesTheWoundRingToTheCertifiedOptimum) {
   using Pose = TypeParam;
   const int n = 16;
-  std::vector<Pose> truth;
-  const auto net = ring<Pose>(n, 0.01, 9, &truth);
-  std::vector<Pose> wound = truth;
-  for (int f = 0; f < n; ++f) wound[f] = with_extra_rotation(truth[f], 2 * kPi * f / n);
+  const auto [net, truth, wound] = wound_ring<Pose>(n);
   auto escaped = certified_optimum(net, wound);
   ASSERT_TRUE(escaped.ok()) << escaped.error().message;
   EXPECT_TRUE(escaped->certified) << escaped->lambda_min;
