@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "atnet/gaussian.hpp"
+#include "atnet/graph/uncertainty/marginals.hpp"
 #include "batch/problem.hpp"
 
 namespace atnet::graph {
@@ -189,6 +190,42 @@ void update(Active<Pose>& a, const Network<Pose>& net, const Weights<Pose>& w,
 }
 
 
+// Each AT's leave-one-out χ² at an optimum of the ATs kept: how much their χ² falls, to first
+// order, when that AT alone is taken out. With e its error, Σ its covariance, J its error's
+// Jacobian in the two frames and P their joint covariance, Σ − J P Jᵀ is the error's covariance
+// and the fall is eᵀ (Σ − J P Jᵀ)⁻¹ e: the χ² of the AT against the prediction of all the others
+// (the paper's gate, Section 6.2). Taking the AT out lowers the truncated cost iff this exceeds
+// c². Marked 0 where the others do not predict it (its frames held by it alone).
+template <class Pose>
+Expected<std::vector<double>> leave_one_out_chi2(const Network<Pose>& net, const Weights<Pose>& w,
+                                                 const std::vector<char>& keep,
+                                                 const std::vector<char>& judged,
+                                                 const Estimate<Pose>& at,
+                                                 const EstimateOptions& options) {
+  using Cov = typename Pose::Covariance;
+  auto m = Marginals<Pose>::compute(subnetwork(net, keep), at, options);
+  if (!m) return m.error();
+  (void)m->all_covariances();  // the recursion: every pair an AT couples is on its pattern
+  std::vector<double> out(net.at_count(), 0.0);
+  for (AtId k = 0; k < net.at_count(); ++k) {
+    if (!keep[k] || !judged[k]) continue;
+    const auto& e = net.at(k);
+    typename Pose::Jacobian Ja, Jb;
+    const auto err = measurement_error(e.at.mean, at.poses[e.from], at.poses[e.to], &Ja, &Jb);
+    const typename Pose::Jacobian Pab = m->cross_covariance(e.from, e.to);
+    const Cov Jab = Ja * Pab * Jb.transpose();
+    const Cov predicted = Ja * m->covariance(e.from) * Ja.transpose() + Jab + Jab.transpose() +
+                          Jb * m->covariance(e.to) * Jb.transpose();
+    const Cov sigma = w.information[k].inverse();
+    const Cov S = sigma - predicted;
+    Eigen::LLT<Cov> llt(0.5 * (S + S.transpose()));
+    // (S is below Σ; a fraction of it this small is an AT the others hardly predict)
+    if (llt.info() != Eigen::Success || S.trace() < 1e-9 * sigma.trace()) continue;
+    out[k] = err.dot(llt.solve(err));
+  }
+  return out;
+}
+
 // A frame held only by rejected ATs would be cut off from the reference frames: the rejected ATs
 // that join a part the kept ones leave apart come back, the best-fitting (lowest r²) first. (At
 // the optimum such an AT fits exactly: nothing else pulls on the frames it alone holds.) The
@@ -263,6 +300,8 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
   constexpr int B = Pose::kDof, kT = B == 3 ? 2 : 3, kR = B - kT;
   if (!(o.probability > 0.0 && o.probability < 1.0))
     return Error{"the outlier threshold's probability must be in (0, 1)"};
+  if (!(o.gate_probability > 0.0 && o.gate_probability < 1.0))
+    return Error{"the leave-one-out gate's probability must be in (0, 1)"};
   if (!(o.mu_factor > 1.0)) return Error{"GNC's growth of mu must be above 1"};
   if (o.max_steps < 1 || o.max_rounds < 1 || o.round_iterations < 1)
     return Error{"the outlier search needs at least one GNC step, one round and one iteration a round"};
@@ -479,6 +518,30 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
     auto s = settle(std::move(trial), best->estimate.poses);
     if (!s) return s.error();
     if (s->cost < best->cost * (1 - 1e-9)) best = std::move(s);
+  }
+  // The other local move: the kept ATs whose leave-one-out χ² exceeds c² go (each alone would
+  // lower the truncated cost), the rest settle again (those of them that fit come back), and
+  // the new optimum is taken where its truncated cost is lower. A false closure that the stages
+  // kept bends the map until every AT fits within c², so no AT's χ² singles it out; against the
+  // prediction of the others it stands out.
+  const double gate = scale * chi2_quantile(std::max(o.gate_probability, o.probability), B);
+  for (int pass = 0; pass < 3 && out.trusted < n && ix.free > 0; ++pass) {
+    auto loo = leave_one_out_chi2(net, w.value(), best->keep, candidate, best->estimate, inner);
+    if (!loo) {  // (the answer stands; only this test of it is missing)
+      out.note = "the leave-one-out test of the ATs kept could not be made (" +
+                 loo.error().message + ")";
+      break;
+    }
+    std::vector<char> trial = best->keep;
+    bool any = false;
+    for (AtId k = 0; k < n; ++k)
+      if (trial[k] && loo.value()[k] > gate) trial[k] = 0, any = true;
+    if (!any) break;
+    keep_connected(net, ref, trial, best->r2);
+    auto s = settle(std::move(trial), best->estimate.poses);
+    if (!s) return s.error();
+    if (!(s->cost < best->cost * (1 - 1e-9))) break;
+    best = std::move(s);
   }
   const std::vector<char>& keep = best->keep;
   const std::vector<double>& r2 = best->r2;

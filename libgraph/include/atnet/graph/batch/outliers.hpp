@@ -14,8 +14,9 @@
 /// ATs kept are solved the ordinary way and re-judged at that optimum until the set no longer
 /// changes (an AT whose χ² there is within c² comes back; one past it goes), and the lower
 /// truncated cost wins; a local search then tries bringing back the rejected ATs nearest the
-/// threshold together. So no start is bent by the false ATs, and the answer is the ordinary solve
-/// of the network without them. ATs between consecutive frames (odometry) are trusted by default:
+/// threshold together, and taking out the kept ATs that the prediction of all the others
+/// rejects (their leave-one-out χ²). So no start is bent by the false ATs, and the answer is the
+/// ordinary solve of the network without them. ATs between consecutive frames (odometry) are trusted by default:
 /// never rejected, and they hold the map together while the loop closures are judged.
 #pragma once
 
@@ -32,6 +33,16 @@ struct OutlierOptions {
   /// An AT is false when its χ² at the solution exceeds the χ² quantile of this probability with
   /// the AT's dimension (3 in 2-D, 6 in 3-D) as degrees of freedom.
   double probability = 0.99;
+  /// A kept AT is tested against the prediction of all the others (its leave-one-out χ²: how
+  /// much the χ² falls without it) and taken out, if the truncated cost is then lower, when that
+  /// exceeds the χ² quantile of this probability: it catches a false closure that bent the map
+  /// until every AT fits within the threshold (FR079 with 10% random false closures, one draw:
+  /// two kept, the truncated cost 3× the clean optimum's, 3.4 m rms off; with the test, all
+  /// named). Stricter than `probability`, whose 1% of real ATs past it would each be a marginal
+  /// decision moving the map (a 3-D Manhattan world: one real closure taken out for a cost 0.06
+  /// lower moved the map 0.17 m rms); equal to it (or below: never looser), the test is the
+  /// truncated cost's own for taking one AT out.
+  double gate_probability = 0.999;
   /// ATs between consecutive frames (odometry, is_odometry()) are known inliers.
   bool trust_odometry = true;
   /// GNC's growth of μ per step ... (the paper's is 1.4; 2 was measured better here: with the
