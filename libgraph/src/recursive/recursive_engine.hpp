@@ -358,12 +358,26 @@ struct RecursiveEstimator<Pose>::Impl {
     ++steps_since_relinearisation;
     ++steps_since_full_check;
     // While a refactorisation is built aside, the steps go on with the current factor and
-    // nothing more is asked of it.
-    if (aside) return {};
+    // nothing more is asked of it, unless they outrun the build: loop closures arriving faster
+    // than builds end (a log that lists them after all its odometry) move the estimate far
+    // from the linearisation point (torus3D: an online χ² 10,000 times the optimum's, and
+    // updates of a factor ordered before them costing 30 s on city10000). Once the newest AT's
+    // frames have moved past aside_step_limit, the build is dropped and the step re-linearises,
+    // as a small map's would.
+    bool in_step = false;
+    if (aside) {
+      const bool strayed = o.aside_step_limit > 0 && !linear() &&
+                           steps_since_relinearisation >= o.relinearise_interval &&
+                           !(newest_step() <= o.aside_step_limit * o.relinearise_threshold);
+      if (!strayed) return {};
+      cancel_aside();
+      ++stats.asides_dropped;
+      in_step = true;
+    }
     // A large map: every relinearise_interval ATs its step is looked at aside (a refactorisation
     // in a fresh order, re-linearised where the step exceeds the threshold), and when its
     // factor has grown, it is reordered aside.
-    if (use_aside()) {
+    if (!in_step && use_aside()) {
       if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
         wanted = Wanted::kLook;
         steps_since_relinearisation = 0;

@@ -124,6 +124,35 @@ TEST(Recursive, RealLogReachesBatchChi2) {
   EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-6 * batch->chi2_final);
 }
 
+// sphere2500 as its file lists it (every loop closure after all the odometry), replayed as fast
+// as the steps go with its refactorisations built aside (its factor is past the size): the loop
+// closures move the map faster than builds end, and the steps that outrun a build drop it and
+// re-linearise themselves (RecursiveOptions::aside_step_limit). The online estimate stays near
+// the one of the same log refactored in the steps (a second replay; without the limit it was
+// 300–3,500 times that), and the final re-linearisation reaches the batch optimum.
+TEST(Recursive, ARealLogsClosuresArrivingFasterThanBuildsAsideStayNearTheOptimum) {
+  if (test::shared_data_dir().empty()) GTEST_SKIP() << "../shared/data not found: skipping";
+  const std::string file = test::shared_file("3d/sphere2500.g2o");
+  if (file.empty()) GTEST_SKIP() << "3d/sphere2500.g2o not in ../shared/data: skipping";
+  auto any = io::read_network(file);
+  ASSERT_TRUE(any.ok());
+  const auto& net = std::get<io::Loaded<Pose3>>(any.value()).network;
+  RecursiveOptions aside;
+  aside.threads = 2;
+  aside.refactor_aside_nonzeros = 0;
+  RecursiveOptions in_steps = aside;
+  in_steps.refactor_aside_nonzeros = -1;
+  auto rec = replay(net, aside);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  auto reference = replay(net, in_steps);
+  ASSERT_TRUE(reference.ok()) << reference.error().message;
+  EXPECT_LT(rec->chi2(), 1.5 * reference->chi2());
+  ASSERT_TRUE(rec->relinearise().ok());
+  auto batch = estimate(net);
+  ASSERT_TRUE(batch.ok());
+  EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-6 * batch->chi2_final);
+}
+
 // A final re-linearisation cut short by its iteration limit is not an optimum, and the estimate
 // says so (reason, warning) until one converges. Checked against the batch optimum: the map
 // left one iteration from a start that was never re-linearised is measurably above it.

@@ -83,6 +83,15 @@ struct RecursiveOptions {
   /// never wait). Once it is built, a step waits for the worker to apply a few of the ATs that
   /// came meanwhile (for at most 0.25 ms), so that it catches up.
   double refactor_aside_wait_ms = 0.0;
+  /// While a factor is being built aside, a step whose newest AT's frames have moved more than
+  /// this multiple of relinearise_threshold from the linearisation point (once
+  /// relinearise_interval ATs have passed since the last re-linearisation) drops the build and
+  /// re-linearises itself: the build lags too far behind a map moving that fast. Measured with
+  /// the logs in their files' order (every loop closure after all the odometry), replayed as
+  /// fast as the steps go: torus3D's online χ² 1.5e8 and 23 s without it, 14,601 and 4.8 s with
+  /// 10 (the steps refactoring themselves: 14,583, 5.4 s), 17,093 with 30; with 3, city10000 in
+  /// frame order had a worst step of 42 ms (10: 4.3 ms). 0: never.
+  double aside_step_limit = 10.0;
   /// replay(): the χ² gate's probability for the log's sensings (Section 6.2, step 2).
   double gate_probability = 0.99;
   /// replay(): every loop closure (an AT between two frames already in the map) passes the same
@@ -127,6 +136,9 @@ struct RecursiveStatistics {
   double seconds_solve = 0.0;
   /// ... and on the second thread: the refactorisations built aside, with the ATs handed over.
   double seconds_aside = 0.0;
+  /// Builds aside dropped because the steps outran them (RecursiveOptions::aside_step_limit):
+  /// the step re-linearised instead.
+  int asides_dropped = 0;
 };
 
 /// A range-bearing sensing of frame `to`'s origin from frame `from`: 2-D (range, bearing), 3-D
