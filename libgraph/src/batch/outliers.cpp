@@ -4,6 +4,7 @@
 #include "atnet/graph/batch/outliers.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <optional>
@@ -218,10 +219,14 @@ Expected<std::vector<double>> leave_one_out_chi2(const Network<Pose>& net, const
                           Jb * m->covariance(e.to) * Jb.transpose();
     const Cov sigma = w.information[k].inverse();
     const Cov S = sigma - predicted;
-    Eigen::LLT<Cov> llt(0.5 * (S + S.transpose()));
-    // (S is below Σ; a fraction of it this small is an AT the others hardly predict)
-    if (llt.info() != Eigen::Success || S.trace() < 1e-9 * sigma.trace()) continue;
-    out[k] = err.dot(llt.solve(err));
+    // S whitened by Σ = L Lᵀ (L⁻¹ S L⁻ᵀ, between 0 and 1 in every direction): an eigenvalue
+    // this small is a direction the others leave to the AT alone (it holds a frame by itself).
+    const Eigen::LLT<Cov> ls(sigma);
+    Cov white = ls.matrixL().solve(S);
+    white = ls.matrixL().solve(Cov(white.transpose())).transpose();
+    const Eigen::SelfAdjointEigenSolver<Cov> es(0.5 * (white + white.transpose()));
+    if (ls.info() != Eigen::Success || !(es.eigenvalues().minCoeff() > 1e-9)) continue;
+    out[k] = err.dot(S.ldlt().solve(err));
   }
   return out;
 }
@@ -519,17 +524,18 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
     if (!s) return s.error();
     if (s->cost < best->cost * (1 - 1e-9)) best = std::move(s);
   }
-  // The other local move: the kept ATs whose leave-one-out χ² exceeds c² go (each alone would
-  // lower the truncated cost), the rest settle again (those of them that fit come back), and
-  // the new optimum is taken where its truncated cost is lower. A false closure that the stages
+  // The other local move: the kept ATs whose leave-one-out χ² is past the gate go (each alone
+  // would lower the truncated cost: the gate is past c²), the rest settle again (those of them
+  // that fit come back), and the new optimum is taken where its truncated cost is lower. A false closure that the stages
   // kept bends the map until every AT fits within c², so no AT's χ² singles it out; against the
   // prediction of the others it stands out.
   const double gate = scale * chi2_quantile(std::max(o.gate_probability, o.probability), B);
   for (int pass = 0; pass < 3 && out.trusted < n && ix.free > 0; ++pass) {
     auto loo = leave_one_out_chi2(net, w.value(), best->keep, candidate, best->estimate, inner);
     if (!loo) {  // (the answer stands; only this test of it is missing)
-      out.note = "the leave-one-out test of the ATs kept could not be made (" +
-                 loo.error().message + ")";
+      out.note += std::string(out.note.empty() ? "" : "; ") +
+                  "the leave-one-out test of the ATs kept could not be made (" +
+                  loo.error().message + ")";
       break;
     }
     std::vector<char> trial = best->keep;

@@ -146,6 +146,7 @@ struct RecursiveEstimator<Pose>::Impl {
     stats.seconds_refactor = keep.seconds_refactor;
     stats.seconds_solve = keep.seconds_solve;
     stats.seconds_aside = keep.seconds_aside;
+    stats.asides_dropped = keep.asides_dropped;  // (dropped all the same)
     delta_valid = false;
     std::string said = why + " (the AT was not added: the map is as it was before it)";
     if (!c.had_factor) {

@@ -237,11 +237,13 @@ TEST(Outliers, ThreeDimensionalFalseClosuresAreNamed) {
   ASSERT_TRUE(c);
   expect_the_false_ones_named(c.value());
 }
-// A straight corridor of n odometry steps (1 m along x, σ per axis) closed by one AT from the
-// first frame to the last that is d metres too long (σc per axis). Along x the problem is
-// linear: the closure's innovation against the odometry is d with variance σc² + nσ², so with it
-// kept the χ² is Δ = d² / (σc² + nσ²), its own residual takes the share σc² / (σc² + nσ²) of d,
-// and each step's residual the share σ² / (σc² + nσ²).
+// A straight corridor of n odometry steps (1 m along x, σ per axis) from the reference frame,
+// closed by one AT from its second frame to its last that is d metres too long (σc per axis):
+// both ends of the closure free, so its prediction has the covariances of both and their
+// cross-covariance. Along x the problem is linear: the closure's innovation against the m = n − 1
+// steps it spans is d with variance σc² + mσ², so with it kept the χ² is Δ = d² / (σc² + mσ²),
+// its own residual takes the share σc² / (σc² + mσ²) of d, and each step's the share
+// σ² / (σc² + mσ²).
 graph::Network2 long_corridor(int n, double sigma, double sigma_c, double d) {
   graph::Network2 net;
   for (int i = 0; i <= n; ++i) (void)net.add_frame("c" + std::to_string(i));
@@ -250,27 +252,29 @@ graph::Network2 long_corridor(int n, double sigma, double sigma_c, double d) {
   const Pose2::Covariance closure = Eigen::Vector3d::Constant(sigma_c * sigma_c).asDiagonal();
   for (int i = 0; i < n; ++i)
     (void)net.add_at("o" + std::to_string(i), i, i + 1, AT2{Pose2(1.0, 0.0, 0.0), step});
-  (void)net.add_at("loop", 0, n, AT2{Pose2(n + d, 0.0, 0.0), closure});
+  (void)net.add_at("loop", 1, n, AT2{Pose2(n - 1 + d, 0.0, 0.0), closure});
   return net;
 }
 
 // The map bends until the false closure and every step fit within c², so no AT's own χ² names
 // it; against the prediction of the others (its leave-one-out χ², Δ above) it stands out, and
-// taking it out lowers the truncated cost from Δ to c². Below c², keeping it is the lower cost.
+// taking it out lowers the truncated cost from Δ to c². Past the gate (the 0.999 quantile,
+// 16.27) it goes; between c² and the gate, and below c², it stays.
 TEST(Outliers, AClosureTheMapBendsToFitIsJudgedAgainstThePredictionOfTheOthers) {
-  const int n = 20;
-  const double sigma = 0.1, sigma_c = 0.1, c2 = 11.345;
-  const double share = sigma_c * sigma_c / (sigma_c * sigma_c + n * sigma * sigma);
-  for (double delta : {30.0, 8.0}) {
+  const int n = 21, m = n - 1;
+  const double sigma = 0.1, sigma_c = 0.1, c2 = 11.345, gate = 16.266;
+  const double spread = sigma_c * sigma_c + m * sigma * sigma;
+  const double share = sigma_c * sigma_c / spread;
+  for (double delta : {30.0, 14.0, 8.0}) {
     SCOPED_TRACE(delta);
-    const double d = std::sqrt(delta * (sigma_c * sigma_c + n * sigma * sigma));
+    const double d = std::sqrt(delta * spread);
     const auto net = long_corridor(n, sigma, sigma_c, d);
     // (the premise: with it kept, the closure's χ² and every step's are within c²)
     ASSERT_LT(delta * share, c2);
-    ASSERT_LT(delta * (sigma * sigma) / (sigma_c * sigma_c + n * sigma * sigma), c2);
+    ASSERT_LT(delta * sigma * sigma / spread, c2);
     auto r = graph::estimate_without_outliers(net);
     ASSERT_TRUE(r) << r.error().message;
-    if (delta > c2) {
+    if (delta > gate) {
       ASSERT_EQ(r->outliers.size(), 1u);
       EXPECT_EQ(net.at(r->outliers[0].at).name, "loop");
       // Without it the corridor is the odometry's: frame i at x = i, the closure d past its own.
@@ -280,11 +284,11 @@ TEST(Outliers, AClosureTheMapBendsToFitIsJudgedAgainstThePredictionOfTheOthers) 
     } else {
       EXPECT_TRUE(r->outliers.empty());
       EXPECT_NEAR(r->estimate.chi2_final, delta, 1e-6 * delta);
+      EXPECT_NEAR(r->estimate.poses[1].x, 1.0, 1e-6);
       EXPECT_NEAR(r->estimate.poses[n].x, n + d * (1 - share), 1e-6);
     }
   }
 }
-
 
 TEST(Outliers, BadOptionsAndNetworksAreErrors) {
   const auto net = manhattan(50, 1);

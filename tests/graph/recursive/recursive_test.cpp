@@ -147,6 +147,7 @@ TEST(Recursive, ARealLogsClosuresArrivingFasterThanBuildsAsideStayNearTheOptimum
   auto reference = replay(net, in_steps);
   ASSERT_TRUE(reference.ok()) << reference.error().message;
   EXPECT_LT(rec->chi2(), 1.5 * reference->chi2());
+  EXPECT_GT(rec->statistics().asides_dropped, 0);
   ASSERT_TRUE(rec->relinearise().ok());
   auto batch = estimate(net);
   ASSERT_TRUE(batch.ok());
