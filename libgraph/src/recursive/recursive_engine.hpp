@@ -352,8 +352,12 @@ struct RecursiveEstimator<Pose>::Impl {
   // After a step: re-linearise while the step is large, reorder when fill has grown. Once
   // relinearise_interval ATs have passed since the last re-linearisation, the step at the
   // newest AT's frames is looked at after every AT, the whole map's step (a solve of the whole
-  // map) after every relinearise_interval-th — and after every AT while the last look found it
-  // past half the threshold.
+  // map) after every relinearise_interval-th — and after every kNearLook-th while the last look
+  // found it past half the threshold.
+  // (every AT: intel in frame order spent a third of its replay solving the whole map, 0.042 s;
+  // every 5th: the same re-linearisations, the same online χ² on intel, M3500 and
+  // manhattanOlson3500, and intel 0.13 -> 0.097 s)
+  static constexpr int kNearLook = 5;
   Status settle(StepReport& rep) {
     rep.adopted = std::exchange(adopted, AdoptedFactor::kNone);
     ++steps_since_relinearisation;
@@ -389,7 +393,8 @@ struct RecursiveEstimator<Pose>::Impl {
     }
     if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
       bool full = steps_since_full_check >= o.relinearise_interval ||
-                  last_full_step > 0.5 * o.relinearise_threshold;
+                  (last_full_step > 0.5 * o.relinearise_threshold &&
+                   steps_since_full_check >= kNearLook);
       for (;;) {
         if (full) steps_since_full_check = 0;
         const double step = full ? largest_step() : newest_step();

@@ -54,8 +54,8 @@ struct RecursiveOptions {
   /// ... and not before this many ATs since the last one (each is a refactorisation of the whole
   /// map; in between, the estimate is the Gauss-Newton step from the linearisation point). From
   /// then on the step at the newest AT's frames is looked at after every AT (a path solve) and
-  /// the whole map's step (a solve of the whole map) after every this-many ATs, or after every AT
-  /// while the last look found it past half the threshold.
+  /// the whole map's step (a solve of the whole map) after every this-many ATs, or after every
+  /// 5th AT while the last look found it past half the threshold.
   int relinearise_interval = 50;
   /// Reorder (refactor with a fresh AMD order) when the factor has grown to this multiple of
   /// its size after the last ordering.
