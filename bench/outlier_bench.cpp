@@ -8,8 +8,11 @@
 // (replay with the χ² gate on every loop closure) beside the batch ones.
 //
 // usage: outlier_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--kinds random,local,grouped]
-//                      [--fractions 0.1,0.3,0.5] [--seed N] [--gtsam PATH] [--gtsam-limit S]
+//                      [--fractions 0.1,0.3,0.5] [--seeds 1,2] [--gtsam PATH] [--gtsam-limit S]
 //                      [--no-online] [--noise file|data] [--json]
+// --seeds: the draws of false closures for each case (one row each; --seed N is --seeds N). One
+// draw hides failures (session 17: FR079 with 10% random false closures failed on the second
+// draw only), so a table for a closing note takes two or more.
 // --noise data: atnet's threshold scaled by the noise the loop closures show
 // (OutlierOptions::scale_from_data, the command line's --outlier-noise data).
 // PATH (or the environment variable ATNET_GTSAM_GNC) is a program built on GTSAM outside the
@@ -83,6 +86,7 @@ Decisions judge(const std::vector<graph::AtId>& rejected, const std::set<graph::
 struct Row {
   std::string log, kind;
   double fraction = 0;
+  std::uint64_t seed = 0;  // the draw (0 for the clean log)
   int real_closures = 0, false_closures = 0;
   double clean_s = 0;
   Decisions atnet, online, gtsam;
@@ -100,7 +104,7 @@ std::string fmt(double v, int prec = 3) {
 template <class Pose>
 void run_log(const std::string& path, const graph::Network<Pose>& clean,
              const std::vector<std::string>& kinds, const std::vector<double>& fractions,
-             std::uint64_t seed, const std::string& gtsam, double gtsam_limit, bool online,
+             const std::vector<std::uint64_t>& seeds, const std::string& gtsam, double gtsam_limit, bool online,
              bool noise_from_data, std::vector<Row>& rows) {
   graph::OutlierOptions oo;
   oo.scale_from_data = noise_from_data;
@@ -124,7 +128,7 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
   for (graph::AtId k = 0; k < clean.at_count(); ++k) real_closures += !graph::is_odometry(clean, k);
   // The clean log itself: nothing should be rejected.
   {
-    Row row{name, "clean", 0.0, real_closures, 0, clean_s};
+    Row row{name, "clean", 0.0, 0, real_closures, 0, clean_s};
     const auto t0 = Clock::now();
     auto r = graph::estimate_without_outliers(clean, eo, oo);
     row.atnet.seconds = since(t0);
@@ -146,7 +150,7 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
   for (const auto& kind_name : kinds) {
     graph::FalseClosureOptions fo;
     fo.kind = graph::parse_option<graph::FalseClosureKind>("kind", kind_name).value();
-    for (double fraction : fractions) {
+    for (double fraction : fractions) for (std::uint64_t seed : seeds) {
       fo.fraction = fraction;
       fo.seed = seed;
       // Local false closures are off by metres from the clean optimum's relations.
@@ -154,7 +158,7 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
       if (c)
         for (graph::FrameId f = 0; f < clean.frame_count(); ++f)
           c->network.frames()[f].initial = clean.frame(f).initial;
-      Row row{name, kind_name, fraction, real_closures, 0, clean_s};
+      Row row{name, kind_name, fraction, seed, real_closures, 0, clean_s};
       if (!c) {
         row.atnet.error = c.error().message;
         rows.push_back(row);
@@ -254,8 +258,9 @@ void run_log(const std::string& path, const graph::Network<Pose>& clean,
         std::filesystem::remove(out);
       }
       rows.push_back(row);
-      std::fprintf(stderr, "%s %s %.2f: %d/%d named, %d real rejected, ATE %s m, %.3f s\n",
-                   name.c_str(), kind_name.c_str(), fraction, row.atnet.false_named,
+      std::fprintf(stderr, "%s %s %.2f seed %llu: %d/%d named, %d real rejected, ATE %s m, %.3f s\n",
+                   name.c_str(), kind_name.c_str(), fraction,
+                   static_cast<unsigned long long>(seed), row.atnet.false_named,
                    row.false_closures, row.atnet.real_rejected, fmt(row.atnet.ate.rms).c_str(),
                    row.atnet.seconds);
     }
@@ -282,7 +287,7 @@ int main(int argc, char** argv) {
                                    "3d/parking-garage.g2o"};
   std::vector<std::string> kinds = {"random", "local", "grouped"};
   std::vector<double> fractions = {0.1, 0.3, 0.5};
-  std::uint64_t seed = 1;
+  std::vector<std::uint64_t> seeds = {1};
   std::string gtsam = std::getenv("ATNET_GTSAM_GNC") ? std::getenv("ATNET_GTSAM_GNC") : "";
   double gtsam_limit = 300;
   bool json = false, online = true, noise_from_data = false;
@@ -294,7 +299,10 @@ int main(int argc, char** argv) {
     else if (a == "--fractions") {
       fractions.clear();
       for (const auto& f : bench::split_list(next())) fractions.push_back(std::stod(f));
-    } else if (a == "--seed") seed = std::stoull(next());
+    } else if (a == "--seed" || a == "--seeds") {
+      seeds.clear();
+      for (const auto& v : bench::split_list(next())) seeds.push_back(std::stoull(v));
+    }
     else if (a == "--gtsam") gtsam = next();
     else if (a == "--gtsam-limit") gtsam_limit = std::stod(next());
     else if (a == "--no-online") online = false;
@@ -321,7 +329,7 @@ int main(int argc, char** argv) {
       continue;
     }
     std::visit([&](const auto& l) {
-      run_log(path, l.network, kinds, fractions, seed, gtsam, gtsam_limit, online, noise_from_data,
+      run_log(path, l.network, kinds, fractions, seeds, gtsam, gtsam_limit, online, noise_from_data,
               rows);
     }, r.value());
   }
@@ -335,10 +343,11 @@ int main(int argc, char** argv) {
                ", \"ate_max\": " + jnum(d.ate.max) + ", \"seconds\": " + jnum(d.seconds) +
                ", \"error\": \"" + d.error + "\"}";
       };
-      std::printf("%s{\"log\": \"%s\", \"kind\": \"%s\", \"fraction\": %g, \"real_closures\": %d, "
-                  "\"false_closures\": %d, \"clean_s\": %g, \"atnet\": %s, \"online\": %s, "
-                  "\"gtsam\": %s}",
-                  k ? ",\n " : "", r.log.c_str(), r.kind.c_str(), r.fraction, r.real_closures,
+      std::printf("%s{\"log\": \"%s\", \"kind\": \"%s\", \"fraction\": %g, \"seed\": %llu, "
+                  "\"real_closures\": %d, \"false_closures\": %d, \"clean_s\": %g, "
+                  "\"tls_ratio\": %s, \"atnet\": %s, \"online\": %s, \"gtsam\": %s}",
+                  k ? ",\n " : "", r.log.c_str(), r.kind.c_str(), r.fraction,
+                  static_cast<unsigned long long>(r.seed), r.real_closures,
                   r.false_closures, r.clean_s, jnum(r.tls_ratio).c_str(), obj(r.atnet).c_str(),
                   r.have_online ? obj(r.online).c_str() : "null",
                   r.have_gtsam ? obj(r.gtsam).c_str() : "null");
@@ -351,7 +360,8 @@ int main(int argc, char** argv) {
               "| GTSAM GNC named | real rejected | ATE rms (max) | s | GTSAM / atnet |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Row& r : rows) {
-    const std::string kase = r.kind == "clean" ? "clean" : r.kind + " " + fmt(100 * r.fraction) + "%";
+    std::string kase = r.kind == "clean" ? "clean" : r.kind + " " + fmt(100 * r.fraction) + "%";
+    if (seeds.size() > 1 && r.kind != "clean") kase += " (seed " + std::to_string(r.seed) + ")";
     std::printf("| %s | %s | %d / %d | %s %s| %s | %s %s%s| %s |\n", r.log.c_str(), kase.c_str(),
                 r.real_closures, r.false_closures, fmt(r.clean_s, 3).c_str(),
                 cell(r.atnet, r.false_closures, true).c_str(), fmt(r.atnet.seconds / r.clean_s, 3).c_str(),
