@@ -513,6 +513,15 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
   // A local search on the truncated cost: the rejected ATs nearest the threshold come back
   // together (a set of real closures each a little past it at an optimum bent without them), the
   // kept set settles again, and the new optimum is taken where its truncated cost is lower.
+  // A local move: the trial set settled from the best answer's poses, taken where its truncated
+  // cost is lower. True when taken.
+  auto improves = [&](std::vector<char> trial) -> Expected<bool> {
+    auto s = settle(std::move(trial), best->estimate.poses);
+    if (!s) return s.error();
+    if (!(s->cost < best->cost * (1 - 1e-9))) return false;
+    best = std::move(s);
+    return true;
+  };
   for (double factor : {4.0, 16.0, 64.0}) {
     std::vector<char> trial = best->keep;
     bool any = false;
@@ -520,15 +529,13 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
       if (!trial[k] && best->r2[k] <= factor * out.threshold) trial[k] = 1, any = true;
     }
     if (!any) continue;
-    auto s = settle(std::move(trial), best->estimate.poses);
-    if (!s) return s.error();
-    if (s->cost < best->cost * (1 - 1e-9)) best = std::move(s);
+    if (auto taken = improves(std::move(trial)); !taken) return taken.error();
   }
   // The other local move: the kept ATs whose leave-one-out χ² is past the gate go (each alone
   // would lower the truncated cost: the gate is past c²), the rest settle again (those of them
-  // that fit come back), and the new optimum is taken where its truncated cost is lower. A false closure that the stages
-  // kept bends the map until every AT fits within c², so no AT's χ² singles it out; against the
-  // prediction of the others it stands out.
+  // that fit come back), and the new optimum is taken where its truncated cost is lower. A
+  // false closure that the stages kept bends the map until every AT fits within c², so no AT's
+  // χ² singles it out; against the prediction of the others it stands out.
   const double gate = scale * chi2_quantile(std::max(o.gate_probability, o.probability), B);
   for (int pass = 0; pass < 3 && out.trusted < n && ix.free > 0; ++pass) {
     auto loo = leave_one_out_chi2(net, w.value(), best->keep, candidate, best->estimate, inner);
@@ -544,10 +551,9 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
       if (trial[k] && loo.value()[k] > gate) trial[k] = 0, any = true;
     if (!any) break;
     keep_connected(net, ref, trial, best->r2);
-    auto s = settle(std::move(trial), best->estimate.poses);
-    if (!s) return s.error();
-    if (!(s->cost < best->cost * (1 - 1e-9))) break;
-    best = std::move(s);
+    auto taken = improves(std::move(trial));
+    if (!taken) return taken.error();
+    if (!taken.value()) break;
   }
   const std::vector<char>& keep = best->keep;
   const std::vector<double>& r2 = best->r2;

@@ -16,8 +16,9 @@
 /// truncated cost wins; a local search then tries bringing back the rejected ATs nearest the
 /// threshold together, and taking out the kept ATs that the prediction of all the others
 /// rejects (their leave-one-out χ²). So no start is bent by the false ATs, and the answer is the
-/// ordinary solve of the network without them. ATs between consecutive frames (odometry) are trusted by default:
-/// never rejected, and they hold the map together while the loop closures are judged.
+/// ordinary solve of the network without them. ATs between consecutive frames (odometry) are
+/// trusted by default: never rejected, and they hold the map together while the loop closures
+/// are judged.
 #pragma once
 
 #include <string>
