@@ -15,7 +15,7 @@
 // usage: recursive_bench [DATA_DIR] [--logs a.g2o,b.g2o] [--threshold T] [--interval N]
 //                        [--max-relinearisations N] [--reorder-fill-ratio R] [--json]
 //                        [--aside-nonzeros N] [--aside-wait MS] [--slowest N]
-//                        [--isam2 PATH] [--order file|frame]
+//                        [--isam2 PATH] [--isam2-threshold T] [--order file|frame]
 // --order frame: every AT where its later frame comes (a loop closure when the robot reaches its
 // newer end; frames numbered along the trajectory, as in the standard g2o logs, which list most
 // loop closures after all the odometry), for both estimators; default: the file's order.
@@ -27,7 +27,10 @@
 // step_max_ms, peak_mb. atnet's peak_mb is the replay alone (with its queries) in a child
 // process, as iSAM2's driver is measured. --slowest N lists each log's N slowest steps and what
 // they did; --aside-nonzeros N and --aside-wait MS set RecursiveOptions::refactor_aside_nonzeros
-// (−1: never aside) and refactor_aside_wait_ms.
+// (−1: never aside) and refactor_aside_wait_ms. --isam2-threshold is iSAM2's relinearize
+// threshold (default 0.1, its setting in #29; atnet's --threshold does not set it: the two
+// thresholds mean different things, atnet's triggering a re-linearisation, iSAM2's choosing the
+// variables of each).
 #include <unistd.h>
 
 #include <algorithm>
@@ -307,6 +310,7 @@ int main(int argc, char** argv) {
   graph::RecursiveOptions o;
   bool json = false;
   std::string isam2 = std::getenv("ATNET_ISAM2") ? std::getenv("ATNET_ISAM2") : "";
+  double isam2_threshold = 0.1;
   bool frame_order = false;
   std::string memory_of;  // (the child that measures the replay's peak memory)
   for (int k = 1; k < argc; ++k) {
@@ -330,6 +334,8 @@ int main(int argc, char** argv) {
       for (std::string s; std::getline(ss, s, ',');) logs.push_back(s);
     } else if (!std::strcmp(argv[k], "--threshold") && k + 1 < argc) {
       o.relinearise_threshold = std::atof(argv[++k]);
+    } else if (!std::strcmp(argv[k], "--isam2-threshold") && k + 1 < argc) {
+      isam2_threshold = std::atof(argv[++k]);
     } else if (!std::strcmp(argv[k], "--max-relinearisations") && k + 1 < argc) {
       o.max_relinearisations = std::atoi(argv[++k]);
     } else if (!std::strcmp(argv[k], "--interval") && k + 1 < argc) {
@@ -415,7 +421,7 @@ int main(int argc, char** argv) {
             r.peak_kb = peak_of(path.string());
             if (!isam2.empty())
               side_by_side.push_back(
-                  {r, run_isam2(isam2, path.string(), net, o.relinearise_threshold, frame_order)});
+                  {r, run_isam2(isam2, path.string(), net, isam2_threshold, frame_order)});
           },
           any.value());
     }

@@ -10,6 +10,7 @@
 #include "factor/fixed_block_cholesky.hpp"
 #include "factor/block_kernels.hpp"
 #include "factor/path_solve.hpp"
+#include "factor/small_cholesky.hpp"
 #include "batch/problem.hpp"
 
 namespace atnet::graph {
@@ -36,6 +37,7 @@ class FactorOf final : public IncrementalCholesky {
 
   void begin(int blocks, const std::vector<std::pair<int, int>>& pairs,
              const std::vector<int>& order) override {
+    in_part_ = false;
     y_.clear();
     // The old factor goes now, before the new one is built: the two together were the
     // recursive estimator's peak memory.
@@ -51,7 +53,8 @@ class FactorOf final : public IncrementalCholesky {
 
   void add_term(int i, int j, const Eigen::MatrixXd& Ji, const Eigen::MatrixXd& Jj,
                 const Eigen::MatrixXd& W, const Eigen::VectorXd& e) override {
-    if (!fresh_) throw std::logic_error("IncrementalCholesky::add_term before begin");
+    if (!fresh_ && !in_part_)
+      throw std::logic_error("IncrementalCholesky::add_term before begin or begin_part");
     // (at most 6 rows: fixed-capacity matrices, no allocation per term)
     using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, K, 0, 6, K>;
     using Information = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
@@ -59,8 +62,31 @@ class FactorOf final : public IncrementalCholesky {
     const Jacobian Ai = Ji, Aj = Jj;
     const Information Wf = W;
     const Residual ef = e;
-    detail::add_normal_term(*fresh_, fresh_g_, K, i, j,
-                            [&](int u, int v) { return fresh_->slot(u, v); }, Ai, Aj, Wf, ef);
+    if (fresh_) {
+      detail::add_normal_term(*fresh_, fresh_g_, K, i, j,
+                              [&](int u, int v) { return fresh_->slot(u, v); }, Ai, Aj, Wf, ef);
+      return;
+    }
+    // Into A only: a diagonal block accumulates H_kk whole in L_kk's place, b_k in y_k's, and
+    // H(q, p) (q after p) in L_qp's place.
+    const int pi = i >= 0 ? pos_[i] : -1, pj = j >= 0 ? pos_[j] : -1;
+    const bool ai = pi >= 0 && part_[pi], aj = pj >= 0 && part_[pj];
+    if (!ai && !aj) return;
+    const Jacobian WAi = Wf * Ai, WAj = Wf * Aj;
+    if (ai) {
+      col_[pi].d.noalias() += Ai.transpose() * WAi;
+      y_[pi].noalias() -= WAi.transpose() * ef;
+    }
+    if (aj) {
+      col_[pj].d.noalias() += Aj.transpose() * WAj;
+      y_[pj].noalias() -= WAj.transpose() * ef;
+    }
+    if (ai && aj && pi != pj) {
+      if (pi < pj)
+        block_at_row(pi, pj).noalias() += Aj.transpose() * WAi;
+      else
+        block_at_row(pj, pi).noalias() += Ai.transpose() * WAj;
+    }
   }
 
   Status factorize() override {
@@ -107,7 +133,90 @@ class FactorOf final : public IncrementalCholesky {
   int failed_block() const override { return failed_; }
   void set_threads(int threads) override { threads_ = threads; }
 
+  // A of begin_part(blocks): marked in part_, listed in part_cols_ in order.
+  void mark_part(const std::vector<int>& blocks) const {
+    const int n = static_cast<int>(col_.size());
+    part_.assign(n, 0);
+    part_cols_.clear();
+    for (int b : blocks) {
+      if (b < 0 || b >= n) throw std::logic_error("IncrementalCholesky::begin_part: no such block");
+      for (int p = pos_[b]; p != -1 && !part_[p]; p = parent(p)) {
+        part_[p] = 1;
+        part_cols_.push_back(p);
+      }
+    }
+  }
+
+  double part_products(const std::vector<int>& blocks) const override {
+    if (in_part_) throw std::logic_error("IncrementalCholesky::part_products during a part");
+    mark_part(blocks);
+    double products = 0.0;
+    for (int j = 0, n = static_cast<int>(col_.size()); j < n; ++j) {
+      const Column& c = col_[j];
+      int from = c.count;
+      if (part_[j]) from = 0;
+      while (from > 0 && part_[c.rows()[from - 1]]) --from;
+      const double s = c.count - from;
+      products += s * (s + 1) / 2;
+    }
+    return products;
+  }
+
+  double products() const override {
+    double products = 0.0;
+    for (const Column& c : col_) products += c.count * (c.count + 1.0) / 2;
+    return products;
+  }
+
+  std::vector<int> begin_part(const std::vector<int>& blocks) override {
+    if (fresh_) throw std::logic_error("IncrementalCholesky::begin_part between begin and factorize");
+    mark_part(blocks);
+    std::sort(part_cols_.begin(), part_cols_.end());
+    std::vector<int> out;
+    out.reserve(part_cols_.size());
+    for (int k : part_cols_) {
+      Column& c = col_[k];
+      c.d.setZero();
+      Block* l = c.l();
+      for (int q = 0; q < c.count; ++q) l[q].setZero();
+      y_[k].setZero();
+      out.push_back(block_at_[k]);
+    }
+    in_part_ = true;
+    return out;
+  }
+
+  Status factorize_part() override {
+    if (!in_part_) throw std::logic_error("IncrementalCholesky::factorize_part before begin_part");
+    in_part_ = false;
+    failed_ = -1;
+    // The columns outside A at their rows in A (a suffix of their rows: A is closed upward).
+    for (int j = 0, n = static_cast<int>(col_.size()); j < n; ++j) {
+      if (part_[j]) continue;
+      const Column& c = col_[j];
+      int from = c.count;
+      while (from > 0 && part_[c.rows()[from - 1]]) --from;
+      if (from < c.count) take_off(c, from, y_[j]);
+    }
+    // A's columns in order (right-looking): L_kk L_kkᵀ = H̃_kk, L_ik = H̃_ik L_kk⁻ᵀ,
+    // y_k = L_kk⁻¹ b̃_k, then their products off the columns above.
+    for (int k : part_cols_) {
+      Column& c = col_[k];
+      Block L;
+      if (!atnet::detail::small_cholesky<K>(c.d, L) || !L.allFinite()) return not_positive_at(k);
+      c.d = L;
+      const Block Linv = atnet::detail::small_lower_inverse<K>(L);
+      Block* l = c.l();
+      for (int q = 0; q < c.count; ++q) l[q] = (l[q] * Linv.transpose()).eval();
+      y_[k] = (Linv * y_[k]).eval();
+      take_off(c, 0, y_[k]);
+    }
+    if (seam_fires()) return Error{"a factorisation failed (an injected failure: the test seam)"};
+    return {};
+  }
+
   void begin_by_updates(int blocks, const std::vector<int>& order) override {
+    in_part_ = false;
     fresh_.reset();
     failed_ = -1;
     block_at_ = order;
@@ -286,6 +395,38 @@ class FactorOf final : public IncrementalCholesky {
     return L;
   }
 
+  // L_qk's place in column k (the row q must be one of its rows: the structure is the factor's).
+  Block& block_at_row(int k, int q) {
+    Column& c = col_[k];
+    const int* rows = c.rows();
+    const int* at = std::lower_bound(rows, rows + c.count, q);
+    if (at == rows + c.count || *at != q)
+      throw std::logic_error("IncrementalCholesky: a term outside the factor's structure");
+    return c.l()[at - rows];
+  }
+
+  // Takes column c's products at its rows from `from` on off the columns they are at:
+  // H̃(q, p) −= L_qc L_pcᵀ and b̃_p −= L_pc y_c. Column p's rows hold every row of c after p
+  // (the elimination tree's structure), so one walk along them finds each.
+  void take_off(const Column& c, int from, const Vec& yc) {
+    const int* rows = c.rows();
+    const Block* l = c.l();
+    for (int t = from; t < c.count; ++t) {
+      Column& cp = col_[rows[t]];
+      cp.d.noalias() -= l[t] * l[t].transpose();
+      y_[rows[t]].noalias() -= l[t] * yc;
+      const int* prow = cp.rows();
+      Block* pl = cp.l();
+      int s = 0;
+      for (int u = t + 1; u < c.count; ++u) {
+        while (s < cp.count && prow[s] < rows[u]) ++s;
+        if (s == cp.count || prow[s] != rows[u])
+          throw std::logic_error("IncrementalCholesky: a column's rows outside its parent's");
+        pl[s].noalias() -= l[u] * l[t].transpose();
+      }
+    }
+  }
+
   // Column k's rows become the union with the (sorted) rows `more` that are not among them yet:
   // the fill of an update, with zero blocks. A column in the rebuild's storage moves to storage
   // of its own first. Merged in place from the back, so that a column's storage grows with its
@@ -445,6 +586,10 @@ class FactorOf final : public IncrementalCholesky {
   int failed_ = -1;
   int threads_ = 1;
   std::unique_ptr<FixedBlockCholesky<K>> fresh_;  // between begin() and factorize()
+  // Between begin_part() and factorize_part(): A, by position (part_) and in order.
+  bool in_part_ = false;
+  mutable std::vector<char> part_;
+  mutable std::vector<int> part_cols_;
   Eigen::VectorXd fresh_g_;                        // Σ Jᵀ W e, by block
   // scratch
   std::vector<Block> w_;  // the update's columns by position (the first r used)

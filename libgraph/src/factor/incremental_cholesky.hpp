@@ -70,6 +70,26 @@ class IncrementalCholesky {
   virtual Status update(int i, const Eigen::MatrixXd& Ci, int j, const Eigen::MatrixXd& Cj,
                         const Eigen::VectorXd& z, bool check = true) = 0;
 
+  // ---- re-linearising part of the map --------------------------------------------------------
+  /// Starts recomputing part of the factor in its current order (no new ordering or pattern):
+  /// the set A of the columns at `blocks` and every column above them in the elimination tree.
+  /// A is closed upward, so the columns outside it (and their part of the forward solution) stay
+  /// exact when H and b change within A only: a re-linearisation of some frames, every term of
+  /// which has all its blocks in A when `blocks` holds the blocks of those terms. Returns A's
+  /// blocks. H_AA and b_A are then assembled by add_term() from every term with a block in A (only
+  /// its entries within A count), and factorize_part() takes off the columns outside A and factors
+  /// A: the factor of the new H and b in the same order, up to round-off, at the cost of A's
+  /// columns and of the outside columns' rows in A.
+  virtual std::vector<int> begin_part(const std::vector<int>& blocks) = 0;
+  /// The block products factorize_part() would take after begin_part(blocks) (the factor
+  /// unchanged), and the ones of the whole factor in its order: what a part costs against a
+  /// refactorisation.
+  virtual double part_products(const std::vector<int>& blocks) const = 0;
+  virtual double products() const = 0;
+  /// An Error (failed_block()) at the first pivot of A that is not positive definite; the factor
+  /// is then not to be used.
+  virtual Status factorize_part() = 0;
+
   // ---- solving ------------------------------------------------------------------------------
   /// Block `b` of the solution of H x = b, by back-substitution along its path only.
   virtual Eigen::VectorXd solution_block(int b) const = 0;
@@ -85,9 +105,9 @@ class IncrementalCholesky {
   virtual Eigen::VectorXd right_hand_side() const = 0;
 
   /// Test seam (process-wide, for tests of what fails inside a factorisation or an update):
-  /// after `calls` more successful calls of factorize() or update() on any factor, the next one
-  /// does its work and then returns an Error, leaving the factor as a failure midway would. −1
-  /// (the default) turns it off; it turns itself off once used.
+  /// after `calls` more successful calls of factorize(), factorize_part() or update() on any
+  /// factor, the next one does its work and then returns an Error, leaving the factor as a
+  /// failure midway would. −1 (the default) turns it off; it turns itself off once used.
   static void fail_after_for_testing(int calls);
 };
 

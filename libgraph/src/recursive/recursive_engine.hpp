@@ -177,14 +177,16 @@ struct RecursiveEstimator<Pose>::Impl {
     }
   }
 
-  // Whether a refactorisation is built aside rather than in the step: a large enough factor
-  // (a small one is refactored faster than a thread starts) and a second thread allowed.
+  // Whether a refactorisation is built aside rather than in the step: a large enough factor in
+  // a fresh order (a small one is refactored faster than a thread starts; the re-linearisations
+  // of part of the map keep the order, and its fill grows meanwhile) and a second thread
+  // allowed.
   // Once large, a map stays so (a fresh order shrinks its factor, but not for long).
   bool use_aside() {
     if (aside_failed || o.refactor_aside_nonzeros < 0 || !chol ||
         detail::factor_threads(o.threads) < 2)
       return false;
-    if (factor_nonzeros() >= o.refactor_aside_nonzeros) large = true;
+    if (fill_after_order >= o.refactor_aside_nonzeros) large = true;
     return large;
   }
 
@@ -337,6 +339,54 @@ struct RecursiveEstimator<Pose>::Impl {
     return refactor();
   }
 
+  // Moves the linearisation point of the frames whose step exceeds a tenth of the threshold,
+  // and only theirs, to their estimate, and recomputes the part of the factor their terms
+  // reach, in the current order (IncrementalCholesky::begin_part: iSAM2's fluid
+  // re-linearisation on one factor); the other frames keep their linearisation point and their
+  // step. Where the part would cost more than half the factor's products in its order, or the
+  // map is large (its refactorisations built aside), every frame moves and the factor is rebuilt
+  // in a fresh order (relinearise_once). A part that fails is refactored whole, where a failure
+  // is reported.
+  // (a tenth: moving only the frames past the threshold itself, as iSAM2 does, left intel's
+  // online chi2 at 45.03 against 45.0047 and M3500's at 152)
+  static constexpr double kPartOfFactor = 0.5;
+  static constexpr double kMovedShare = 0.1;
+  Status relinearise_moved() {
+    ensure_delta();
+    const int nf = net.frame_count();
+    std::vector<char> moved(nf, 0);
+    bool any = false;
+    for (FrameId f = 0; f < nf; ++f)
+      if (block[f] >= 0 && !(largest_of(step_of(f)) <= kMovedShare * o.relinearise_threshold))
+        moved[f] = any = true;
+    if (!any) return {};
+    if (checkpoint && !checkpoint->x0) checkpoint->x0 = x0;
+    std::vector<int> seeds;
+    for (const auto& f : factors)
+      if (moved[f.i] || moved[f.j])
+        for (FrameId u : {f.i, f.j})
+          if (block[u] >= 0) seeds.push_back(block[u]);
+    if (large || chol->part_products(seeds) > kPartOfFactor * chol->products())
+      return relinearise_once();
+    Timer t(stats.seconds_refactor);
+    for (FrameId f = 0; f < nf; ++f)
+      if (moved[f]) x0[f] = current(f);
+    delta_valid = false;
+    ++stats.relinearisations;
+    std::vector<char> in_part(blocks, 0);
+    for (int b : chol->begin_part(seeds)) in_part[b] = 1;
+    VectorXd e;
+    MatrixXd Ji, Jj;
+    for (const auto& f : factors) {
+      const int bi = block[f.i], bj = block[f.j];
+      if (!((bi >= 0 && in_part[bi]) || (bj >= 0 && in_part[bj]))) continue;
+      linearise(f, x0, e, Ji, Jj);
+      chol->add_term(bi, bj, Ji, Jj, f.W, e);
+    }
+    if (chol->factorize_part()) return {};
+    return refactor();
+  }
+
   // ... of the step at the frames of the newest term (by path solves).
   double newest_step() const {
     const Factor<Pose>& f = factors.back();
@@ -402,9 +452,8 @@ struct RecursiveEstimator<Pose>::Impl {
         if (!std::isfinite(step)) return Error{"the recursive estimate is not finite"};
         if (step <= o.relinearise_threshold || rep.relinearisations >= o.max_relinearisations)
           break;
-        if (Status s = relinearise_once(); !s) return s;
+        if (Status s = relinearise_moved(); !s) return s;
         ++rep.relinearisations;
-        rep.reordered = true;
         steps_since_relinearisation = 0;
         full = true;  // after a re-linearisation, the whole step is at hand
       }

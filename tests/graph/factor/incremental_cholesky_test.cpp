@@ -38,14 +38,18 @@ void grows_as_the_dense_matrix(int r_loop) {
     Eigen::VectorXd e;
   };
   std::vector<Term> terms;
-  // H += Jᵀ W J, b −= Jᵀ W e in the dense copy, and C = Jᵀ U, z = −Uᵀ e for the update.
-  auto take = [&](const Term& t) {
+  // H += Jᵀ W J, b −= Jᵀ W e in the dense copy ...
+  auto add_dense = [&](const Term& t) {
     const int m = static_cast<int>(t.e.size());
     Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, K * n);
     if (t.i >= 0) J.middleCols(K * t.i, K) = t.Ji;
     J.middleCols(K * t.j, K) = t.Jj;
     H += J.transpose() * t.W * J;
     b -= J.transpose() * t.W * t.e;
+  };
+  // ... and C = Jᵀ U, z = −Uᵀ e for the update.
+  auto take = [&](const Term& t) {
+    add_dense(t);
     const Eigen::MatrixXd U = t.W.llt().matrixL();
     terms.push_back(t);
     return grown->update(t.i, t.i >= 0 ? Eigen::MatrixXd(t.Ji.transpose() * U) : Eigen::MatrixXd(),
@@ -147,6 +151,62 @@ void grows_as_the_dense_matrix(int r_loop) {
   EXPECT_LT((by_updates->solution() - x).norm(), 1e-9 * (1 + x.norm()));
   EXPECT_NEAR(by_updates->nonzeros(), fresh->nonzeros(), 0.0) << "the same fill in the same order";
   EXPECT_EQ(fresh->nonzeros(), symbolic_nonzeros(n, order));
+
+  // Re-linearising part of the map: the terms touching some blocks get new Jacobians and
+  // residuals; the factor recomputes the columns above those terms' blocks only. Against the
+  // dense matrix of the new terms, for the factor built from scratch (shuffled order), the one
+  // grown by updates (its columns' rows filled in by them) and the one built by updates alone.
+  // A factor whose terms changed while another was under test is first brought up to date by a
+  // part of everything (no term changed).
+  auto relinearised = [&](IncrementalCholesky& f, const std::vector<int>& moved, const char* what) {
+    auto touches = [&](const Term& t) {
+      return std::find(moved.begin(), moved.end(), t.j) != moved.end() ||
+             (t.i >= 0 && std::find(moved.begin(), moved.end(), t.i) != moved.end());
+    };
+    std::vector<int> seeds;
+    for (auto& t : terms) {
+      if (!touches(t)) continue;
+      const int m = static_cast<int>(t.e.size());
+      t.Jj = random(m, K) + 2.0 * Eigen::MatrixXd::Identity(m, K);
+      if (t.i >= 0) t.Ji = random(m, K);
+      t.e = random(m, 1);
+      seeds.push_back(t.j);
+      if (t.i >= 0) seeds.push_back(t.i);
+    }
+    if (moved.empty()) {
+      seeds.resize(n);
+      std::iota(seeds.begin(), seeds.end(), 0);
+    }
+    H.setZero();
+    b.setZero();
+    for (const auto& t : terms) add_dense(t);
+    const std::vector<int> part = f.begin_part(seeds);
+    std::vector<char> in(n, 0);
+    for (int k : part) in[k] = 1;
+    for (int s : seeds) EXPECT_TRUE(in[s]) << what << ": a term's block outside the part";
+    for (const auto& t : terms)
+      if (in[t.j] || (t.i >= 0 && in[t.i])) f.add_term(t.i, t.j, t.Ji, t.Jj, t.W, t.e);
+    const double before = f.nonzeros();
+    EXPECT_TRUE(f.factorize_part().ok()) << what;
+    EXPECT_EQ(f.nonzeros(), before) << what << ": the same structure";
+    const Eigen::VectorXd xs = H.llt().solve(b);
+    EXPECT_LT((f.dense_product() - H).norm(), 1e-10 * H.norm()) << what;
+    EXPECT_LT((f.right_hand_side() - b).norm(), 1e-10 * (1 + b.norm())) << what;
+    EXPECT_LT((f.solution() - xs).norm(), 1e-9 * (1 + xs.norm())) << what;
+    for (int k = 0; k < n; ++k)
+      EXPECT_LT((f.solution_block(k) - xs.segment(K * k, K)).norm(), 1e-9 * (1 + xs.norm()))
+          << what << " block " << k;
+    return static_cast<int>(part.size());
+  };
+  const int newest = relinearised(*grown, {n - 1}, "grown, the newest block");
+  EXPECT_LT(newest, n) << "the newest block's terms reach part of the chain only";
+  relinearised(*grown, {order[0], order[n / 2]}, "grown, two blocks");
+  relinearised(*fresh, {}, "from scratch, brought up to date");
+  relinearised(*fresh, {order[0], order[n / 2]}, "from scratch, two blocks");
+  relinearised(*fresh, {order[n - 2]}, "from scratch, one block");
+  relinearised(*by_updates, {}, "by updates, brought up to date");
+  relinearised(*by_updates, {order[1]}, "by updates, one block");
+  relinearised(*by_updates, {order[3], order[n - 1]}, "by updates, two blocks");
 }
 
 TEST(IncrementalCholesky, GrowsAsTheDenseMatrix2) { grows_as_the_dense_matrix<2>(2); }
@@ -175,6 +235,23 @@ TEST(IncrementalCholesky, ARankDeficientNewBlockIsRefused) {
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(f->failed_block(), 1);
   EXPECT_NE(s.message().find("not positive definite at block 1"), std::string::npos) << s.message();
+}
+
+// A part whose terms leave a pivot without information fails there, named.
+TEST(IncrementalCholesky, APartWithoutInformationNamesItsFirstBlock) {
+  auto f = IncrementalCholesky::make(2);
+  f->begin(3, {{2, 0}, {0, 1}}, {2, 0, 1});
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(2, 2);
+  f->add_term(-1, 2, I, I, I, Eigen::VectorXd::Zero(2));
+  f->add_term(2, 0, -I, I, I, Eigen::VectorXd::Zero(2));
+  f->add_term(0, 1, -I, I, I, Eigen::VectorXd::Zero(2));
+  ASSERT_TRUE(f->factorize().ok());
+  const std::vector<int> part = f->begin_part({0});
+  EXPECT_EQ(part, (std::vector<int>{0, 1})) << "block 0 and the one above it, 1";
+  f->add_term(2, 0, -I, I, I, Eigen::VectorXd::Zero(2));  // block 1's terms left out
+  auto s = f->factorize_part();
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(f->failed_block(), 1);
 }
 
 // The normal equations' factorisation names the block where it fails.

@@ -44,15 +44,22 @@
 namespace atnet::graph {
 
 struct RecursiveOptions {
-  /// Re-linearise when any frame's step from the linearisation point has a component larger than
-  /// this (metres or radians). 0 re-linearises after every AT (the iterated filter).
+  /// Re-linearise when some frame's step from the linearisation point has a component larger
+  /// than this (metres or radians). Then the frames whose step exceeds a tenth of it, and only
+  /// those, move their linearisation point, and the part of the factor their terms reach is
+  /// recomputed in its current order (iSAM2's fluid re-linearisation on one factor); where that
+  /// part would cost more than half a refactorisation of the factor as it is, or the map is
+  /// looked after aside (below), every frame moves and the factor is rebuilt in a fresh order.
+  /// 0 re-linearises after every AT (the iterated filter). (Frame order, online χ² against the
+  /// optimum: M3500 138.07 / 137.91, manhattanOlson3500 146.08 / 146.08; 0.08 reaches the
+  /// optimum on M3500 too, but city10000's and sphere2500's worst steps grew to 25 ms.)
   double relinearise_threshold = 0.1;
   /// At most this many re-linearisations (Gauss-Newton steps) in a row; further steps, if still
   /// needed, come at the next check (measured: 1 is as accurate online as 10 on M3500 and
   /// city10000, and 25–45% faster).
   int max_relinearisations = 1;
-  /// ... and not before this many ATs since the last one (each is a refactorisation of the whole
-  /// map; in between, the estimate is the Gauss-Newton step from the linearisation point). From
+  /// ... and not before this many ATs since the last one (in between, the estimate is the
+  /// Gauss-Newton step from the linearisation point). From
   /// then on the step at the newest AT's frames is looked at after every AT (a path solve) and
   /// the whole map's step (a solve of the whole map) after every this-many ATs, or after every
   /// 5th AT while the last look found it past half the threshold.
@@ -63,7 +70,8 @@ struct RecursiveOptions {
   /// Threads for the refactorisations (0: every core); the factor is bitwise the same for every
   /// count. With more than one, a large map's refactorisations are built aside (below).
   int threads = 0;
-  /// A map whose factor has at least this many nonzeros is looked after aside, on a second
+  /// A map whose factor in a fresh order has at least this many nonzeros (its size, not its
+  /// order's age) is looked after aside, on a second
   /// thread, while the steps go on with the current factor (#29): every relinearise_interval
   /// ATs a refactorisation in a fresh order is built there, its estimate looked at, and where
   /// some frame's step exceeds relinearise_threshold it is built again at the estimate (a
