@@ -177,16 +177,18 @@ struct RecursiveEstimator<Pose>::Impl {
     }
   }
 
-  // Whether a refactorisation is built aside rather than in the step: a large enough factor in
-  // a fresh order (a small one is refactored faster than a thread starts; the re-linearisations
-  // of part of the map keep the order, and its fill grows meanwhile) and a second thread
-  // allowed.
+  // Whether a refactorisation is built aside rather than in the step: a large enough factor
+  // (a small one is refactored faster than a thread starts) and a second thread allowed.
+  // (by its size in a fresh order instead, M3500 and manhattanOlson3500 stay in the step
+  // longer and reach an online chi2 of 138.07 and 146.08 in frame order, not 139.18 and
+  // 147.78, but city10000's worst step grows from 4.5 to 7 ms: its steps near 200,000
+  // nonzeros then refactor in the step)
   // Once large, a map stays so (a fresh order shrinks its factor, but not for long).
   bool use_aside() {
     if (aside_failed || o.refactor_aside_nonzeros < 0 || !chol ||
         detail::factor_threads(o.threads) < 2)
       return false;
-    if (fill_after_order >= o.refactor_aside_nonzeros) large = true;
+    if (factor_nonzeros() >= o.refactor_aside_nonzeros) large = true;
     return large;
   }
 
@@ -351,7 +353,7 @@ struct RecursiveEstimator<Pose>::Impl {
   // online chi2 at 45.03 against 45.0047 and M3500's at 152)
   static constexpr double kPartOfFactor = 0.5;
   static constexpr double kMovedShare = 0.1;
-  Status relinearise_moved() {
+  Status relinearise_moved(bool& reordered) {
     ensure_delta();
     const int nf = net.frame_count();
     std::vector<char> moved(nf, 0);
@@ -366,8 +368,10 @@ struct RecursiveEstimator<Pose>::Impl {
       if (moved[f.i] || moved[f.j])
         for (FrameId u : {f.i, f.j})
           if (block[u] >= 0) seeds.push_back(block[u]);
-    if (large || chol->part_products(seeds) > kPartOfFactor * chol->products())
+    if (large || chol->part_products(seeds) > kPartOfFactor * chol->products()) {
+      reordered = true;
       return relinearise_once();
+    }
     Timer t(stats.seconds_refactor);
     for (FrameId f = 0; f < nf; ++f)
       if (moved[f]) x0[f] = current(f);
@@ -384,6 +388,7 @@ struct RecursiveEstimator<Pose>::Impl {
       chol->add_term(bi, bj, Ji, Jj, f.W, e);
     }
     if (chol->factorize_part()) return {};
+    reordered = true;
     return refactor();
   }
 
@@ -452,7 +457,7 @@ struct RecursiveEstimator<Pose>::Impl {
         if (!std::isfinite(step)) return Error{"the recursive estimate is not finite"};
         if (step <= o.relinearise_threshold || rep.relinearisations >= o.max_relinearisations)
           break;
-        if (Status s = relinearise_moved(); !s) return s;
+        if (Status s = relinearise_moved(rep.reordered); !s) return s;
         ++rep.relinearisations;
         steps_since_relinearisation = 0;
         full = true;  // after a re-linearisation, the whole step is at hand

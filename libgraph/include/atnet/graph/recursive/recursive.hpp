@@ -50,9 +50,7 @@ struct RecursiveOptions {
   /// recomputed in its current order (iSAM2's fluid re-linearisation on one factor); where that
   /// part would cost more than half a refactorisation of the factor as it is, or the map is
   /// looked after aside (below), every frame moves and the factor is rebuilt in a fresh order.
-  /// 0 re-linearises after every AT (the iterated filter). (Frame order, online χ² against the
-  /// optimum: M3500 138.07 / 137.91, manhattanOlson3500 146.08 / 146.08; 0.08 reaches the
-  /// optimum on M3500 too, but city10000's and sphere2500's worst steps grew to 25 ms.)
+  /// 0 re-linearises after every AT (the iterated filter).
   double relinearise_threshold = 0.1;
   /// At most this many re-linearisations (Gauss-Newton steps) in a row; further steps, if still
   /// needed, come at the next check (measured: 1 is as accurate online as 10 on M3500 and
@@ -70,8 +68,7 @@ struct RecursiveOptions {
   /// Threads for the refactorisations (0: every core); the factor is bitwise the same for every
   /// count. With more than one, a large map's refactorisations are built aside (below).
   int threads = 0;
-  /// A map whose factor in a fresh order has at least this many nonzeros (its size, not its
-  /// order's age) is looked after aside, on a second
+  /// A map whose factor has at least this many nonzeros is looked after aside, on a second
   /// thread, while the steps go on with the current factor (#29): every relinearise_interval
   /// ATs a refactorisation in a fresh order is built there, its estimate looked at, and where
   /// some frame's step exceeds relinearise_threshold it is built again at the estimate (a
