@@ -49,7 +49,11 @@ Status chordal_rotations(const Network<Pose>& net, const Index& ix, const Weight
 
 // The threads a factorisation uses: `requested` (an options' `threads`), or every core for 0.
 inline int factor_threads(int requested) {
-  return requested > 0 ? requested : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  if (requested > 0) return requested;
+  // (counted once: std::thread::hardware_concurrency reads the system's files at every call, and
+  // the recursive estimator asks at every step; on intel that was 7% of a replay's time)
+  static const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  return cores;
 }
 
 // A factor of `blocks` blocks of size b on a pattern given as its pairs, or as its analysed
