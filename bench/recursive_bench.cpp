@@ -187,9 +187,9 @@ void print_row(const Result& r) {
       r.online_s / r.batch_s);
   std::printf(
       "|   | time split: refactor %.3f s, modify %.3f s, solve %.3f s, queries %.3f s; aside (second "
-      "thread) %.3f s; factor %.0f nonzeros |\n",
+      "thread) %.3f s; factor %.0f nonzeros; %d of the re-linearisations of part of the map |\n",
       r.stats.seconds_refactor, r.stats.seconds_modify, r.stats.seconds_solve, r.query_s,
-      r.stats.seconds_aside, r.stats.factor_nonzeros);
+      r.stats.seconds_aside, r.stats.factor_nonzeros, r.stats.partial_relinearisations);
   if (!r.slowest.empty())
     std::printf("|   | the %zu slowest steps: %.3f s, of which solves %.3f s, modifications %.3f s |\n",
                 r.slowest.size(), r.slow_s, r.slow_solve_s, r.slow_modify_s);

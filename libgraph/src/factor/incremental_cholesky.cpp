@@ -38,6 +38,7 @@ class FactorOf final : public IncrementalCholesky {
   void begin(int blocks, const std::vector<std::pair<int, int>>& pairs,
              const std::vector<int>& order) override {
     in_part_ = false;
+    by_updates_ = false;
     y_.clear();
     // The old factor goes now, before the new one is built: the two together were the
     // recursive estimator's peak memory.
@@ -217,6 +218,7 @@ class FactorOf final : public IncrementalCholesky {
 
   void begin_by_updates(int blocks, const std::vector<int>& order) override {
     in_part_ = false;
+    by_updates_ = true;
     fresh_.reset();
     failed_ = -1;
     block_at_ = order;
@@ -227,6 +229,8 @@ class FactorOf final : public IncrementalCholesky {
     y_.assign(blocks, Vec::Zero());
     nonzeros_ = static_cast<double>(blocks) * K * (K + 1) / 2;
   }
+
+  bool built_by_updates() const override { return by_updates_; }
 
   Status check_pivots() override {
     failed_ = -1;
@@ -587,6 +591,7 @@ class FactorOf final : public IncrementalCholesky {
   int threads_ = 1;
   std::unique_ptr<FixedBlockCholesky<K>> fresh_;  // between begin() and factorize()
   // Between begin_part() and factorize_part(): A, by position (part_) and in order.
+  bool by_updates_ = false;
   bool in_part_ = false;
   mutable std::vector<char> part_;
   mutable std::vector<int> part_cols_;

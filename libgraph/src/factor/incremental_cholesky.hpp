@@ -59,6 +59,9 @@ class IncrementalCholesky {
   virtual void begin_by_updates(int blocks, const std::vector<int>& order) = 0;
   /// An Error naming the first block (failed_block()) whose pivot is not positive and finite.
   virtual Status check_pivots() = 0;
+  /// Whether the factor was last built by updates alone (begin_by_updates): its normal
+  /// equations did not factor, so a part of them (begin_part) is not to be formed either.
+  virtual bool built_by_updates() const = 0;
 
   // ---- modifying ----------------------------------------------------------------------------
   /// A new block, numbered blocks(), eliminated after all others, with no information yet: an

@@ -345,9 +345,10 @@ struct RecursiveEstimator<Pose>::Impl {
   // and only theirs, to their estimate, and recomputes the part of the factor their terms
   // reach, in the current order (IncrementalCholesky::begin_part: iSAM2's fluid
   // re-linearisation on one factor); the other frames keep their linearisation point and their
-  // step. Where the part would cost more than half the factor's products in its order, or the
-  // map is large (its refactorisations built aside), every frame moves and the factor is rebuilt
-  // in a fresh order (relinearise_once). A part that fails is refactored whole, where a failure
+  // step. Where the part would cost more than half the factor's products in its order, the map
+  // is large (its refactorisations built aside) or its factor was built by updates alone (its
+  // normal equations did not factor), every frame moves and the factor is rebuilt in a fresh
+  // order (relinearise_once). A part that fails is refactored whole, where a failure
   // is reported.
   // (a tenth: moving only the frames past the threshold itself, as iSAM2 does, left intel's
   // online chi2 at 45.03 against 45.0047 and M3500's at 152)
@@ -368,26 +369,32 @@ struct RecursiveEstimator<Pose>::Impl {
       if (moved[f.i] || moved[f.j])
         for (FrameId u : {f.i, f.j})
           if (block[u] >= 0) seeds.push_back(block[u]);
-    if (large || chol->part_products(seeds) > kPartOfFactor * chol->products()) {
+    if (large || chol->built_by_updates() ||
+        chol->part_products(seeds) > kPartOfFactor * chol->products()) {
       reordered = true;
       return relinearise_once();
     }
-    Timer t(stats.seconds_refactor);
     for (FrameId f = 0; f < nf; ++f)
       if (moved[f]) x0[f] = current(f);
     delta_valid = false;
     ++stats.relinearisations;
-    std::vector<char> in_part(blocks, 0);
-    for (int b : chol->begin_part(seeds)) in_part[b] = 1;
-    VectorXd e;
-    MatrixXd Ji, Jj;
-    for (const auto& f : factors) {
-      const int bi = block[f.i], bj = block[f.j];
-      if (!((bi >= 0 && in_part[bi]) || (bj >= 0 && in_part[bj]))) continue;
-      linearise(f, x0, e, Ji, Jj);
-      chol->add_term(bi, bj, Ji, Jj, f.W, e);
+    {
+      Timer t(stats.seconds_refactor);
+      std::vector<char> in_part(blocks, 0);
+      for (int b : chol->begin_part(seeds)) in_part[b] = 1;
+      VectorXd e;
+      MatrixXd Ji, Jj;
+      for (const auto& f : factors) {
+        const int bi = block[f.i], bj = block[f.j];
+        if (!((bi >= 0 && in_part[bi]) || (bj >= 0 && in_part[bj]))) continue;
+        linearise(f, x0, e, Ji, Jj);
+        chol->add_term(bi, bj, Ji, Jj, f.W, e);
+      }
+      if (chol->factorize_part()) {
+        ++stats.partial_relinearisations;
+        return {};
+      }
     }
-    if (chol->factorize_part()) return {};
     reordered = true;
     return refactor();
   }

@@ -190,13 +190,17 @@ TEST(Recursive, ARelinearisationStoppedAtItsLimitSaysSo) {
 // The online estimate (before the final re-linearisation) stays near the optimum because the
 // filter re-linearises as frames move (killed the mutant "never re-linearises", which kept the
 // first linearisation point and passed every final-optimum test).
-TEST(Recursive, OnlineEstimateStaysNearTheOptimumByRelinearising) {
-  // A robot's log: the Manhattan world, loop closures to revisited places, 1.7° per step.
+// A robot's log: the Manhattan world, loop closures to revisited places, 1.7° per step.
+auto robots_log() {
   ManhattanOptions mo;
   mo.poses = 1500;
   mo.seed = 2;
   mo.sigma = {0.05, 0.05, 0.03};
-  const auto w = manhattan_world(mo);
+  return manhattan_world(mo);
+}
+
+TEST(Recursive, OnlineEstimateStaysNearTheOptimumByRelinearising) {
+  const auto w = robots_log();
   ASSERT_TRUE(w.ok());
   auto rec = replay(w->network);
   ASSERT_TRUE(rec.ok()) << rec.error().message;
@@ -220,6 +224,32 @@ TEST(Recursive, OnlineEstimateStaysNearTheOptimumByRelinearising) {
   auto close = replay(w->network, often);
   ASSERT_TRUE(close.ok());
   EXPECT_LT(close->chi2(), 2.0 * batch->chi2_final);
+}
+
+// The same world looked at after every AT on one thread: some re-linearisations move only the
+// frames that strayed and recompute the part of the factor above their terms (the rest, in
+// its order). The online answer ends within 0.1% of the batch optimum (a mix of linearisation
+// points that did not match the factor's terms would not), and the final re-linearisation
+// reaches it.
+TEST(Recursive, ReLinearisingPartOfTheMapKeepsTheOnlineEstimateNearTheOptimum) {
+  const auto w = robots_log();
+  ASSERT_TRUE(w.ok());
+  RecursiveOptions o;
+  o.relinearise_interval = 1;
+  o.threads = 1;
+  auto rec = replay(w->network, o);
+  ASSERT_TRUE(rec.ok()) << rec.error().message;
+  auto batch = estimate(w->network);
+  ASSERT_TRUE(batch.ok());
+  const RecursiveStatistics st = rec->statistics();
+  std::printf("[ info ] %d re-linearisations, %d of part of the map; online χ² %.6g, optimum %.6g\n",
+              st.relinearisations, st.partial_relinearisations, rec->chi2(), batch->chi2_final);
+  EXPECT_GT(st.partial_relinearisations, 0);
+  EXPECT_LT(st.partial_relinearisations, st.relinearisations);
+  EXPECT_LT(rec->chi2(), 1.001 * batch->chi2_final);
+  EXPECT_GE(rec->chi2(), batch->chi2_final * (1 - 1e-9));
+  ASSERT_TRUE(rec->relinearise().ok());
+  EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-6 * batch->chi2_final);
 }
 
 // A log with sensings in the native format: the reader keeps their kind and place, replay gates

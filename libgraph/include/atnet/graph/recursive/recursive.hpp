@@ -132,6 +132,9 @@ struct RecursiveStatistics {
   int measurements = 0;
   int rejected = 0;
   int relinearisations = 0;
+  /// ... of which moved only some frames and recomputed the part of the factor above their
+  /// terms, in its order (RecursiveOptions::relinearise_threshold)
+  int partial_relinearisations = 0;
   int reorders = 0;  ///< refactorisations with a fresh order (incl. re-linearisations)
   double factor_nonzeros = 0.0;
   // Where the time went (seconds): refactorisations (assembly, ordering, factorisation),
