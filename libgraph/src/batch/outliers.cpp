@@ -510,9 +510,6 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
     if (!best) return best.error();
   }
 
-  // A local search on the truncated cost: the rejected ATs nearest the threshold come back
-  // together (a set of real closures each a little past it at an optimum bent without them), the
-  // kept set settles again, and the new optimum is taken where its truncated cost is lower.
   // A local move: the trial set settled from the best answer's poses, taken where its truncated
   // cost is lower. True when taken.
   auto improves = [&](std::vector<char> trial) -> Expected<bool> {
@@ -522,6 +519,9 @@ Expected<RobustEstimate<Pose>> robust_solve(const Network<Pose>& net,
     best = std::move(s);
     return true;
   };
+  // A local search on the truncated cost: the rejected ATs nearest the threshold come back
+  // together (a set of real closures each a little past it at an optimum bent without them), the
+  // kept set settles again, and the new optimum is taken where its truncated cost is lower.
   for (double factor : {4.0, 16.0, 64.0}) {
     std::vector<char> trial = best->keep;
     bool any = false;

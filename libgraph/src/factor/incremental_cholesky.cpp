@@ -134,7 +134,7 @@ class FactorOf final : public IncrementalCholesky {
   int failed_block() const override { return failed_; }
   void set_threads(int threads) override { threads_ = threads; }
 
-  // A of begin_part(blocks): marked in part_, listed in part_cols_ in order.
+  // A of begin_part(blocks): marked in part_, listed in part_cols_.
   void mark_part(const std::vector<int>& blocks) const {
     const int n = static_cast<int>(col_.size());
     part_.assign(n, 0);
@@ -153,11 +153,7 @@ class FactorOf final : public IncrementalCholesky {
     mark_part(blocks);
     double products = 0.0;
     for (int j = 0, n = static_cast<int>(col_.size()); j < n; ++j) {
-      const Column& c = col_[j];
-      int from = c.count;
-      if (part_[j]) from = 0;
-      while (from > 0 && part_[c.rows()[from - 1]]) --from;
-      const double s = c.count - from;
+      const double s = col_[j].count - (part_[j] ? 0 : first_row_in_part(col_[j]));
       products += s * (s + 1) / 2;
     }
     return products;
@@ -195,8 +191,7 @@ class FactorOf final : public IncrementalCholesky {
     for (int j = 0, n = static_cast<int>(col_.size()); j < n; ++j) {
       if (part_[j]) continue;
       const Column& c = col_[j];
-      int from = c.count;
-      while (from > 0 && part_[c.rows()[from - 1]]) --from;
+      const int from = first_row_in_part(c);
       if (from < c.count) take_off(c, from, y_[j]);
     }
     // A's columns in order (right-looking): L_kk L_kkᵀ = H̃_kk, L_ik = H̃_ik L_kk⁻ᵀ,
@@ -399,6 +394,14 @@ class FactorOf final : public IncrementalCholesky {
     return L;
   }
 
+  // Where column c's rows in the part marked begin: they are a suffix of its rows (the part is
+  // closed upward, and a column's rows are its ancestors, in order); c.count when none is.
+  int first_row_in_part(const Column& c) const {
+    int from = c.count;
+    while (from > 0 && part_[c.rows()[from - 1]]) --from;
+    return from;
+  }
+
   // L_qk's place in column k (the row q must be one of its rows: the structure is the factor's).
   Block& block_at_row(int k, int q) {
     Column& c = col_[k];
@@ -590,8 +593,8 @@ class FactorOf final : public IncrementalCholesky {
   int failed_ = -1;
   int threads_ = 1;
   std::unique_ptr<FixedBlockCholesky<K>> fresh_;  // between begin() and factorize()
+  bool by_updates_ = false;  // built by begin_by_updates()
   // Between begin_part() and factorize_part(): A, by position (part_) and in order.
-  bool by_updates_ = false;
   bool in_part_ = false;
   mutable std::vector<char> part_;
   mutable std::vector<int> part_cols_;

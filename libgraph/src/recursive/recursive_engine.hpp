@@ -179,11 +179,11 @@ struct RecursiveEstimator<Pose>::Impl {
 
   // Whether a refactorisation is built aside rather than in the step: a large enough factor
   // (a small one is refactored faster than a thread starts) and a second thread allowed.
+  // Once large, a map stays so (a fresh order shrinks its factor, but not for long).
   // (by its size in a fresh order instead, M3500 and manhattanOlson3500 stay in the step
   // longer and reach an online chi2 of 138.07 and 146.08 in frame order, not 139.18 and
   // 147.78, but city10000's worst step grows from 4.5 to 7 ms: its steps near 200,000
   // nonzeros then refactor in the step)
-  // Once large, a map stays so (a fresh order shrinks its factor, but not for long).
   bool use_aside() {
     if (aside_failed || o.refactor_aside_nonzeros < 0 || !chol ||
         detail::factor_threads(o.threads) < 2)

@@ -187,9 +187,6 @@ TEST(Recursive, ARelinearisationStoppedAtItsLimitSaysSo) {
     EXPECT_EQ(m.find("iteration limit"), std::string::npos) << m;
 }
 
-// The online estimate (before the final re-linearisation) stays near the optimum because the
-// filter re-linearises as frames move (killed the mutant "never re-linearises", which kept the
-// first linearisation point and passed every final-optimum test).
 // A robot's log: the Manhattan world, loop closures to revisited places, 1.7° per step.
 auto robots_log() {
   ManhattanOptions mo;
@@ -199,6 +196,9 @@ auto robots_log() {
   return manhattan_world(mo);
 }
 
+// The online estimate (before the final re-linearisation) stays near the optimum because the
+// filter re-linearises as frames move (killed the mutant "never re-linearises", which kept the
+// first linearisation point and passed every final-optimum test).
 TEST(Recursive, OnlineEstimateStaysNearTheOptimumByRelinearising) {
   const auto w = robots_log();
   ASSERT_TRUE(w.ok());
