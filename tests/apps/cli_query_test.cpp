@@ -46,7 +46,10 @@ TEST(Cli, ARecursiveAnswerCutShortByItsIterationLimitSaysSo) {
       if (w.string.find("iteration limit") != std::string::npos) return true;
     return false;
   };
-  const Outcome cut = atnet("replay " + file + " --max-iterations 1 --json");
+  // (a coarse online map, re-linearised only when a step passes 2: from the default one, whose
+  // loop closures re-linearise as they come, one iteration reaches the optimum)
+  const Outcome cut =
+      atnet("replay " + file + " --max-iterations 1 --relinearise-threshold 2 --json");
   ASSERT_EQ(cut.code, 0) << cut.err;
   const JsonValue jc = json(cut);
   EXPECT_GT(jc["chi2_final"].number, optimum * (1 + 1e-6));
@@ -57,10 +60,12 @@ TEST(Cli, ARecursiveAnswerCutShortByItsIterationLimitSaysSo) {
   const JsonValue jf = json(full);
   EXPECT_NEAR(jf["chi2_final"].number, optimum, 1e-6 * optimum);
   EXPECT_FALSE(warned(jf));
-  const Outcome q = atnet("query " + file + " 0 399 --method recursive --max-iterations 1 --json");
+  const Outcome q = atnet("query " + file +
+                          " 0 399 --method recursive --max-iterations 1 --relinearise-threshold 2 --json");
   ASSERT_EQ(q.code, 0) << q.err;
   EXPECT_TRUE(warned(json(q)));
-  const Outcome c = atnet("compare " + file + " 0 399 --samples 0 --max-iterations 1 --json");
+  const Outcome c = atnet("compare " + file +
+                          " 0 399 --samples 0 --max-iterations 1 --relinearise-threshold 2 --json");
   ASSERT_EQ(c.code, 0) << c.err;
   bool recursive_warned = false;
   const JsonValue jcmp = json(c);

@@ -262,7 +262,9 @@ def test_recursive_one_at_a_time_reaches_the_batch_optimum():
 def test_a_relinearisation_cut_short_says_so():
     net = atnet.read(MANHATTAN)
     optimum = net.solve().chi2
-    rec = atnet.replay(net, finish=False)
+    # (a coarse online map: from the default one, whose loop closures re-linearise as they
+    # come, one iteration reaches the optimum)
+    rec = atnet.replay(net, finish=False, relinearise_threshold=2.0)
     assert rec.relinearise(1) == 1
     assert rec.chi2 > optimum * (1 + 1e-6)  # not the optimum yet
     assert rec.stop_reason == "iteration limit"

@@ -178,17 +178,24 @@ struct RecursiveEstimator<Pose>::Impl {
   }
 
   // Whether a refactorisation is built aside rather than in the step: a large enough factor
-  // (a small one is refactored faster than a thread starts) and a second thread allowed.
-  // Once large, a map stays so (a fresh order shrinks its factor, but not for long).
-  // (by its size in a fresh order instead, M3500 and manhattanOlson3500 stay in the step
-  // longer and reach an online chi2 of 138.07 and 146.08 in frame order, not 139.18 and
-  // 147.78, but city10000's worst step grows from 4.5 to 7 ms: its steps near 200,000
-  // nonzeros then refactor in the step)
+  // (a small one is refactored faster than a thread starts) and a second thread allowed. Large
+  // is refactor_aside_nonzeros in a fresh order (what a refactorisation in the step costs), or
+  // kGrownLarge times that as the factor has grown by updates since (a map closing loops so
+  // fast that its next fresh order will be large too). Once large, a map stays so (a fresh
+  // order shrinks its factor, but not for long).
+  // (by the factor as it is alone, kGrownLarge 1, M3500 and manhattanOlson3500 go aside when
+  // their factors grow past 200,000 between orderings, though a fresh order brings them back
+  // to 190,000: their online chi2 in frame order was 140.6 and 147.8, against 137.925 and
+  // 146.079 in the step; by the fresh order alone, city10000 refactors in the step at 157,000
+  // nonzeros where its factor first outgrows the memory it had, 6.2-7.4 ms)
+  static constexpr double kGrownLarge = 1.25;
   bool use_aside() {
     if (aside_failed || o.refactor_aside_nonzeros < 0 || !chol ||
         detail::factor_threads(o.threads) < 2)
       return false;
-    if (factor_nonzeros() >= o.refactor_aside_nonzeros) large = true;
+    if (fill_after_order >= o.refactor_aside_nonzeros ||
+        factor_nonzeros() >= kGrownLarge * o.refactor_aside_nonzeros)
+      large = true;
     return large;
   }
 
@@ -415,11 +422,16 @@ struct RecursiveEstimator<Pose>::Impl {
   // relinearise_interval ATs have passed since the last re-linearisation, the step at the
   // newest AT's frames is looked at after every AT, the whole map's step (a solve of the whole
   // map) after every relinearise_interval-th — and after every kNearLook-th while the last look
-  // found it past half the threshold.
+  // found it past half the threshold. Before then, an AT whose frames' step exceeds kEarly
+  // times the threshold (a loop closure pulling the map) re-linearises at once.
   // (every AT: intel in frame order spent a third of its replay solving the whole map, 0.042 s;
   // every 5th: the same re-linearisations, the same online χ² on intel, M3500 and
   // manhattanOlson3500, and intel 0.13 -> 0.097 s)
+  // (kEarly, frame order, in the step: without it M3500 and manhattanOlson3500 ended 138.071
+  // and 146.077 online; at 3, 137.925 and 146.079 (optimum 137.913, 146.077; iSAM2 138.03 and
+  // 146.23); at 2 the same, but sphere2500 re-linearised 152 times, not 59; at 5, M3500 138.071)
   static constexpr int kNearLook = 5;
+  static constexpr double kEarly = 3.0;
   Status settle(StepReport& rep) {
     rep.adopted = std::exchange(adopted, AdoptedFactor::kNone);
     ++steps_since_relinearisation;
@@ -444,8 +456,9 @@ struct RecursiveEstimator<Pose>::Impl {
     // A large map: every relinearise_interval ATs its step is looked at aside (a refactorisation
     // in a fresh order, re-linearised where the step exceeds the threshold), and when its
     // factor has grown, it is reordered aside.
+    const bool due = steps_since_relinearisation >= o.relinearise_interval;
     if (!in_step && use_aside()) {
-      if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
+      if (!linear() && due) {
         wanted = Wanted::kLook;
         steps_since_relinearisation = 0;
       } else if (fill_grown()) {
@@ -453,10 +466,10 @@ struct RecursiveEstimator<Pose>::Impl {
       }
       return {};
     }
-    if (!linear() && steps_since_relinearisation >= o.relinearise_interval) {
-      bool full = steps_since_full_check >= o.relinearise_interval ||
+    if (!linear() && (due || !(newest_step() <= kEarly * o.relinearise_threshold))) {
+      bool full = due && (steps_since_full_check >= o.relinearise_interval ||
                   (last_full_step > 0.5 * o.relinearise_threshold &&
-                   steps_since_full_check >= kNearLook);
+                   steps_since_full_check >= kNearLook));
       for (;;) {
         if (full) steps_since_full_check = 0;
         const double step = full ? largest_step() : newest_step();

@@ -252,6 +252,48 @@ TEST(Recursive, ReLinearisingPartOfTheMapKeepsTheOnlineEstimateNearTheOptimum) {
   EXPECT_NEAR(rec->chi2(), batch->chi2_final, 1e-6 * batch->chi2_final);
 }
 
+// A loop closure that pulls the map is not left to the next look: with the looks 1,000 ATs
+// apart, the closing AT itself re-linearises (its frames' step is past three times the
+// threshold), and the online answer is then within 1% of the batch optimum of the same ATs
+// (measured: 0.11%). One Gauss-Newton step from the dead-reckoned map (the answer without that
+// re-linearisation, from a second map that never re-linearises) is 30 times the optimum.
+TEST(Recursive, AClosurePullingTheMapReLinearisesAtOnce) {
+  RecursiveOptions o;
+  o.relinearise_interval = 1000;
+  o.threads = 1;
+  RecursiveOptions never = o;  // the same map, never re-linearised: one Gauss-Newton step
+  never.relinearise_threshold = 1e9;
+  RecursiveEstimator<Pose2> r(o), one_step(never);
+  ASSERT_TRUE(r.start("0").ok());
+  ASSERT_TRUE(one_step.start("0").ok());
+  const int n = 40;
+  const double turn = 2 * M_PI / n;
+  // Odometry that turns 10% too little: dead reckoning ends far from the start.
+  const AT2 odo{Pose2(1, 0, 0.9 * turn), Eigen::Vector3d(0.01, 0.01, 0.0004).asDiagonal()};
+  for (int k = 1; k < n; ++k) {
+    auto rep = r.add("o" + std::to_string(k), std::to_string(k - 1), std::to_string(k), odo);
+    ASSERT_TRUE(rep.ok()) << rep.error().message;
+    EXPECT_EQ(rep->relinearisations, 0) << "odometry alone moves nothing";
+    ASSERT_TRUE(one_step.add("o" + std::to_string(k), std::to_string(k - 1), std::to_string(k), odo).ok());
+  }
+  // The true relation of the last frame to the first on a regular polygon of side 1.
+  const double radius = 0.5 / std::sin(turn / 2);
+  const Pose2 last(radius * std::sin((n - 1) * turn), radius * (1 - std::cos((n - 1) * turn)),
+                   (n - 1) * turn);
+  const AT2 closure{inverse(last), Eigen::Vector3d(0.01, 0.01, 0.0004).asDiagonal()};
+  auto rep = r.add("c", std::to_string(n - 1), "0", closure);
+  ASSERT_TRUE(rep.ok()) << rep.error().message;
+  ASSERT_TRUE(one_step.add("c", std::to_string(n - 1), "0", closure).ok());
+  auto batch = estimate(r.network());
+  ASSERT_TRUE(batch.ok());
+  std::printf("[ info ] the closure: %d re-linearisation(s); online χ² %.6g, one step %.6g, "
+              "optimum %.6g\n", rep->relinearisations, r.chi2(), one_step.chi2(), batch->chi2_final);
+  EXPECT_GT(one_step.chi2(), 2 * batch->chi2_final);
+  EXPECT_EQ(rep->relinearisations, 1);
+  EXPECT_LT(r.chi2(), 1.01 * batch->chi2_final);
+  EXPECT_GE(r.chi2(), batch->chi2_final * (1 - 1e-9));
+}
+
 // A log with sensings in the native format: the reader keeps their kind and place, replay gates
 // them. The gate's d² is checked against the innovation computed here from the map's own
 // prediction relative(r2, lm), and the threshold against the χ² quantile.

@@ -57,10 +57,11 @@ struct RecursiveOptions {
   /// city10000, and 25–45% faster).
   int max_relinearisations = 1;
   /// ... and not before this many ATs since the last one (in between, the estimate is the
-  /// Gauss-Newton step from the linearisation point). From
-  /// then on the step at the newest AT's frames is looked at after every AT (a path solve) and
-  /// the whole map's step (a solve of the whole map) after every this-many ATs, or after every
-  /// 5th AT while the last look found it past half the threshold.
+  /// Gauss-Newton step from the linearisation point), unless an AT moves its own frames past
+  /// three times the threshold (a loop closure pulling the map: the step at the newest AT's
+  /// frames is looked at after every AT, by a path solve). From then on that step is looked at
+  /// after every AT and the whole map's step (a solve of the whole map) after every this-many
+  /// ATs, or after every 5th AT while the last look found it past half the threshold.
   int relinearise_interval = 50;
   /// Reorder (refactor with a fresh AMD order) when the factor has grown to this multiple of
   /// its size after the last ordering.
@@ -78,9 +79,11 @@ struct RecursiveOptions {
   /// depends on the threads' timing, so the online estimate of such a map can differ between
   /// runs in its last digits (the optimum relinearise() reaches does not), and a replay that
   /// runs faster than real time lags as many steps behind a re-linearisation as come during a
-  /// build (refactor_aside_wait_ms). Below the size (a factor refactored in the step in about
-  /// 4 ms: M3500's is 190,000 at its end), with threads = 1, or with a negative value, the steps
-  /// look and refactor themselves, as described above; a map that has reached it stays aside.
+  /// build (refactor_aside_wait_ms). The size is that of the factor in its last fresh order (a
+  /// factor refactored in the step in about 4 ms: M3500's is 190,000 at its end), or 1.25 times
+  /// it as the factor has grown by updates since. Below it, with threads = 1, or with a
+  /// negative value, the steps look and refactor themselves, as described above; a map that
+  /// has reached it stays aside.
   double refactor_aside_nonzeros = 2.0e5;
   /// While a factor is being built aside, each step waits for it for at most this long
   /// (milliseconds): a replay faster than real time then lags fewer steps behind the
