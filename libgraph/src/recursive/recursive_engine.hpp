@@ -426,11 +426,13 @@ struct RecursiveEstimator<Pose>::Impl {
   // times the threshold (a loop closure pulling the map) re-linearises at once.
   // (every AT: intel in frame order spent a third of its replay solving the whole map, 0.042 s;
   // every 5th: the same re-linearisations, the same online χ² on intel, M3500 and
-  // manhattanOlson3500, and intel 0.13 -> 0.097 s)
+  // manhattanOlson3500, and intel 0.13 -> 0.097 s; every 25th, once loop closures re-linearise
+  // at once (kEarly): the same again, and intel 0.075 -> 0.069 s; every 50th, M3500 re-linearised
+  // 121 times, not 123, and intel was no faster)
   // (kEarly, frame order, in the step: without it M3500 and manhattanOlson3500 ended 138.071
   // and 146.077 online; at 3, 137.925 and 146.079 (optimum 137.913, 146.077; iSAM2 138.03 and
   // 146.23); at 2 the same, but sphere2500 re-linearised 152 times, not 59; at 5, M3500 138.071)
-  static constexpr int kNearLook = 5;
+  static constexpr int kNearLook = 25;
   static constexpr double kEarly = 3.0;
   Status settle(StepReport& rep) {
     rep.adopted = std::exchange(adopted, AdoptedFactor::kNone);

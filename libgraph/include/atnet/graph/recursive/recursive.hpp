@@ -61,7 +61,7 @@ struct RecursiveOptions {
   /// three times the threshold (a loop closure pulling the map: the step at the newest AT's
   /// frames is looked at after every AT, by a path solve). From then on that step is looked at
   /// after every AT and the whole map's step (a solve of the whole map) after every this-many
-  /// ATs, or after every 5th AT while the last look found it past half the threshold.
+  /// ATs, or after every 25th AT while the last look found it past half the threshold.
   int relinearise_interval = 50;
   /// Reorder (refactor with a fresh AMD order) when the factor has grown to this multiple of
   /// its size after the last ordering.
