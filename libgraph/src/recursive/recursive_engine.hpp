@@ -75,11 +75,13 @@ struct RecursiveEstimator<Pose>::Impl {
   std::unique_ptr<recursive_detail::AsideFactor<Pose>> aside;
   enum class Wanted { kNothing, kReorder, kLook } wanted = Wanted::kNothing;
   bool aside_failed = false;
-  bool large = false;  // the factor has reached refactor_aside_nonzeros
+  bool large = false;  // the factor has reached the size use_aside() calls large
   // What the step began by adopting (reported by its settle()).
   AdoptedFactor adopted = AdoptedFactor::kNone;
   mutable VectorXd delta;  // the solution of H δ = −g, when delta_valid
   mutable bool delta_valid = false;
+  // The factor's nonzeros right after its last fresh order (or its adoption): what fill
+  // growth (reorder_fill_ratio) and a large map (use_aside) are measured against.
   double fill_after_order = 0.0;
   mutable RecursiveStatistics stats;
   int sensings = 0;
@@ -151,10 +153,11 @@ struct RecursiveEstimator<Pose>::Impl {
     std::string said = why + " (the AT was not added: the map is as it was before it)";
     if (!c.had_factor) {
       chol.reset();
-    } else if (Status s = refactor(); !s) {
+      fill_after_order = c.fill;
+    } else if (Status s = refactor(); !s) {  // (a fresh order: refactor() sets its size)
       said += "; rebuilding the previous factor failed too: " + s.message();
+      fill_after_order = c.fill;
     }
-    fill_after_order = c.fill;
     wanted = Wanted::kNothing;
     adopted = AdoptedFactor::kNone;  // (an adoption at the start of a failed step: reported by none)
     return Error{said};
@@ -423,7 +426,8 @@ struct RecursiveEstimator<Pose>::Impl {
   // newest AT's frames is looked at after every AT, the whole map's step (a solve of the whole
   // map) after every relinearise_interval-th — and after every kNearLook-th while the last look
   // found it past half the threshold. Before then, an AT whose frames' step exceeds kEarly
-  // times the threshold (a loop closure pulling the map) re-linearises at once.
+  // times the threshold (a loop closure pulling the map; an odometry AT after it, while the one
+  // re-linearisation a step allows has not yet brought the step down) re-linearises at once.
   // (every AT: intel in frame order spent a third of its replay solving the whole map, 0.042 s;
   // every 5th: the same re-linearisations, the same online χ² on intel, M3500 and
   // manhattanOlson3500, and intel 0.13 -> 0.097 s; every 25th, once loop closures re-linearise
@@ -468,13 +472,15 @@ struct RecursiveEstimator<Pose>::Impl {
       }
       return {};
     }
-    if (!linear() && (due || !(newest_step() <= kEarly * o.relinearise_threshold))) {
+    // (the step at the newest AT's frames, a path solve: looked at after every AT)
+    const double newest = linear() ? 0.0 : newest_step();
+    if (!linear() && (due || !(newest <= kEarly * o.relinearise_threshold))) {
       bool full = due && (steps_since_full_check >= o.relinearise_interval ||
                   (last_full_step > 0.5 * o.relinearise_threshold &&
                    steps_since_full_check >= kNearLook));
       for (;;) {
         if (full) steps_since_full_check = 0;
-        const double step = full ? largest_step() : newest_step();
+        const double step = full ? largest_step() : newest;
         if (full) last_full_step = step;
         if (!std::isfinite(step)) return Error{"the recursive estimate is not finite"};
         if (step <= o.relinearise_threshold || rep.relinearisations >= o.max_relinearisations)

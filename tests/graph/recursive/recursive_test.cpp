@@ -276,10 +276,9 @@ TEST(Recursive, AClosurePullingTheMapReLinearisesAtOnce) {
     EXPECT_EQ(rep->relinearisations, 0) << "odometry alone moves nothing";
     ASSERT_TRUE(one_step.add("o" + std::to_string(k), std::to_string(k - 1), std::to_string(k), odo).ok());
   }
-  // The true relation of the last frame to the first on a regular polygon of side 1.
-  const double radius = 0.5 / std::sin(turn / 2);
-  const Pose2 last(radius * std::sin((n - 1) * turn), radius * (1 - std::cos((n - 1) * turn)),
-                   (n - 1) * turn);
+  // The true relation of the last frame to the first: n − 1 true steps of the polygon.
+  Pose2 last;
+  for (int k = 1; k < n; ++k) last = compose(last, Pose2(1, 0, turn));
   const AT2 closure{inverse(last), Eigen::Vector3d(0.01, 0.01, 0.0004).asDiagonal()};
   auto rep = r.add("c", std::to_string(n - 1), "0", closure);
   ASSERT_TRUE(rep.ok()) << rep.error().message;

@@ -69,8 +69,8 @@ struct RecursiveOptions {
   /// Threads for the refactorisations (0: every core); the factor is bitwise the same for every
   /// count. With more than one, a large map's refactorisations are built aside (below).
   int threads = 0;
-  /// A map whose factor has at least this many nonzeros is looked after aside, on a second
-  /// thread, while the steps go on with the current factor (#29): every relinearise_interval
+  /// A map whose factor has reached this size (below: in its last fresh order, or 1.25 times
+  /// it as the factor grows) is looked after aside, on a second thread, while the steps go on with the current factor (#29): every relinearise_interval
   /// ATs a refactorisation in a fresh order is built there, its estimate looked at, and where
   /// some frame's step exceeds relinearise_threshold it is built again at the estimate (a
   /// re-linearisation); a factor grown by reorder_fill_ratio is reordered there. The ATs added
