@@ -15,8 +15,10 @@
 #include "atnet/graph/recursive/recursive.hpp"
 #include "atnet/graph/network/residual.hpp"
 #include "atnet/graph/network/simulate.hpp"
+#include "atnet/io/network_io.hpp"
 #include "atnet/monte_carlo.hpp"
 #include "support/networks.hpp"
+#include "support/shared_data.hpp"
 
 namespace {
 
@@ -164,6 +166,36 @@ TEST(Outliers, RandomLocalAndGroupedFalseClosuresAreNamed) {
       expect_the_false_ones_named(c.value());
     }
   }
+}
+
+// A case where the linear stages' verdicts (rotations, then translations) are the answer, not
+// the nonlinear stage's: parking-garage (3-D, ../shared/data) with 10% false closures in groups
+// of 10 that agree with each other. Without the linear candidate (either mutant in
+// scripts/mutations.txt), 267 of the 462 false closures are named and 48 real ones rejected. The planted truth says which
+// are false. Checked: at most 2% of the real closures rejected (#27's aim; measured 1 of
+// 4,615), and at least 90% of the false ones named (measured 420 of 462: #27's aim for grouped
+// ones, 95%, is not met here; the rest keep a truncated cost below the clean optimum's).
+TEST(Outliers, WhereTheLinearStagesVerdictsWinTheyAreTheAnswer) {
+  if (test::shared_data_dir().empty()) GTEST_SKIP() << "../shared/data is absent";
+  auto garage = io::read_network<Pose3>(test::shared_file("3d/parking-garage.g2o"));
+  ASSERT_TRUE(garage.ok()) << garage.error().message;
+  graph::FalseClosureOptions fo;
+  fo.kind = graph::FalseClosureKind::kGrouped;
+  fo.fraction = 0.1;
+  fo.seed = 1;
+  auto c = graph::add_false_closures(garage->network, fo);
+  ASSERT_TRUE(c) << c.error().message;
+  auto r = graph::estimate_without_outliers(c->network);
+  ASSERT_TRUE(r) << r.error().message;
+  const std::set<AtId> planted(c->false_ats.begin(), c->false_ats.end());
+  int named = 0, real = 0, closures = 0;
+  for (const auto& o : r->outliers) (planted.count(o.at) ? named : real) += 1;
+  for (AtId k = 0; k < c->network.at_count(); ++k)
+    closures += !graph::is_odometry(c->network, k) && !planted.count(k);
+  std::printf("[ info ] %d of %zu false closures named, %d of %d real ones rejected\n", named,
+              planted.size(), real, closures);
+  EXPECT_GE(named, 0.9 * static_cast<double>(planted.size()));
+  EXPECT_LE(real, std::max(1, closures / 50));
 }
 
 // Each round of the settling cut short after one iteration: a set that settles on a round cut
