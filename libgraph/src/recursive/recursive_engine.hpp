@@ -151,12 +151,11 @@ struct RecursiveEstimator<Pose>::Impl {
     stats.asides_dropped = keep.asides_dropped;  // (dropped all the same)
     delta_valid = false;
     std::string said = why + " (the AT was not added: the map is as it was before it)";
+    fill_after_order = c.fill;  // (a rebuild below is a fresh order: refactor() sets its size)
     if (!c.had_factor) {
       chol.reset();
-      fill_after_order = c.fill;
-    } else if (Status s = refactor(); !s) {  // (a fresh order: refactor() sets its size)
+    } else if (Status s = refactor(); !s) {
       said += "; rebuilding the previous factor failed too: " + s.message();
-      fill_after_order = c.fill;
     }
     wanted = Wanted::kNothing;
     adopted = AdoptedFactor::kNone;  // (an adoption at the start of a failed step: reported by none)
